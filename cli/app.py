@@ -1,0 +1,139 @@
+"""``mocap-id``: the typer application.
+
+Each command parses its arguments, calls exactly one library function, prints, and returns an exit code
+(SPEC §7): 0 success; 1 a problem with the user's data or files (any :class:`mocap_id.MocapIdError`, printed as
+one line on stderr, never a traceback); 2 a usage error (typer/click's own). Heavy modules (pinocchio, numpy,
+pandas) are imported inside the commands so that ``mocap-id --help`` answers fast.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+app = typer.Typer(
+    name="mocap-id",
+    help="Joint torques from human-prosthesis motion capture: full-system and equivalent-subsystem "
+    "inverse dynamics (Gehlhar, Reher & Ames). Sagittal plane only; SI units.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+model_app = typer.Typer(help="Build, inspect, check and export the scaled human-prosthesis model.",
+                        no_args_is_help=True)
+app.add_typer(model_app, name="model")
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        from mocap_id._version import __version__
+
+        typer.echo(f"mocap-id {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version_callback, is_eager=True,
+                                 help="Print the version and exit."),
+) -> None:
+    """mocap-id: inverse dynamics both ways for human-prosthesis gait."""
+
+
+SubjectOpt = typer.Option(None, "--subject", help="Subject TOML (height m, mass kg incl. prosthesis, sex, side). "
+                          "Default: the paper's subject (female, 65.8 kg, 1.73 m, right transfemoral).")
+ProsthesisOpt = typer.Option(None, "--prosthesis", help="Prosthesis TOML or URDF file, or a shipped name "
+                             "('ampro3', 'osl-v2'). Default: ampro3 (AMPRO3-informed estimates).")
+
+
+def _emit_json(obj: dict) -> None:
+    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=True) + "\n")
+
+
+@model_app.command("show")
+def model_show(
+    subject: Optional[Path] = SubjectOpt,
+    prosthesis: Optional[str] = ProsthesisOpt,
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout instead of a table."),
+) -> None:
+    """Print the scaled model: each segment's mass (kg), length (m), COM (m), inertia (kg·m²) and source."""
+    from mocap_id.api import describe_model
+
+    desc = describe_model(subject=subject, prosthesis=prosthesis)
+    if as_json:
+        _emit_json(desc.to_dict())
+    else:
+        typer.echo(desc.to_text())
+
+
+@model_app.command("check")
+def model_check(
+    subject: Optional[Path] = SubjectOpt,
+    prosthesis: Optional[str] = ProsthesisOpt,
+    states: int = typer.Option(200, "--states", min=1, help="Number of random states to test."),
+    seed: int = typer.Option(0, "--seed", help="Random seed for the states."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+) -> None:
+    """Numerical checks of the paper's identities on random states (SPEC §9 bounds)."""
+    from mocap_id.api import check_model
+
+    report = check_model(subject=subject, prosthesis=prosthesis, n_states=states, seed=seed)
+    if as_json:
+        _emit_json(report.to_dict())
+    else:
+        typer.echo(report.to_text())
+    if not report.passed:
+        raise typer.Exit(1)
+
+
+@model_app.command("export-urdf")
+def model_export_urdf(
+    file: Path = typer.Argument(..., help="URDF file to write."),
+    subject: Optional[Path] = SubjectOpt,
+    prosthesis: Optional[str] = ProsthesisOpt,
+    which: str = typer.Option("full", "--which", help="'full' (human + prosthesis) or 'subsystem'."),
+) -> None:
+    """Write the scaled model as URDF (planar joints as prismatic x, prismatic y, revolute z)."""
+    from mocap_id.api import export_urdf
+
+    path = export_urdf(file, subject=subject, prosthesis=prosthesis, which=which)
+    typer.echo(f"wrote {path}", err=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console-script entry point: run the app, mapping library errors to exit code 1."""
+    from mocap_id.errors import MocapIdError
+
+    try:
+        rc = app(args=argv, standalone_mode=False)
+    except MocapIdError as exc:
+        typer.echo(f"mocap-id: error: {exc}", err=True)
+        return 1
+    except typer.Exit as exc:
+        return exc.exit_code
+    except typer.Abort:
+        typer.echo("mocap-id: aborted", err=True)
+        return 130
+    except KeyboardInterrupt:
+        typer.echo("mocap-id: interrupted", err=True)
+        return 130
+    except Exception as exc:  # click usage errors
+        import click
+
+        if isinstance(exc, click.exceptions.UsageError):
+            exc.show()
+            return 2
+        if isinstance(exc, click.exceptions.ClickException):
+            exc.show()
+            return 1
+        raise
+    # In non-standalone mode click returns the exit code of typer.Exit instead of raising it.
+    return rc if isinstance(rc, int) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
