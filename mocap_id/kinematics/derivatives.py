@@ -584,18 +584,18 @@ def _window_settings(t: np.ndarray, window_s: float) -> dict[str, Any]:
         )
     lo, hi = _in_window_bounds(t, window_s)
     interior = int(np.median(hi - lo))
+    step = float(np.median(np.diff(t)))
     if interior < 3:
         raise ValidationError(
             f"window_s = {window_s:.6g} s averages only {interior} sample(s) at the median step "
-            f"{float(np.median(np.diff(t))):.4g} s, i.e. it does not average; use window_s >= "
-            f"{2 * float(np.median(np.diff(t))):.4g} s or another method"
+            f"{step:.4g} s, i.e. it does not average; use window_s >= {2 * step:.4g} s or another method"
         )
     return {
         "method": "window",
         "window_s": window_s,
         "window_rule": "centred: mean of all samples with |t_j - t_i| <= window_s/2 (boundary included)",
         "window_samples": interior,
-        "sample_rate_hz": float(1.0 / np.median(np.diff(t))),
+        "sample_rate_hz": 1.0 / step,
         "edges": "window truncated to the available samples within window_s/2 of the ends (not re-centred)",
     }
 
@@ -740,17 +740,13 @@ def smooth_like(t: Any, x: Any, settings: Mapping[str, Any]) -> Smoothed:
         raise ValidationError(
             f"settings['method'] must be one of {', '.join(map(repr, METHODS))}, got {method!r}"
         )
-    defining = {
-        "window": ("window_s",),
-        "butterworth": ("cutoff_hz", "order"),
-        "savgol": ("window_s", "polyorder"),
-    }
-    missing = [k for k in defining[method] if k not in settings]
+    defining = [k for k in DEFAULTS[method] if k != "uniform_rtol"]  # uniform_rtol is optional
+    missing = [k for k in defining if k not in settings]
     if missing:
         raise MissingFieldError(
             f"settings for method={method!r} must contain {missing}; got keys {sorted(settings)}"
         )
-    opts = {k: settings[k] for k in defining[method]}
+    opts = {k: settings[k] for k in defining}
     if "uniform_rtol" in settings:
         opts["uniform_rtol"] = settings["uniform_rtol"]
     opts = _options(method, opts)
