@@ -105,34 +105,24 @@ def model_export_urdf(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console-script entry point: run the app, mapping library errors to exit code 1."""
+    """Console-script entry point: run the app, mapping library errors to exit code 1.
+
+    Click's standalone mode handles usage errors itself (message + exit code 2) and ``--help``.
+    """
     from mocap_id.errors import MocapIdError
 
     try:
-        rc = app(args=argv, standalone_mode=False)
+        app(args=argv, standalone_mode=True, prog_name="mocap-id")
+    except SystemExit as exc:
+        code = exc.code
+        return code if isinstance(code, int) else (0 if code is None else 1)
     except MocapIdError as exc:
         typer.echo(f"mocap-id: error: {exc}", err=True)
         return 1
-    except typer.Exit as exc:
-        return exc.exit_code
-    except typer.Abort:
-        typer.echo("mocap-id: aborted", err=True)
-        return 130
     except KeyboardInterrupt:
         typer.echo("mocap-id: interrupted", err=True)
         return 130
-    except Exception as exc:  # click usage errors
-        import click
-
-        if isinstance(exc, click.exceptions.UsageError):
-            exc.show()
-            return 2
-        if isinstance(exc, click.exceptions.ClickException):
-            exc.show()
-            return 1
-        raise
-    # In non-standalone mode click returns the exit code of typer.Exit instead of raising it.
-    return rc if isinstance(rc, int) else 0
+    return 0
 
 
 if __name__ == "__main__":

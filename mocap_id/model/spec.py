@@ -34,6 +34,7 @@ from mocap_id.model.rigid import PlanarInertia
 from mocap_id.model.subject import Subject
 
 GRAVITY = 9.81  # m/s², as in Winter's tables and most gait software
+HIP_SOCKET_HAT_FRACTION = 0.01  # share of the HAT carried by a virtual socket placed at the hip
 SIDES = ("l", "r")
 _MASSLESS = PlanarInertia(0.0, (0.0, 0.0), 0.0)
 
@@ -175,7 +176,7 @@ def human_segments(subject: Subject, prosthesis: Prosthesis | None) -> HumanSegm
         "hat": measured.get("hat", seg["hat"].length_fraction * H),
         "thigh": measured.get("thigh", seg["thigh"].length_fraction * H),
         "shank": measured.get("shank", seg["shank"].length_fraction * H),
-        "foot": measured.get("foot", seg["foot"].length_fraction * H),
+        "foot": measured.get("foot", sset.foot_length * H),
         "ankle_height": measured.get("ankle_height", sset.ankle_height * H),
     }
     L["heel"] = measured.get("heel", sset.heel_fraction * L["foot"])
@@ -205,13 +206,21 @@ def human_segments(subject: Subject, prosthesis: Prosthesis | None) -> HumanSegm
     # (an assumption: the tables give the COM along the segment only).
     foot = PlanarInertia(m_foot, (-L["heel"] + s_foot.com_fraction * L["foot"], -0.5 * L["ankle_height"]),
                          m_foot * (s_foot.rg_fraction * L["foot"]) ** 2)
-    sources = {k: getattr(v, "source", "") for k, v in seg.items()} if hasattr(next(iter(seg.values())), "source") \
-        else {}
+    sources = {k: _short_source(v) for k, v in seg.items()}
     return HumanSegments(
         hat=limb("hat", L["hat"], +1.0), thigh=limb("thigh", L["thigh"], -1.0),
         shank=limb("shank", L["shank"], -1.0), foot=foot, lengths=L, mass_human_kg=m_h, mass_intact_kg=M,
         fraction_lost=f_lost, sources={**sources, **{f"length.{k}": v for k, v in length_source.items()}},
-        notes=tuple(getattr(sset, "notes", ())), table=sset.to_dict() if hasattr(sset, "to_dict") else {})
+        notes=tuple(sset.notes), table=sset.to_dict())
+
+
+def _short_source(s) -> str:
+    """"mass plagenhoef1983, COM plagenhoef1983, Rg winter2009, length winter2009" for one segment."""
+    def table(src: str) -> str:
+        return src.split(":", 1)[0].strip() if src else "?"
+
+    return (f"mass {table(s.mass_source)}, COM {table(s.com_source)}, Rg {table(s.rg_source)}, "
+            f"length {table(s.length_source)}")
 
 
 def split_segment(body: PlanarInertia, length: float, fraction: float) -> tuple[PlanarInertia, PlanarInertia]:
@@ -315,7 +324,15 @@ def full_system_spec(subject: Subject, prosthesis: Prosthesis | None = None,
     else:
         thigh, shank, foot = hs.thigh, hs.shank, hs.foot
         if sock.segment == "hip":
-            joints += _planar_base("socket", "base_rz", (0.0, 0.0), _MASSLESS, "f", "")
+            # The socket sits at the hip centre on a sliver of the HAT (HIP_SOCKET_HAT_FRACTION of its mass, same
+            # COM and radius of gyration, so the rejoined HAT and the whole system are unchanged). With nothing
+            # between them, socket_rz and hip_r would be coaxial across a massless link and the unconstrained
+            # D(θ) singular, so ĝ₃ʳ of D⁻¹B (paper Sec. III-A) would be undefined.
+            e = HIP_SOCKET_HAT_FRACTION
+            hat = joints[2].body
+            joints[2] = replace(joints[2], body=PlanarInertia((1 - e) * hat.mass, hat.com, (1 - e) * hat.izz))
+            sliver = PlanarInertia(e * hat.mass, hat.com, e * hat.izz)
+            joints += _planar_base("socket", "base_rz", (0.0, 0.0), sliver, "f", "hat_sliver_at_hip_socket")
             joints += [_rz(f"hip_{s}", "socket_rz", (0.0, 0.0), thigh, "s", True, f"thigh_{s}"),
                        _rz(f"knee_{s}", f"hip_{s}", (0.0, -L["thigh"]), shank, "s", True, f"shank_{s}", sign=-1),
                        _rz(f"ankle_{s}", f"knee_{s}", (0.0, -L["shank"]), foot, "s", True, f"foot_{s}")]

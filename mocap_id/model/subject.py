@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from mocap_id._toml import choice, number, read_toml, reject_unknown
-from mocap_id.errors import ValidationError
+from mocap_id.errors import MissingFieldError, ValidationError
 
 SEXES = ("female", "male", "average")
 SIDES = ("right", "left")
@@ -176,8 +176,11 @@ def subject_from_mapping(d: Mapping[str, Any], source: str = "mapping") -> Subje
     height = number(d, "height_m", source, positive=True)
     mass = number(d, "mass_kg", source, positive=True)
     sex = choice(d, "sex", source, SEXES)
-    side_raw = d.get("side", "right")
-    if isinstance(side_raw, str) and side_raw.lower() in ("none", "", "able-bodied", "able_bodied"):
+    if "side" not in d:
+        raise MissingFieldError(f"{source}: required field 'side' is missing (the amputated side: right or left; "
+                                "none for an able-bodied subject)")
+    side_raw = d["side"]
+    if isinstance(side_raw, str) and side_raw.lower() in ("none", "able-bodied", "able_bodied"):
         side = None
     else:
         side = choice(d, "side", source, SIDES)
