@@ -1,0 +1,1110 @@
+"""OpenSim files: TRC markers, MOT/STO coordinates and ground reactions, and writers for all three.
+
+Readers return a :class:`~mocap_id.io.trial.Trial` in SI units (m, rad, N, N·m) and the file's own lab axes
+(OpenSim: x forward, y up, z right — the project's axes too, SPEC §6). What the file said (units,
+``inDegrees``, header keys, frame numbers) is kept in ``Trial.metadata``. Writers produce files in SI units,
+written atomically (a temporary file in the same folder, then :func:`os.replace`), that
+``opensim.TimeSeriesTable`` / ``opensim.TimeSeriesTableVec3`` read back with the same values (checked in
+``tests/test_opensim_io.py``).
+
+Formats, as this module reads and writes them:
+
+TRC (marker positions, tab-separated)
+    line 1 ``PathFileType  4  (X/Y/Z)  <file name>``; line 2 header keys (``DataRate CameraRate NumFrames
+    NumMarkers Units OrigDataRate OrigDataStartFrame OrigNumFrames``); line 3 one value per key; line 4
+    ``Frame#  Time  <marker>  ""  ""  <marker> ...``; line 5 ``""  ""  X1 Y1 Z1 X2 ...``; then (after optional
+    blank lines) one row per frame: frame number, time in s, 3 coordinates per marker in ``Units``. An empty
+    cell or ``NaN`` is a missing sample. The writer writes ``NaN`` (OpenSim 4.6 refuses rows whose *trailing*
+    cells are empty).
+MOT / STO (OpenSim Storage, version 1)
+    a free first line (the table's name), ``key=value`` lines (``version``, ``nRows``, ``nColumns`` counting
+    the time column, ``inDegrees=yes|no``, anything else), a line ``endheader``, a tab-separated line of
+    column labels starting with ``time``, then one row per sample.
+
+Coordinate conventions are mapped explicitly here, at the I/O edge (SPEC §6): see :func:`read_mot` and the
+shipped maps ``specs/opensim_gait2392.toml`` and ``specs/opensim_rajagopal.toml``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+import tomllib
+import warnings
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from mocap_id.errors import InputFileError, MissingFieldError, MissingFileError, ValidationError
+from mocap_id.io.trial import ForcePlate, Trial
+
+__all__ = [
+    "DEFAULT_COORDINATE_MAP",
+    "load_coordinate_map",
+    "read_grf_mot",
+    "read_mot",
+    "read_sto",
+    "read_trc",
+    "write_mot",
+    "write_sto",
+    "write_trc",
+]
+
+#: Length units a TRC ``Units`` field may hold, and their factor to metres.
+TRC_LENGTH_UNITS: dict[str, float] = {
+    "m": 1.0,
+    "meter": 1.0,
+    "meters": 1.0,
+    "metre": 1.0,
+    "metres": 1.0,
+    "cm": 1e-2,
+    "centimeter": 1e-2,
+    "centimeters": 1e-2,
+    "mm": 1e-3,
+    "millimeter": 1e-3,
+    "millimeters": 1e-3,
+}
+
+#: Name of the shipped map used when ``read_mot(coordinate_map=None)``.
+DEFAULT_COORDINATE_MAP = "opensim_gait2392"
+
+_TRANSLATION_RE = re.compile(r"_t[xyz]$")
+_TRC_REQUIRED_KEYS = ("DataRate", "NumFrames", "NumMarkers", "Units")
+_STO_RESERVED_KEYS = {"version", "nrows", "ncolumns", "indegrees", "endheader"}
+
+
+# ------------------------------------------------------------------------------------------------------------
+# shared helpers
+# ------------------------------------------------------------------------------------------------------------
+
+
+def _read_lines(path: str | os.PathLike, what: str) -> tuple[Path, list[str]]:
+    """Read a text file as lines (line endings removed, other whitespace kept)."""
+    p = Path(path)
+    if not p.exists():
+        raise MissingFileError(f"{what} file '{p}' does not exist")
+    if not p.is_file():
+        raise InputFileError(f"{what} path '{p}' is not a file")
+    raw = p.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")  # marker labels from some capture systems; numbers are ASCII anyway
+    # splitlines() would also split on \x0b, \x0c, \x1c...; only real line ends matter here
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    if lines and lines[-1] == "":
+        lines.pop()
+    return p, lines
+
+
+def _to_float(token: str) -> float:
+    """Parse one numeric cell; an empty cell is a missing sample (NaN). Raises ValueError otherwise."""
+    token = token.strip()
+    return float(token) if token else math.nan
+
+
+def _parse_rows(
+    rows: list[list[str]], line_numbers: list[int], labels: list[str], source: Path, what: str
+) -> np.ndarray:
+    """Turn rows of string cells into a float array of shape (n_rows, n_cols), naming the first bad cell."""
+    n_cols = len(labels)
+    if not rows:
+        return np.zeros((0, n_cols))
+    try:
+        return np.array([[_to_float(c) for c in row] for row in rows], dtype=float)
+    except ValueError:
+        for row, ln in zip(rows, line_numbers):
+            for j, cell in enumerate(row):
+                try:
+                    _to_float(cell)
+                except ValueError:
+                    raise InputFileError(
+                        f"{what} '{source}' line {ln}, column {j + 1} ({labels[j]!r}): {cell.strip()!r} is "
+                        "not a number (expected a decimal number, NaN or an empty cell for a missing sample)"
+                    ) from None
+        raise  # pragma: no cover - unreachable: some cell failed above
+
+
+def _split_tabs(line: str) -> list[str]:
+    """Split a data line on tabs, or on runs of whitespace when it has no tab (hand-edited files)."""
+    return line.split("\t") if "\t" in line else line.split()
+
+
+def _atomic_write_text(path: str | os.PathLike, text: str, what: str) -> Path:
+    """Write ``text`` to ``path`` atomically: a temporary file in the same folder, then os.replace."""
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise MissingFileError(f"cannot write {what} '{p}': folder '{folder}' does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return p
+
+
+def _fmt(x: float) -> str:
+    """Shortest text that reads back to the same double (``repr``), ``NaN`` for missing values."""
+    if math.isnan(x):
+        return "NaN"
+    return repr(float(x))
+
+
+def _is_translation(column: str) -> bool:
+    return bool(_TRANSLATION_RE.search(column))
+
+
+# ------------------------------------------------------------------------------------------------------------
+# TRC
+# ------------------------------------------------------------------------------------------------------------
+
+
+def read_trc(path: str | os.PathLike) -> Trial:
+    """Read an OpenSim / Motion Analysis TRC marker file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.trc`` file.
+
+    Returns
+    -------
+    Trial
+        ``time`` (n,) s from the ``Time`` column; ``markers`` name -> (n, 3) array in m (converted from the
+        header's ``Units``: mm, cm or m), NaN where a sample is missing (an empty or ``NaN`` cell; if any of a
+        marker's three cells is missing the whole sample is NaN). ``metadata`` holds ``format="TRC"``,
+        ``units`` (as written), ``length_scale_to_m``, ``data_rate_hz``, ``camera_rate_hz``, ``frames`` (int
+        array (n,), the ``Frame#`` column), ``first_frame``, ``last_frame``, ``header`` (every key/value of
+        lines 2-3 as text) and ``file_name`` (field 4 of line 1).
+
+    Raises
+    ------
+    MissingFileError
+        The file does not exist.
+    InputFileError
+        A malformed header (line 1 not ``PathFileType``; line 3 with a different number of fields than the
+        keys on line 2; a non-numeric ``DataRate``/``NumFrames``/``NumMarkers``; unknown ``Units``; marker
+        labels on line 4 that do not match ``NumMarkers``), a data row of the wrong width, a non-numeric cell,
+        a missing or decreasing time stamp, or a ``NumFrames`` that does not match the rows present. Each
+        message names the file and line.
+
+    Notes
+    -----
+    A warning is issued (not an error) when ``DataRate`` and the rate of the time stamps differ by more than
+    1 %: the time stamps are what the trial uses.
+    """
+    p, lines = _read_lines(path, "TRC")
+    if len(lines) < 5:
+        raise InputFileError(
+            f"TRC '{p}' has {len(lines)} lines; a TRC file needs at least 5 header lines "
+            "(PathFileType, header keys, header values, marker labels, axis labels)"
+        )
+    first = lines[0].split("\t")
+    if first[0].strip() != "PathFileType":
+        raise InputFileError(f"TRC '{p}' line 1 starts with {first[0].strip()!r}, expected 'PathFileType'")
+    keys = [k.strip() for k in lines[1].split("\t")]
+    while keys and not keys[-1]:
+        keys.pop()
+    values = [v.strip() for v in lines[2].split("\t")]
+    while values and not values[-1]:
+        values.pop()
+    if len(values) != len(keys):
+        raise InputFileError(
+            f"TRC header line 3 has {len(values)} fields, expected {len(keys)} (one per key on line 2: "
+            f"{' '.join(keys)}) in '{p}'"
+        )
+    header = dict(zip(keys, values))
+    for k in _TRC_REQUIRED_KEYS:
+        if k not in header:
+            raise InputFileError(
+                f"TRC header line 2 of '{p}' has no {k!r} key; expected the keys "
+                "DataRate CameraRate NumFrames NumMarkers Units OrigDataRate OrigDataStartFrame "
+                f"OrigNumFrames, found {' '.join(keys)}"
+            )
+
+    def _num(key: str, kind: type) -> Any:
+        text = header[key]
+        try:
+            return int(text) if kind is int else float(text)
+        except ValueError:
+            raise InputFileError(
+                f"TRC header line 3 of '{p}': {key}={text!r} is not "
+                f"{'an integer' if kind is int else 'a number'}"
+            ) from None
+
+    data_rate = _num("DataRate", float)
+    if not (math.isfinite(data_rate) and data_rate > 0):
+        raise InputFileError(
+            f"TRC header line 3 of '{p}': DataRate={header['DataRate']!r}, expected a rate > 0 Hz"
+        )
+    camera_rate = _num("CameraRate", float) if "CameraRate" in header else math.nan
+    n_frames = _num("NumFrames", int)
+    n_markers = _num("NumMarkers", int)
+    if n_frames < 0 or n_markers < 0:
+        raise InputFileError(
+            f"TRC header line 3 of '{p}': NumFrames={n_frames}, NumMarkers={n_markers}; expected counts >= 0"
+        )
+    units = header["Units"]
+    if units.lower() not in TRC_LENGTH_UNITS:
+        raise InputFileError(f"TRC header line 3 of '{p}': Units={units!r}, expected one of mm, cm, m")
+    scale = TRC_LENGTH_UNITS[units.lower()]
+
+    label_cells = lines[3].split("\t")
+    if len(label_cells) < 2 or label_cells[0].strip() != "Frame#" or label_cells[1].strip() != "Time":
+        raise InputFileError(
+            f"TRC '{p}' line 4 starts with {' '.join(c.strip() for c in label_cells[:2])!r}, "
+            "expected 'Frame#' and 'Time' followed by the marker labels"
+        )
+    names = [c.strip() for c in label_cells[2:] if c.strip()]
+    if len(names) != n_markers:
+        raise InputFileError(
+            f"TRC '{p}' line 4 has {len(names)} marker labels, expected NumMarkers={n_markers} (line 3)"
+        )
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise InputFileError(f"TRC '{p}' line 4: marker labels {dup} appear more than once")
+    axis_cells = [c.strip() for c in lines[4].split("\t") if c.strip()]
+    if len(axis_cells) != 3 * n_markers:
+        raise InputFileError(
+            f"TRC '{p}' line 5 has {len(axis_cells)} coordinate labels (X1 Y1 Z1 ...), expected "
+            f"3 x NumMarkers = {3 * n_markers}"
+        )
+
+    width = 2 + 3 * n_markers
+    col_labels = ["Frame#", "Time"] + [f"{n}.{a}" for n in names for a in "XYZ"]
+    rows: list[list[str]] = []
+    line_numbers: list[int] = []
+    for i in range(5, len(lines)):
+        line = lines[i]
+        if not line.strip():
+            continue
+        cells = _split_tabs(line)
+        while len(cells) > width and not cells[-1].strip():
+            cells.pop()  # a trailing tab some writers add
+        if len(cells) != width:
+            raise InputFileError(
+                f"TRC '{p}' line {i + 1} has {len(cells)} fields, expected {width} (Frame#, Time and 3 "
+                f"coordinates for each of the {n_markers} markers on line 4)"
+            )
+        rows.append(cells)
+        line_numbers.append(i + 1)
+    if len(rows) != n_frames:
+        raise InputFileError(
+            f"TRC '{p}': header line 3 says NumFrames={n_frames} but {len(rows)} data rows follow; "
+            "truncated or edited file?"
+        )
+    data = _parse_rows(rows, line_numbers, col_labels, p, "TRC")
+    frames_f, time = data[:, 0], data[:, 1]
+    if rows:
+        bad = np.flatnonzero(~np.isfinite(time))
+        if bad.size:
+            raise InputFileError(
+                f"TRC '{p}' line {line_numbers[bad[0]]}: the Time cell is empty or not finite"
+            )
+        back = np.flatnonzero(np.diff(time) <= 0)
+        if back.size:
+            raise InputFileError(
+                f"TRC '{p}' line {line_numbers[back[0] + 1]}: time {float(time[back[0] + 1])!r} s does not "
+                f"increase (previous row: {float(time[back[0]])!r} s)"
+            )
+        badf = np.flatnonzero(~np.isfinite(frames_f) | (frames_f != np.round(frames_f)))
+        if badf.size:
+            raise InputFileError(
+                f"TRC '{p}' line {line_numbers[badf[0]]}: Frame# {rows[badf[0]][0].strip()!r} is "
+                "not an integer"
+            )
+    frames = frames_f.astype(int)
+    markers: dict[str, np.ndarray] = {}
+    for k, name in enumerate(names):
+        xyz = data[:, 2 + 3 * k : 5 + 3 * k] * scale
+        xyz[np.isnan(xyz).any(axis=1)] = np.nan
+        markers[name] = xyz
+    if time.size > 1:
+        rate_from_time = 1.0 / float(np.median(np.diff(time)))
+        if abs(rate_from_time - data_rate) > 0.01 * data_rate:
+            warnings.warn(
+                f"TRC '{p}': DataRate={data_rate:g} Hz but the time stamps give {rate_from_time:.6g} Hz; "
+                "the time stamps are used",
+                stacklevel=2,
+            )
+    metadata = {
+        "format": "TRC",
+        "file_name": first[3].strip() if len(first) > 3 else "",
+        "units": units,
+        "length_scale_to_m": scale,
+        "data_rate_hz": data_rate,
+        "camera_rate_hz": camera_rate,
+        "frames": frames,
+        "first_frame": int(frames[0]) if frames.size else None,
+        "last_frame": int(frames[-1]) if frames.size else None,
+        "header": header,
+    }
+    return Trial(source=str(p), time=time, markers=markers, metadata=metadata)
+
+
+def write_trc(path: str | os.PathLike, trial: Trial) -> Path:
+    """Write a trial's markers as a TRC file in metres, readable by OpenSim.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination ``.trc`` file (replaced atomically if it exists).
+    trial : Trial
+        ``trial.time`` (n,) s and ``trial.markers`` name -> (n, 3) m. Frame numbers come from
+        ``trial.metadata["frames"]`` when it has n entries, else 1..n. NaN samples are written as ``NaN``.
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    ValidationError
+        No markers, a marker array that is not (n, 3), a marker name with a tab or line break, fewer than two
+        time stamps (no rate), or time stamps that do not increase.
+    MissingFileError
+        The destination folder does not exist.
+    """
+    time = np.asarray(trial.time, dtype=float)
+    n = time.shape[0] if time.ndim == 1 else -1
+    if n < 2:
+        raise ValidationError(
+            f"write_trc('{path}'): trial '{trial.source}' needs a 1-D time axis with at least 2 "
+            f"samples to state DataRate, got shape {time.shape}"
+        )
+    if not np.all(np.isfinite(time)) or np.any(np.diff(time) <= 0):
+        raise ValidationError(
+            f"write_trc('{path}'): trial '{trial.source}' time stamps must be finite and increase"
+        )
+    if not trial.markers:
+        raise ValidationError(f"write_trc('{path}'): trial '{trial.source}' has no markers to write")
+    names = list(trial.markers)
+    arrays = []
+    for name in names:
+        if not name or any(ch in name for ch in "\t\r\n"):
+            raise ValidationError(
+                f"write_trc('{path}'): marker name {name!r} is empty or has a tab or line break"
+            )
+        xyz = np.asarray(trial.markers[name], dtype=float)
+        if xyz.shape != (n, 3):
+            raise ValidationError(
+                f"write_trc('{path}'): marker {name!r} has shape {xyz.shape}, expected ({n}, 3)"
+            )
+        arrays.append(xyz)
+    frames = trial.metadata.get("frames") if trial.metadata else None
+    frames = np.asarray(frames, dtype=int) if frames is not None and len(frames) == n else np.arange(1, n + 1)
+    rate = 1.0 / float(np.median(np.diff(time)))
+    data = np.hstack(arrays)
+    out = [
+        f"PathFileType\t4\t(X/Y/Z)\t{Path(path).name}",
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+        f"{rate:.10g}\t{rate:.10g}\t{n}\t{len(names)}\tm\t{rate:.10g}\t{int(frames[0])}\t{n}",
+        "Frame#\tTime\t" + "\t".join(f"{name}\t\t" for name in names),
+        "\t\t" + "\t".join(f"X{k}\tY{k}\tZ{k}" for k in range(1, len(names) + 1)),
+        "",
+    ]
+    for i in range(n):
+        out.append(f"{int(frames[i])}\t{_fmt(time[i])}\t" + "\t".join(_fmt(v) for v in data[i].tolist()))
+    return _atomic_write_text(path, "\n".join(out) + "\n", "TRC")
+
+
+# ------------------------------------------------------------------------------------------------------------
+# STO / MOT
+# ------------------------------------------------------------------------------------------------------------
+
+
+def read_sto(path: str | os.PathLike) -> tuple[dict[str, Any], np.ndarray, dict[str, np.ndarray]]:
+    """Read an OpenSim Storage (``.sto``/``.mot``, version 1 header) as raw columns, no unit conversion.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    header : dict
+        ``name`` (the first line when it is not ``key=value``), every ``key=value`` of the header (values as
+        text, keys as written), ``text`` (other header lines) and ``endheader_line`` (1-based).
+    time : ndarray, shape (n,)
+        The ``time`` column, s.
+    columns : dict of str -> ndarray, shape (n,)
+        The other columns in file order, exactly as written (degrees stay degrees).
+
+    Raises
+    ------
+    MissingFileError
+        The file does not exist.
+    InputFileError
+        No ``endheader`` line; no label line; a first column that is not ``time``; duplicate labels;
+        ``nColumns`` or ``nRows`` that do not match the labels or rows present; a row of the wrong width; a
+        non-numeric cell; a ``DataType`` other than double; time stamps that are not finite or do not
+        increase.
+    """
+    p, lines = _read_lines(path, "STO/MOT")
+    end = next((i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"), None)
+    if end is None:
+        raise InputFileError(
+            f"STO/MOT '{p}' has no 'endheader' line in its {len(lines)} lines; expected an OpenSim Storage "
+            "header (name, version=1, nRows=..., nColumns=..., inDegrees=yes|no, endheader) before the "
+            "column labels"
+        )
+    header: dict[str, Any] = {"name": "", "text": [], "endheader_line": end + 1}
+    keys_lower: dict[str, str] = {}
+    for i in range(end):
+        ln = lines[i].strip()
+        if not ln:
+            continue
+        if "=" in ln:
+            k, v = ln.split("=", 1)
+            header[k.strip()] = v.strip()
+            keys_lower[k.strip().lower()] = v.strip()
+        elif i == 0:
+            header["name"] = ln
+        else:
+            header["text"].append(ln)
+    dtype = keys_lower.get("datatype", "double")
+    if dtype.lower() != "double":
+        raise InputFileError(f"STO/MOT '{p}' header says DataType={dtype}; only tables of doubles are read")
+    i = end + 1
+    while i < len(lines) and not lines[i].strip():
+        i += 1
+    if i >= len(lines):
+        raise InputFileError(
+            f"STO/MOT '{p}' has nothing after 'endheader' (line {end + 1}); expected a line of "
+            "column labels starting with 'time'"
+        )
+    label_line = i + 1
+    labels = [c.strip() for c in _split_tabs(lines[i])]
+    while labels and not labels[-1]:
+        labels.pop()
+    if not labels or labels[0].lower() != "time":
+        raise InputFileError(
+            f"STO/MOT '{p}' line {label_line}: first column label is "
+            f"{labels[0] if labels else ''!r}, expected 'time'"
+        )
+    if any(not lab for lab in labels):
+        raise InputFileError(
+            f"STO/MOT '{p}' line {label_line}: empty column label at column {labels.index('') + 1}"
+        )
+    dup = sorted({lab for lab in labels if labels.count(lab) > 1})
+    if dup:
+        raise InputFileError(f"STO/MOT '{p}' line {label_line}: column labels {dup} appear more than once")
+    if "ncolumns" in keys_lower:
+        try:
+            n_columns = int(keys_lower["ncolumns"])
+        except ValueError:
+            raise InputFileError(
+                f"STO/MOT '{p}' header: nColumns={keys_lower['ncolumns']!r} is not an integer"
+            ) from None
+        if n_columns != len(labels):
+            raise InputFileError(
+                f"STO/MOT '{p}': header says nColumns={n_columns} but line {label_line} has "
+                f"{len(labels)} column labels (time included)"
+            )
+    width = len(labels)
+    rows: list[list[str]] = []
+    line_numbers: list[int] = []
+    for j in range(i + 1, len(lines)):
+        ln = lines[j]
+        if not ln.strip():
+            continue
+        cells = _split_tabs(ln)
+        while len(cells) > width and not cells[-1].strip():
+            cells.pop()
+        if len(cells) != width:
+            raise InputFileError(
+                f"STO/MOT '{p}' line {j + 1} has {len(cells)} fields, expected {width} (one per "
+                f"column label on line {label_line})"
+            )
+        rows.append(cells)
+        line_numbers.append(j + 1)
+    if "nrows" in keys_lower:
+        try:
+            n_rows = int(keys_lower["nrows"])
+        except ValueError:
+            raise InputFileError(
+                f"STO/MOT '{p}' header: nRows={keys_lower['nrows']!r} is not an integer"
+            ) from None
+        if n_rows != len(rows):
+            raise InputFileError(
+                f"STO/MOT '{p}': header says nRows={n_rows} but {len(rows)} data rows follow "
+                f"line {label_line}; truncated or edited file?"
+            )
+    data = _parse_rows(rows, line_numbers, labels, p, "STO/MOT")
+    time = data[:, 0].copy()
+    if time.size:
+        bad = np.flatnonzero(~np.isfinite(time))
+        if bad.size:
+            raise InputFileError(
+                f"STO/MOT '{p}' line {line_numbers[bad[0]]}: time cell is empty or not finite"
+            )
+        back = np.flatnonzero(np.diff(time) <= 0)
+        if back.size:
+            raise InputFileError(
+                f"STO/MOT '{p}' line {line_numbers[back[0] + 1]}: time {float(time[back[0] + 1])!r} s "
+                f"does not increase (previous row: {float(time[back[0]])!r} s)"
+            )
+    columns = {lab: data[:, k].copy() for k, lab in enumerate(labels) if k > 0}
+    return header, time, columns
+
+
+def _header_in_degrees(header: Mapping[str, Any]) -> bool | None:
+    for k, v in header.items():
+        if k.lower() == "indegrees" and isinstance(v, str):
+            if v.lower() in ("yes", "true", "1"):
+                return True
+            if v.lower() in ("no", "false", "0"):
+                return False
+            return None
+    return None
+
+
+def _shipped_map_path(name: str):
+    return resources.files("mocap_id.io") / "specs" / f"{name}.toml"
+
+
+def load_coordinate_map(
+    coordinate_map: Mapping[str, Any] | str | os.PathLike | None = None,
+) -> tuple[dict[str, dict[str, Any]], str]:
+    """Load and check a coordinate map: project coordinate name -> file column, sign and kind.
+
+    Parameters
+    ----------
+    coordinate_map : mapping, str, path-like or None
+        ``None``: the shipped default (:data:`DEFAULT_COORDINATE_MAP`, OpenSim gait2392 names). A mapping or a
+        TOML file ``{ knee_r = { column = "knee_angle_r", sign = -1 }, hip_r = "hip_flexion_r", ... }``: each
+        entry is a column name (sign +1) or a table with ``column`` (required), ``sign`` (+1 or -1, default
+        +1) and ``kind`` (``"rotation"`` or ``"translation"``; default from the column name: ``*_tx|_ty|_tz``
+        are translations). A str without a path separator or ``.toml`` suffix names a shipped map
+        (``"opensim_gait2392"``, ``"opensim_rajagopal"``).
+
+    Returns
+    -------
+    entries : dict
+        name -> ``{"column": str, "sign": int, "kind": "rotation" | "translation"}``.
+    source : str
+        Where the map came from (for the metadata).
+
+    Raises
+    ------
+    MissingFileError
+        A named TOML file or shipped map does not exist.
+    InputFileError
+        A TOML file that does not parse.
+    ValidationError
+        An entry without ``column``, a sign other than +1/-1, an unknown key or kind, two names mapped from
+        the same column.
+    """
+    if coordinate_map is None:
+        coordinate_map = DEFAULT_COORDINATE_MAP
+    if isinstance(coordinate_map, Mapping):
+        raw, source = dict(coordinate_map), "dict"
+    else:
+        text = str(coordinate_map)
+        is_file = (
+            isinstance(coordinate_map, os.PathLike) or text.endswith(".toml") or os.sep in text or "/" in text
+        )
+        if is_file:
+            fp = Path(coordinate_map)
+            if not fp.is_file():
+                raise MissingFileError(f"coordinate map file '{fp}' does not exist")
+            source = str(fp)
+            data = fp.read_bytes()
+        else:
+            res = _shipped_map_path(text)
+            if not res.is_file():
+                raise MissingFileError(
+                    f"no shipped coordinate map named {text!r} (expected "
+                    "'opensim_gait2392' or 'opensim_rajagopal', or a path to a .toml file)"
+                )
+            source = f"mocap_id.io/specs/{text}.toml"
+            data = res.read_bytes()
+        try:
+            raw = tomllib.loads(data.decode("utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise InputFileError(f"coordinate map '{source}' is not valid TOML: {exc}") from None
+    entries: dict[str, dict[str, Any]] = {}
+    used: dict[str, str] = {}
+    for name, entry in raw.items():
+        if isinstance(entry, str):
+            entry = {"column": entry}
+        if not isinstance(entry, Mapping):
+            raise ValidationError(
+                f"coordinate map{_where(source)}: entry {name!r} must be a column name or a table "
+                f"{{ column = ..., sign = ±1 }}, got {entry!r}"
+            )
+        unknown = set(entry) - {"column", "sign", "kind"}
+        if unknown:
+            raise ValidationError(
+                f"coordinate map{_where(source)}: entry {name!r} has unknown keys "
+                f"{sorted(unknown)}; expected column, sign, kind"
+            )
+        column = entry.get("column")
+        if not isinstance(column, str) or not column:
+            raise ValidationError(
+                f'coordinate map{_where(source)}: entry {name!r} needs column = "<file column>"'
+            )
+        sign = entry.get("sign", 1)
+        if isinstance(sign, bool) or sign not in (1, -1):
+            raise ValidationError(
+                f"coordinate map{_where(source)}: entry {name!r} has sign = {sign!r}, expected 1 or -1"
+            )
+        kind = entry.get("kind", "translation" if _is_translation(column) else "rotation")
+        if kind not in ("rotation", "translation"):
+            raise ValidationError(
+                f"coordinate map{_where(source)}: entry {name!r} has kind = {kind!r}, expected "
+                "'rotation' or 'translation'"
+            )
+        if column in used:
+            raise ValidationError(
+                f"coordinate map{_where(source)}: column {column!r} is mapped twice "
+                f"({used[column]!r} and {name!r})"
+            )
+        used[column] = name
+        entries[str(name)] = {"column": column, "sign": int(sign), "kind": kind}
+    return entries, source
+
+
+def _where(source: str) -> str:
+    return f" '{source}'" if source and source != "dict" else ""
+
+
+def read_mot(
+    path: str | os.PathLike,
+    *,
+    coordinate_map: Mapping[str, Any] | str | os.PathLike | None = None,
+    in_degrees: bool | None = None,
+) -> Trial:
+    """Read an OpenSim coordinates file (IK output ``.mot`` or a ``.sto``) into SI joint coordinates.
+
+    Parameters
+    ----------
+    path : str or path-like
+    coordinate_map : mapping, str, path-like or None
+        How file columns become project coordinates (SPEC §6 names; see :func:`load_coordinate_map`). ``None``
+        (default): the shipped ``opensim_gait2392`` map — ``hip_flexion_* -> hip_*`` (+1), ``knee_angle_* ->
+        knee_*`` (**-1**: gait2392's knee angle is + in extension, the project's knee is + in flexion),
+        ``ankle_angle_* -> ankle_*`` (+1, both dorsiflexion +). For Rajagopal-family models (same column
+        names, but knee_angle + in flexion) pass ``"opensim_rajagopal"``. Entries of a shipped map whose
+        column is absent are skipped and listed in ``metadata["coordinate_map_absent"]``; a user's map (dict
+        or TOML file) is strict: a mapped column that is absent raises :class:`MissingFieldError`. ``{}`` maps
+        nothing (every column under its file name).
+    in_degrees : bool or None
+        Only for files whose header has no ``inDegrees`` line: say how their angles are written. Must agree
+        with the header when both are given.
+
+    Returns
+    -------
+    Trial
+        ``time`` (n,) s; ``coordinates``: every mapped coordinate under its project name (column × sign, in
+        rad or m) and every unmapped column under its file name (rad or m). Rotational columns are converted
+        to rad when the file is in degrees; translations (kind ``translation``, or names ending ``_tx``,
+        ``_ty``, ``_tz``) stay in m. ``metadata``: ``format`` (``"MOT"``/``"STO"``), ``header``,
+        ``in_degrees`` (as the file said), ``translation_columns``, ``coordinate_map`` (the entries applied),
+        ``coordinate_map_source``, ``coordinate_map_absent``, ``unmapped_columns``.
+
+    Raises
+    ------
+    MissingFileError, InputFileError
+        See :func:`read_sto`; also a header without ``inDegrees`` when ``in_degrees`` is not given.
+    MissingFieldError
+        A column named by an explicit ``coordinate_map`` is absent.
+    ValidationError
+        A bad map, or ``in_degrees`` contradicting the header.
+
+    Warns
+    -----
+    UserWarning
+        With the default (gait2392) map, when the mapped knee angle is mostly < -5° (hyperextended): the file
+        probably comes from a Rajagopal-family model whose knee_angle is already + in flexion.
+    """
+    header, time, columns = read_sto(path)
+    p = Path(path)
+    file_deg = _header_in_degrees(header)
+    if file_deg is None:
+        if in_degrees is None:
+            raise InputFileError(
+                f"MOT/STO '{p}' header (lines 1-{header['endheader_line']}) has no "
+                "'inDegrees=yes|no' line; pass in_degrees=True or False to say how its angles are "
+                "written"
+            )
+        file_deg = bool(in_degrees)
+    elif in_degrees is not None and bool(in_degrees) != file_deg:
+        raise ValidationError(
+            f"read_mot('{p}'): in_degrees={in_degrees} contradicts the header "
+            f"inDegrees={'yes' if file_deg else 'no'}"
+        )
+    entries, source = load_coordinate_map(coordinate_map)
+    is_default = coordinate_map is None
+    shipped = source.startswith("mocap_id.io/specs/")  # generic maps: entries without a column are skipped
+    absent = [name for name, e in entries.items() if e["column"] not in columns]
+    if absent and not shipped:
+        missing = ", ".join(f"{name} <- {entries[name]['column']!r}" for name in absent)
+        raise MissingFieldError(
+            f"MOT/STO '{p}': coordinate map{_where(source) or ' (dict)'} names columns that "
+            f"are absent: {missing}; the file has {', '.join(columns) or 'no data columns'}"
+        )
+    applied = {name: e for name, e in entries.items() if name not in absent}
+    kind_of = {e["column"]: e["kind"] for e in applied.values()}
+    translations = [
+        c
+        for c in columns
+        if kind_of.get(c, "translation" if _is_translation(c) else "rotation") == "translation"
+    ]
+    factor = math.pi / 180.0 if file_deg else 1.0
+    si = {c: (v if c in translations else v * factor) for c, v in columns.items()}
+    coords: dict[str, np.ndarray] = {}
+    for name, e in applied.items():
+        coords[name] = e["sign"] * si[e["column"]]
+    mapped_cols = {e["column"] for e in applied.values()}
+    unmapped = [c for c in columns if c not in mapped_cols]
+    for c in unmapped:
+        if c in coords:
+            raise ValidationError(
+                f"read_mot('{p}'): unmapped column {c!r} has the same name as a mapped "
+                "coordinate; rename one in the coordinate map"
+            )
+        coords[c] = si[c]
+    if is_default:
+        for name in ("knee_r", "knee_l"):
+            if name in coords and coords[name].size:
+                q = coords[name][np.isfinite(coords[name])]
+                if q.size and np.mean(q < math.radians(-5.0)) > 0.5:
+                    warnings.warn(
+                        f"MOT '{p}': with the default gait2392 map {name} is below -5 deg (hyperextended) in "
+                        f"{100 * np.mean(q < math.radians(-5.0)):.0f} % of frames; if the file comes from a "
+                        "Rajagopal-family model (knee_angle + in flexion) pass "
+                        "coordinate_map='opensim_rajagopal'",
+                        stacklevel=2,
+                    )
+    metadata = {
+        "format": p.suffix.lstrip(".").upper() or "STO",
+        "header": header,
+        "in_degrees": file_deg,
+        "angle_unit_in_file": "deg" if file_deg else "rad",
+        "translation_columns": translations,
+        "coordinate_map": applied,
+        "coordinate_map_source": source,
+        "coordinate_map_absent": absent,
+        "unmapped_columns": unmapped,
+    }
+    return Trial(source=str(p), time=time, coordinates=coords, metadata=metadata)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# GRF MOT
+# ------------------------------------------------------------------------------------------------------------
+
+# <prefix>ground_force_<infix>v|p<axis>, <prefix>ground_torque_<infix><axis> (also ground_moment_)
+_GRF_RE = re.compile(
+    r"^(?P<pre>(?:[A-Za-z0-9]+_)*?)ground_(?P<kind>force|torque|moment)_(?P<mid>(?:[A-Za-z0-9]+_)?)"
+    r"(?P<q>[vp]?)(?P<ax>[xyz])$"
+)
+_FEET = {"r": "right", "right": "right", "l": "left", "left": "left"}
+
+
+def _grf_sets(labels: Iterable[str]) -> dict[str, dict[str, dict[str, str]]]:
+    """Group GRF column labels into sets: set name -> {"v"|"p"|"t": {axis: column}}."""
+    sets: dict[str, dict[str, dict[str, str]]] = {}
+    for lab in labels:
+        m = _GRF_RE.match(lab)
+        if not m:
+            continue
+        kind, q = m["kind"], m["q"]
+        if kind == "force" and not q:
+            continue
+        if kind != "force" and q:  # e.g. "ground_torque_vx": not a torque component
+            continue
+        slot = q if kind == "force" else "t"
+        name = (
+            m["pre"].strip("_") + ("_" if m["pre"] and m["mid"] else "") + m["mid"].strip("_")
+        ) or "ground"
+        sets.setdefault(name, {}).setdefault(slot, {})[m["ax"]] = lab
+    return sets
+
+
+def read_grf_mot(
+    path: str | os.PathLike,
+    *,
+    feet: Mapping[str, str] | None = None,
+    threshold_N: float = 20.0,
+    vertical_axis: str = "y",
+) -> Trial:
+    """Read an OpenSim ground-reaction file (``*_grf.mot``): one :class:`ForcePlate` per column set.
+
+    A column set is ``<prefix>ground_force_v{x,y,z}`` (force on the body, N),
+    ``<prefix>ground_force_p{x,y,z}`` (point of application = COP, m) and optionally
+    ``<prefix>ground_torque_{x,y,z}`` (free moment about that point, N·m; ``ground_moment_`` accepted).
+    Prefixes such as ``1_``, ``r_``, ``l_`` (or an infix, ``ground_force_r_vx``) distinguish the sets.
+
+    Parameters
+    ----------
+    path : str or path-like
+    feet : mapping of str -> str, optional
+        Set name -> foot (``"right"``/``"left"``, or ``"r"``/``"l"``), stored in ``metadata["plate_feet"]``.
+        Default: sets named ``r``/``l``/``right``/``left`` are assigned to that foot, others are unassigned.
+    threshold_N : float
+        COP is NaN where the vertical force magnitude is below this (N).
+    vertical_axis : {"x", "y", "z"}
+        Lab axis that is vertical (OpenSim: y).
+
+    Returns
+    -------
+    Trial
+        ``time`` (n,) s, ``force_plates`` in file order of their first column, named by the set (the prefix
+        without its underscore; ``"ground"`` for the unprefixed set): ``force`` (n, 3) N (ground on body, as
+        OpenSim's external loads are), ``cop`` (n, 3) m (NaN below threshold), ``free_moment`` (n, 3) N·m
+        (zeros when the set has no torque columns, listed in ``metadata["sets_without_torque"]``).
+        Columns that belong to no set are kept in ``analogs`` (``analog_units`` ``""``: unknown).
+        ``metadata``: ``format="GRF MOT"``, ``header``, ``plate_columns``, ``plate_feet``, ``vertical_axis``.
+
+    Raises
+    ------
+    MissingFileError, InputFileError
+        See :func:`read_sto`; also a file without any ``ground_force_v*`` set.
+    MissingFieldError
+        A set with some but not all of its v/p (or torque) columns, or a ``feet`` key naming no set.
+    ValidationError
+        A ``feet`` value that is not a foot, a bad ``vertical_axis`` or a negative ``threshold_N``.
+    """
+    if vertical_axis not in ("x", "y", "z"):
+        raise ValidationError(f"read_grf_mot: vertical_axis={vertical_axis!r}, expected 'x', 'y' or 'z'")
+    if not (threshold_N >= 0):
+        raise ValidationError(f"read_grf_mot: threshold_N={threshold_N!r}, expected a force >= 0 N")
+    header, time, columns = read_sto(path)
+    p = Path(path)
+    sets = _grf_sets(columns)
+    sets = {k: v for k, v in sets.items() if "v" in v or "p" in v}
+    if not sets:
+        raise InputFileError(
+            f"GRF MOT '{p}' has no ground_force_vx/vy/vz columns (with an optional prefix such "
+            f"as '1_', 'r_', 'l_'); columns: {', '.join(columns)}"
+        )
+    order = {c: i for i, c in enumerate(columns)}
+    names = sorted(sets, key=lambda s: min(order[c] for slot in sets[s].values() for c in slot.values()))
+    n = time.shape[0]
+    v_idx = "xyz".index(vertical_axis)
+    plates = []
+    used: set[str] = set()
+    plate_columns: dict[str, dict[str, list[str]]] = {}
+    no_torque = []
+    for name in names:
+        s = sets[name]
+        cols: dict[str, list[str]] = {}
+        for slot, what in (("v", "ground_force_v"), ("p", "ground_force_p"), ("t", "ground_torque_")):
+            if slot == "t" and slot not in s:
+                no_torque.append(name)
+                continue
+            got = s.get(slot, {})
+            missing = [a for a in "xyz" if a not in got]
+            if missing:
+                raise MissingFieldError(
+                    f"GRF MOT '{p}': force set {name!r} lacks {what}{{{','.join(missing)}}} "
+                    f"columns (has {', '.join(c for sl in s.values() for c in sl.values())})"
+                )
+            cols[slot] = [got[a] for a in "xyz"]
+            used.update(cols[slot])
+        force = np.column_stack([columns[c] for c in cols["v"]])
+        cop = np.column_stack([columns[c] for c in cols["p"]])
+        free = np.column_stack([columns[c] for c in cols["t"]]) if "t" in cols else np.zeros((n, 3))
+        unloaded = ~(np.abs(force[:, v_idx]) >= threshold_N)
+        cop = cop.copy()
+        cop[unloaded] = np.nan
+        plates.append(
+            ForcePlate(
+                name=name,
+                time=time.copy(),
+                force=force,
+                cop=cop,
+                free_moment=free,
+                plate_type=None,
+                corners=None,
+                threshold_N=float(threshold_N),
+            )
+        )
+        plate_columns[name] = cols
+    plate_feet: dict[str, str] = {}
+    if feet is None:
+        for name in names:
+            if name.lower() in _FEET:
+                plate_feet[name] = _FEET[name.lower()]
+    else:
+        for key, foot in feet.items():
+            if key not in sets:
+                raise MissingFieldError(
+                    f"GRF MOT '{p}': feet names force set {key!r}, which the file does not have "
+                    f"(sets: {', '.join(repr(s) for s in names)})"
+                )
+            if not isinstance(foot, str) or foot.lower() not in _FEET:
+                raise ValidationError(
+                    f"read_grf_mot('{p}'): feet[{key!r}]={foot!r}, expected 'right' or 'left'"
+                )
+            plate_feet[key] = _FEET[foot.lower()]
+    others = {c: v for c, v in columns.items() if c not in used}
+    metadata = {
+        "format": "GRF MOT",
+        "header": header,
+        "plate_columns": plate_columns,
+        "plate_feet": plate_feet,
+        "sets_without_torque": no_torque,
+        "vertical_axis": vertical_axis,
+        "units": {"force": "N", "point": "m", "torque": "N·m"},
+    }
+    return Trial(
+        source=str(p),
+        time=time,
+        force_plates=tuple(plates),
+        analog_time=time.copy() if others else np.zeros(0),
+        analogs=others,
+        analog_units={c: "" for c in others},
+        metadata=metadata,
+    )
+
+
+# ------------------------------------------------------------------------------------------------------------
+# writers
+# ------------------------------------------------------------------------------------------------------------
+
+
+def write_sto(
+    path: str | os.PathLike,
+    time: np.ndarray,
+    columns: Mapping[str, np.ndarray],
+    *,
+    in_degrees: bool = False,
+    name: str | None = None,
+    metadata: Mapping[str, Any] | None = None,
+    translations: Iterable[str] = (),
+) -> Path:
+    """Write an OpenSim Storage file (version 1 header, tab-separated) that OpenSim reads back.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination (``.sto``; :func:`write_mot` for ``.mot``), replaced atomically if it exists.
+    time : array_like, shape (n,)
+        Seconds, finite and increasing.
+    columns : mapping of str -> array_like of shape (n,)
+        Column label -> values **in SI units** (rad, m, N, N·m), written in the mapping's order after
+        ``time``.
+    in_degrees : bool
+        ``False`` (default): values are written as given and the header says ``inDegrees=no``. ``True``:
+        rotational columns are converted rad -> deg and the header says ``inDegrees=yes`` (what OpenSim's IK
+        writes); translations (labels ending ``_tx``, ``_ty``, ``_tz`` or listed in ``translations``) stay in
+        m.
+    name : str, optional
+        First header line (the table's name); default: the file's stem.
+    metadata : mapping of str -> str-able, optional
+        Extra ``key=value`` header lines (e.g. ``{"source": "walk01.c3d"}``).
+    translations : iterable of str
+        Extra column labels to treat as translations when ``in_degrees`` is True.
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    ValidationError
+        Time not 1-D finite increasing; a column of another length; a label that is empty, ``time``,
+        duplicated or has a tab/line break; a metadata key that is reserved (version, nRows, nColumns,
+        inDegrees, endheader) or has ``=``/line breaks, or a value with a line break.
+    MissingFileError
+        The destination folder does not exist.
+    """
+    t = np.asarray(time, dtype=float)
+    if t.ndim != 1 or not np.all(np.isfinite(t)) or (t.size > 1 and np.any(np.diff(t) <= 0)):
+        raise ValidationError(
+            f"write_sto('{path}'): time must be a 1-D array of finite, increasing seconds, got "
+            f"shape {t.shape}"
+        )
+    n = t.shape[0]
+    trans = set(translations)
+    labels: list[str] = []
+    arrays: list[np.ndarray] = []
+    for label, values in columns.items():
+        if (
+            not isinstance(label, str)
+            or not label.strip()
+            or any(ch in label for ch in "\t\r\n")
+            or label.strip() != label
+        ):
+            raise ValidationError(
+                f"write_sto('{path}'): column label {label!r} is empty, padded or has a tab or line break"
+            )
+        if label.lower() == "time":
+            raise ValidationError(
+                f"write_sto('{path}'): 'time' is written from the time argument; remove it from columns"
+            )
+        v = np.asarray(values, dtype=float)
+        if v.shape != (n,):
+            raise ValidationError(
+                f"write_sto('{path}'): column {label!r} has shape {v.shape}, expected ({n},) like time"
+            )
+        if in_degrees and not (label in trans or _is_translation(label)):
+            v = np.degrees(v)
+        labels.append(label)
+        arrays.append(v)
+    extra = []
+    for k, v in (metadata or {}).items():
+        k = str(k)
+        sv = str(v)
+        if not k or k.strip().lower() in _STO_RESERVED_KEYS or any(ch in k for ch in "=\r\n\t"):
+            raise ValidationError(
+                f"write_sto('{path}'): metadata key {k!r} is reserved or has '=', a tab or a line break"
+            )
+        if any(ch in sv for ch in "\r\n"):
+            raise ValidationError(f"write_sto('{path}'): metadata value for {k!r} has a line break")
+        extra.append(f"{k}={sv}")
+    title = Path(path).stem if name is None else str(name)
+    if (
+        "=" in title
+        or any(ch in title for ch in "\r\n")
+        or title.strip().lower() == "endheader"
+        or not title.strip()
+    ):
+        raise ValidationError(f"write_sto('{path}'): name {title!r} must be one non-empty line without '='")
+    out = [
+        title,
+        "version=1",
+        f"nRows={n}",
+        f"nColumns={len(labels) + 1}",
+        f"inDegrees={'yes' if in_degrees else 'no'}",
+        *extra,
+        "endheader",
+        "\t".join(["time", *labels]),
+    ]
+    data = np.column_stack([t, *arrays]) if arrays else t[:, None]
+    out.extend("\t".join(_fmt(x) for x in row) for row in data.tolist())
+    return _atomic_write_text(path, "\n".join(out) + "\n", "STO/MOT")
+
+
+def write_mot(
+    path: str | os.PathLike,
+    time: np.ndarray,
+    columns: Mapping[str, np.ndarray],
+    *,
+    in_degrees: bool = False,
+    name: str | None = None,
+    metadata: Mapping[str, Any] | None = None,
+    translations: Iterable[str] = (),
+) -> Path:
+    """Write an OpenSim ``.mot`` file: the same Storage format as :func:`write_sto` (see there)."""
+    return write_sto(
+        path, time, columns, in_degrees=in_degrees, name=name, metadata=metadata, translations=translations
+    )
