@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -257,3 +258,23 @@ def test_good_prosthesis_file_and_unknown_name(tmp_path):
 def test_virtual_socket_requires_an_able_bodied_subject():
     with pytest.raises(ValidationError, match="virtual socket is for able-bodied"):
         Subject(side="right", virtual_socket=VirtualSocket())
+
+
+def test_subject_tables_choose_the_segment_set(tmp_path):
+    s = load_subject(_write(tmp_path, "w.toml", GOOD_SUBJECT + '[tables]\npreset = "winter2009"\n'))
+    m = build_models(s)
+    # Winter's thigh is 0.100 of body mass (Plagenhoef male: 0.105)
+    hs = m.full.spec.metadata["segment_table"]
+    assert "winter2009" in str(hs)
+    with pytest.raises(ValidationError, match=r"\[tables\]: unknown field.*mass_tabel"):
+        load_subject(_write(tmp_path, "x.toml", GOOD_SUBJECT + '[tables]\nmass_tabel = "winter2009"\n'))
+
+
+def test_user_table_path_is_relative_to_the_subject_file(tmp_path):
+    from importlib import resources
+
+    src = (resources.files("mocap_id.anthropometry") / "data" / "winter2009.csv").read_text()
+    (tmp_path / "mine.csv").write_text(src)
+    s = load_subject(_write(tmp_path, "u.toml", GOOD_SUBJECT + '[tables]\nuser_table = "mine.csv"\n'))
+    assert Path(s.tables["user_table"]) == tmp_path / "mine.csv"
+    assert build_models(s).full.spec.total_mass == pytest.approx(70.0, rel=1e-12)

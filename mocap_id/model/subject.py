@@ -44,6 +44,8 @@ SEXES = ("female", "male", "average")
 SIDES = ("right", "left")
 SEGMENT_LENGTH_KEYS = ("thigh", "shank", "hat", "foot", "ankle_height", "heel")
 SOCKET_SEGMENTS = ("hip", "thigh", "shank")
+# Keys of [tables], passed to mocap_id.anthropometry.sagittal_segment_set.
+TABLE_KEYS = {"preset", "mass_table", "com_table", "rg_table", "length_table", "user_table", "heel_fraction"}
 
 
 @dataclass(frozen=True)
@@ -201,9 +203,18 @@ def subject_from_mapping(d: Mapping[str, Any], source: str = "mapping") -> Subje
                                            default=0.5))
     elif side is None:
         vs = VirtualSocket()
-    tables = d.get("tables", {})
-    if not isinstance(tables, Mapping):
+    tables = dict(d.get("tables", {})) if isinstance(d.get("tables", {}), Mapping) else None
+    if tables is None:
         raise ValidationError(f"{source}: [tables] must be a table")
+    reject_unknown(tables, TABLE_KEYS, f"{source} [tables]")
+    for k, v in tables.items():
+        if k == "heel_fraction":
+            number(tables, k, f"{source} [tables]", lo=0.0, hi=0.6)
+        elif not isinstance(v, str):
+            raise ValidationError(f"{source} [tables]: '{k}' must be a table name or a CSV path, got {v!r}")
+        elif k.endswith("_table") and (v.endswith(".csv") or "/" in v):
+            # paths are relative to the subject file
+            tables[k] = str((Path(source).parent / v).resolve()) if not Path(v).is_absolute() else v
     return Subject(height_m=height, mass_kg=mass, sex=sex, side=side, residual_fraction=residual,
                    segment_lengths=lengths, virtual_socket=vs, tables=dict(tables),
                    id=str(d.get("id", Path(source).stem)), source=source)
