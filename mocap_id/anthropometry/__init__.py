@@ -1,12 +1,12 @@
 """Body-segment parameters: packaged tables (Plagenhoef 1983, Winter 2009, de Leva 1996) and the sagittal set.
 
-The tables are CSV files in ``mocap_id/anthropometry/data/`` whose ``#`` header names the source, DOI, where the
-numbers were found, the units (fractions of total body mass, of segment length, of stature) and the known flags.
-:func:`load_table` reads one of them, or a user CSV of the same form, and validates it.
+The tables are CSV files in ``mocap_id/anthropometry/data/`` whose ``#`` header names the source, DOI, where
+the numbers were found, the units (fractions of total body mass, of segment length, of stature) and the known
+flags. :func:`load_table` reads one of them, or a user CSV of the same form, and validates it.
 :func:`sagittal_segment_set` turns tables into the HAT / thigh / shank / foot fractions the sagittal model is
 scaled with (SPEC §8 defaults: Plagenhoef masses and limb COMs, Winter HAT COM, Winter radii of gyration as a
-stand-in for the unavailable Erdmann table, Winter / Drillis & Contini lengths), each number with its source and
-the set with the notes every report shows.
+stand-in for the unavailable Erdmann table, Winter / Drillis & Contini lengths), each number with its source
+and the set with the notes every report shows.
 
 References
 ----------
@@ -39,19 +39,19 @@ from mocap_id.anthropometry.tables import (
 )
 
 __all__ = [
-    "load_table",
-    "shipped_tables",
-    "SegmentTable",
-    "SegmentRow",
-    "sagittal_segment_set",
-    "SagittalSegmentSet",
-    "SegmentParameters",
-    "MODEL_SEGMENTS",
-    "PRESETS",
-    "SHIPPED_TABLES",
-    "REQUIRED_COLUMNS",
-    "OPTIONAL_NUMERIC_COLUMNS",
-    "SEXES",
     "DEFAULT_HEEL_FRACTION",
     "MASS_SUM_TOLERANCE",
+    "MODEL_SEGMENTS",
+    "OPTIONAL_NUMERIC_COLUMNS",
+    "PRESETS",
+    "REQUIRED_COLUMNS",
+    "SEXES",
+    "SHIPPED_TABLES",
+    "SagittalSegmentSet",
+    "SegmentParameters",
+    "SegmentRow",
+    "SegmentTable",
+    "load_table",
+    "sagittal_segment_set",
+    "shipped_tables",
 ]

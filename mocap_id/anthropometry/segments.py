@@ -1,7 +1,7 @@
-"""The sagittal segment set of the human model: HAT, thigh, shank and foot as fractions of stature and body mass.
+"""The sagittal human segment set: HAT, thigh, shank and foot as fractions of stature and body mass.
 
-Every number carries where it came from (table, row, line, or the derivation), and the set carries ``notes`` that
-every report shows: which table stands in for what, what was derived, what was assumed.
+Every number carries where it came from (table, row, line, or the derivation), and the set carries ``notes``
+that every report shows: which table stands in for what, what was derived, what was assumed.
 
 Conventions of the model segments (SPEC §2, §6):
 
@@ -14,34 +14,35 @@ shank     from the knee               knee → ankle
 foot      from the heel               heel → toe along the sole (the foot length)
 ========  ==========================  ==========================================================
 
-``mass_fraction`` is of the total *intact* body mass and the set sums to 1 over HAT + 2 × (thigh + shank + foot);
-``rg_fraction`` is the radius of gyration about the COM for rotation in the sagittal plane, as a fraction of the
-segment length.
+``mass_fraction`` is of the total *intact* body mass and the set sums to 1 over HAT + 2 × (thigh + shank +
+foot); ``rg_fraction`` is the radius of gyration about the COM for rotation in the sagittal plane, as a
+fraction of the segment length.
 """
 
 from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Mapping, Union
+from typing import Any
 
 from mocap_id.anthropometry.tables import SEXES, SegmentRow, SegmentTable, load_table
 from mocap_id.errors import MissingFieldError, ValidationError
 
 __all__ = [
-    "MODEL_SEGMENTS",
-    "PRESETS",
     "DEFAULT_HEEL_FRACTION",
     "MASS_SUM_TOLERANCE",
-    "SegmentParameters",
+    "MODEL_SEGMENTS",
+    "PRESETS",
     "SagittalSegmentSet",
+    "SegmentParameters",
     "sagittal_segment_set",
 ]
 
-TableSpec = Union[str, "os.PathLike[str]", SegmentTable]
-TableChoice = Union[TableSpec, Mapping[str, TableSpec]]
+TableSpec = str | os.PathLike[str] | SegmentTable
+TableChoice = TableSpec | Mapping[str, TableSpec]
 
 MODEL_SEGMENTS: tuple[str, ...] = ("hat", "thigh", "shank", "foot")
 """The human segments of the sagittal model, proximal to distal (one leg; the model has two)."""
@@ -77,15 +78,15 @@ PRESETS: tuple[str, ...] = tuple(_PRESET_TABLES)
 
 _PRESET_NOTES = {
     "paper": (
-        "Preset 'paper' (SPEC §8 default, the paper's approach): Plagenhoef et al. (1983) segment masses and limb "
-        "COMs by sex; HAT mass = Whole Trunk + 2 × Total Arm (derived); HAT COM 0.626 from the hip from Winter "
-        "(2009), because Plagenhoef's trunk COM by sex is unknown; radii of gyration Winter (2009); lengths "
-        "Winter (2009) / Drillis & Contini height fractions (the paper takes lengths from Plagenhoef, whose length "
-        "fractions are low confidence and give no HAT length)."
+        "Preset 'paper' (SPEC §8 default, the paper's approach): Plagenhoef et al. (1983) segment masses and "
+        "limb COMs by sex; HAT mass = Whole Trunk + 2 × Total Arm (derived); HAT COM 0.626 from the hip from "
+        "Winter (2009), because Plagenhoef's trunk COM by sex is unknown; radii of gyration Winter (2009); "
+        "lengths Winter (2009) / Drillis & Contini height fractions (the paper takes lengths from "
+        "Plagenhoef, whose length fractions are low confidence and give no HAT length)."
     ),
     "winter2009": (
-        "Preset 'winter2009': masses, COMs, radii of gyration (Table 4.1, Dempster's data) and lengths (Fig. 4.1, "
-        "Drillis & Contini) all from Winter (2009), one self-consistent set, not split by sex."
+        "Preset 'winter2009': masses, COMs, radii of gyration (Table 4.1, Dempster's data) and lengths (Fig. "
+        "4.1, Drillis & Contini) all from Winter (2009), one self-consistent set, not split by sex."
     ),
     "deleva1996": (
         "Preset 'deleva1996': masses, COMs, radii of gyration and lengths all from de Leva (1996) Table 4, "
@@ -156,8 +157,8 @@ class SegmentParameters:
 class SagittalSegmentSet:
     """Fractions that scale the human part of the sagittal model from stature H and intact body mass m.
 
-    Segment mass = ``mass_fraction`` · m; length L = ``length_fraction`` · H; COM at ``com_fraction`` · L from the
-    proximal end; inertia about the COM = mass · (``rg_fraction`` · L)².
+    Segment mass = ``mass_fraction`` · m; length L = ``length_fraction`` · H; COM at ``com_fraction`` · L from
+    the proximal end; inertia about the COM = mass · (``rg_fraction`` · L)².
 
     Attributes
     ----------
@@ -246,7 +247,7 @@ class SagittalSegmentSet:
         }
 
 
-# --------------------------------------------------------------------------------------------------- internals
+# ---------------------------------------------------------------------------------------------- internals
 
 
 @dataclass(frozen=True)
@@ -274,8 +275,8 @@ def _cell(table: SegmentTable, segment: str, sex: str, column: str) -> _Pick | N
                 source = f"{table.label}: {_row_ref(table, avg)}"
             else:
                 note = (
-                    f"{table.label} gives no {sex} {column} for '{segment}'; its 'average' row (line {avg.line}) "
-                    "was used."
+                    f"{table.label} gives no {sex} {column} for '{segment}'; its 'average' row (line "
+                    f"{avg.line}) was used."
                 )
                 source = f"{table.label}: {_row_ref(table, avg)} (average row: no {sex} value)"
             return _Pick(avg.value(column), source, ((table, avg, column),), (note,))
@@ -286,9 +287,9 @@ def _deleva_hat(table: SegmentTable, sex: str) -> dict[str, _Pick] | None:
     """HAT = head (VERT–CERV) + trunk (CERV–MIDH) + 2 arms hanging from the shoulders, one vertical line.
 
     Heights are measured up from the mid-hip (MIDH); the HAT link is MIDH → MIDS (the trunk MIDS–MIDH length),
-    the shoulder joint centres at MIDS height. Each part's inertia about the transverse axis is
-    m (r L)², moved to the composite COM with the parallel-axis theorem (lateral offsets of the arms do not enter
-    the moment about the mediolateral axis).
+    the shoulder joint centres at MIDS height. Each part's inertia about the transverse axis is m (r L)²,
+    moved to the composite COM with the parallel-axis theorem (lateral offsets of the arms do not enter the
+    moment about the mediolateral axis).
     """
     need = {
         "head_cerv": ("mass_fraction", "com_fraction", "rg_fraction", "length_fraction"),
@@ -316,19 +317,39 @@ def _deleva_hat(table: SegmentTable, sex: str) -> dict[str, _Pick] | None:
     # (mass, COM height above MIDH, radius of gyration about own COM), all in fractions of stature / body mass
     parts = [
         # trunk CM is measured from CERV (cranial end) downward
-        (v("trunk_cerv", "mass_fraction"), trunk_len * (1.0 - v("trunk_cerv", "com_fraction")),
-         v("trunk_cerv", "rg_fraction") * trunk_len),
+        (
+            v("trunk_cerv", "mass_fraction"),
+            trunk_len * (1.0 - v("trunk_cerv", "com_fraction")),
+            v("trunk_cerv", "rg_fraction") * trunk_len,
+        ),
         # head CM is measured from VERT (vertex) downward; CERV sits at the top of the trunk
-        (v("head_cerv", "mass_fraction"), trunk_len + head_len * (1.0 - v("head_cerv", "com_fraction")),
-         v("head_cerv", "rg_fraction") * head_len),
-        (2.0 * v("upper_arm", "mass_fraction"), link - v("upper_arm", "com_fraction") * ua_len,
-         v("upper_arm", "rg_fraction") * ua_len),
-        (2.0 * v("forearm", "mass_fraction"), link - ua_len - v("forearm", "com_fraction") * fa_len,
-         v("forearm", "rg_fraction") * fa_len),
-        (2.0 * v("hand", "mass_fraction"), link - ua_len - fa_len - v("hand", "com_fraction") * hand_len,
-         v("hand", "rg_fraction") * hand_len),
+        (
+            v("head_cerv", "mass_fraction"),
+            trunk_len + head_len * (1.0 - v("head_cerv", "com_fraction")),
+            v("head_cerv", "rg_fraction") * head_len,
+        ),
+        (
+            2.0 * v("upper_arm", "mass_fraction"),
+            link - v("upper_arm", "com_fraction") * ua_len,
+            v("upper_arm", "rg_fraction") * ua_len,
+        ),
+        (
+            2.0 * v("forearm", "mass_fraction"),
+            link - ua_len - v("forearm", "com_fraction") * fa_len,
+            v("forearm", "rg_fraction") * fa_len,
+        ),
+        (
+            2.0 * v("hand", "mass_fraction"),
+            link - ua_len - fa_len - v("hand", "com_fraction") * hand_len,
+            v("hand", "rg_fraction") * hand_len,
+        ),
     ]
     mass = sum(m for m, _, _ in parts)
+    if mass <= 0.0:
+        raise ValidationError(
+            f"segment table '{table.source}': the HAT composite parts ({', '.join(need)}, {sex}) have zero "
+            "total mass; expected positive mass fractions"
+        )
     y_com = sum(m * y for m, y, _ in parts) / mass
     inertia = sum(m * (k * k + (y - y_com) ** 2) for m, y, k in parts)
 
@@ -338,10 +359,10 @@ def _deleva_hat(table: SegmentTable, sex: str) -> dict[str, _Pick] | None:
     src = f"{table.label}: composite of {rows} (derived)"
     composite_note = (
         f"HAT from {table.label} (derived composite): head VERT–CERV + trunk CERV–MIDH + two arms (upper arm "
-        "SJC–EJC, forearm EJC–WJC, hand WJC–MET3) hanging from the shoulder joint centres, all centres on one "
-        "vertical line through the mid-hip (upright posture); HAT link = mid-hip → mid-shoulder (trunk MIDS–MIDH "
-        "length); COM and radius of gyration combined with the parallel-axis theorem from each part's "
-        "transverse radius (r_trans)."
+        "SJC–EJC, forearm EJC–WJC, hand WJC–MET3) hanging from the shoulder joint centres, all centres on "
+        "one vertical line through the mid-hip (upright posture); HAT link = mid-hip → mid-shoulder (trunk "
+        "MIDS–MIDH length); COM and radius of gyration combined with the parallel-axis theorem from each "
+        "part's transverse radius (r_trans)."
     )
     notes = (*notes, composite_note)
     return {
@@ -361,8 +382,8 @@ def _hat(table: SegmentTable, sex: str, column: str) -> _Pick | None:
         arm = _cell(table, "total_arm", sex, column)
         if trunk is not None and arm is not None:
             note = (
-                f"HAT mass from {table.label} (derived): Whole Trunk + 2 × Total Arm = {trunk.value:.5g} + 2 × "
-                f"{arm.value:.5g} = {trunk.value + 2 * arm.value:.5g} (Whole Trunk includes head & neck)."
+                f"HAT mass from {table.label} (derived): Whole Trunk + 2 × Total Arm = {trunk.value:.5g} + 2 "
+                f"× {arm.value:.5g} = {trunk.value + 2 * arm.value:.5g} (Whole Trunk includes head & neck)."
             )
             return _Pick(
                 trunk.value + 2.0 * arm.value,
@@ -386,10 +407,10 @@ def _segment_value(table: SegmentTable, segment: str, sex: str, quantity: str) -
         present = table.sexes_of(segment)
         looked = f"sex '{sex}'" + ("" if sex == "average" else " or 'average'")
         raise MissingFieldError(
-            f"segment table '{table.source}' gives no {column} for model segment '{segment}' ({looked}; rows of "
-            f"'{segment}' present: {', '.join(present) or 'none'}; sexes in the table: "
-            f"{', '.join(table.sexes)}); choose a {quantity} table that has it "
-            f"(shipped: plagenhoef1983, winter2009, deleva1996)"
+            f"segment table '{table.source}' gives no {column} for model segment '{segment}' ({looked}; rows "
+            f"of '{segment}' present: {', '.join(present) or 'none'}; sexes in the table: "
+            f"{', '.join(table.sexes)}); choose a {quantity} table that has it (shipped: plagenhoef1983, "
+            "winter2009, deleva1996)"
         )
     return pick
 
@@ -415,9 +436,13 @@ def _as_tables(argname: str, choice: TableChoice) -> dict[str, SegmentTable]:
     return {s: table for s in MODEL_SEGMENTS}
 
 
-def _check_fraction(name: str, value: float, low: float, high: float, *, low_open: bool = False,
-                    high_open: bool = True) -> float:
-    value = float(value)
+def _check_fraction(
+    name: str, value: float, low: float, high: float, *, low_open: bool = False, high_open: bool = True
+) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} = {value!r}: expected a number (a fraction)") from None
     ok = (
         math.isfinite(value)
         and (value > low if low_open else value >= low)
@@ -433,7 +458,7 @@ def _dedupe(items: list[str]) -> tuple[str, ...]:
     return tuple(dict.fromkeys(i for i in items if i))
 
 
-# ------------------------------------------------------------------------------------------------------ public
+# ------------------------------------------------------------------------------------------------- public
 
 
 def sagittal_segment_set(
@@ -457,34 +482,35 @@ def sagittal_segment_set(
         Which columns of the tables to use; a table without a row for that sex falls back to its ``average``
         row, and the notes say so. Default female (the paper's subject, SPEC §8).
     preset : {"paper", "winter2009", "deleva1996"}
-        ``"paper"`` (default, SPEC §8): Plagenhoef 1983 masses and limb COMs, HAT mass = Whole Trunk + 2 × Total
-        Arm, HAT COM 0.626 from Winter 2009, radii of gyration Winter 2009 (stand-in for Erdmann's, which are not
-        available), lengths Winter 2009 / Drillis & Contini. ``"winter2009"`` and ``"deleva1996"`` are
-        self-consistent single-source sets (de Leva's HAT is a parallel-axis composite of head, trunk and arms).
+        ``"paper"`` (default, SPEC §8): Plagenhoef 1983 masses and limb COMs, HAT mass = Whole Trunk + 2 ×
+        Total Arm, HAT COM 0.626 from Winter 2009, radii of gyration Winter 2009 (stand-in for Erdmann's,
+        which are not available), lengths Winter 2009 / Drillis & Contini. ``"winter2009"`` and
+        ``"deleva1996"`` are self-consistent single-source sets (de Leva's HAT is a parallel-axis composite of
+        head, trunk and arms).
     mass_table, com_table, rg_table, length_table : str, path-like, SegmentTable or mapping, optional
-        Override the preset's table for that quantity: a shipped name, a CSV path, a loaded table, or a mapping
-        ``{"hat": ..., "thigh": ..., "shank": ..., "foot": ...}`` choosing a table per model segment. The
-        foot's length table also supplies ``foot_length`` (row ``foot_length``, else the ``foot`` row) and
+        Override the preset's table for that quantity: a shipped name, a CSV path, a loaded table, or a
+        mapping ``{"hat": ..., "thigh": ..., "shank": ..., "foot": ...}`` choosing a table per model segment.
+        The foot's length table also supplies ``foot_length`` (row ``foot_length``, else the ``foot`` row) and
         ``ankle_height`` (row ``ankle_height``, else Winter's 0.039, noted).
     user_table : str, path-like or SegmentTable, optional
         One CSV that replaces all four tables (then the other table arguments must be left out).
     heel_fraction : float
-        Horizontal ankle-to-heel distance / foot length, in [0, 1). Default 0.2 is an **assumption** (no sourced
-        value exists); the notes say so unless you pass another value.
+        Horizontal ankle-to-heel distance / foot length, in [0, 1). Default 0.2 is an **assumption** (no
+        sourced value exists); the notes say so unless you pass another value.
     ankle_height, foot_length : float, optional
         Override the table values (fractions of stature, in (0, 1)).
 
     Returns
     -------
     SagittalSegmentSet
-        Mass fractions rescaled so that HAT + 2 × (thigh + shank + foot) = 1; the raw sum and the factor are kept
-        and noted.
+        Mass fractions rescaled so that HAT + 2 × (thigh + shank + foot) = 1; the raw sum and the factor are
+        kept and noted.
 
     Raises
     ------
     ValidationError
-        Unknown sex or preset, conflicting arguments, fractions out of range, or a raw mass sum off by more than
-        :data:`MASS_SUM_TOLERANCE` (2 %) from 1 (a bad table).
+        Unknown sex or preset, conflicting arguments, fractions out of range, or a raw mass sum off by more
+        than :data:`MASS_SUM_TOLERANCE` (2 %) from 1 (a bad table).
     MissingFieldError
         A chosen table gives no value for a model segment.
     MissingFileError, InputFileError
@@ -513,15 +539,15 @@ def sagittal_segment_set(
     notes: list[str] = []
     if user_table is not None:
         if given:
-            raise ValidationError(
-                f"user_table replaces all tables; do not also pass {', '.join(given)}"
-            )
+            raise ValidationError(f"user_table replaces all tables; do not also pass {', '.join(given)}")
         user = load_table(user_table)
         choices: dict[str, TableChoice] = {q: user for q in _QUANTITIES}
         label = "user"
         notes.append(f"All tables replaced by the user table '{user.source}'.")
     else:
-        choices = {q: (overrides[q] if overrides[q] is not None else _PRESET_TABLES[preset][q]) for q in _QUANTITIES}
+        choices = {
+            q: (overrides[q] if overrides[q] is not None else _PRESET_TABLES[preset][q]) for q in _QUANTITIES
+        }
         label = preset if not given else f"{preset}+custom"
         notes.append(_PRESET_NOTES[preset])
         if given:
@@ -536,8 +562,8 @@ def sagittal_segment_set(
     # radii of gyration: always say that Erdmann's are not available
     rg_labels = ", ".join(dict.fromkeys(tables["rg"][s].label for s in MODEL_SEGMENTS))
     notes.append(
-        "Radii of gyration: the paper (Gehlhar, Reher & Ames) takes them from Erdmann's table, which could not be "
-        f"found; this set uses {rg_labels} instead (a stand-in, not the paper's values)."
+        "Radii of gyration: the paper (Gehlhar, Reher & Ames) takes them from Erdmann's table, which could "
+        f"not be found; this set uses {rg_labels} instead (a stand-in, not the paper's values)."
     )
 
     raw = {seg: picks[seg]["mass"].value for seg in MODEL_SEGMENTS}
@@ -545,14 +571,14 @@ def sagittal_segment_set(
     mass_labels = ", ".join(dict.fromkeys(tables["mass"][s].label for s in MODEL_SEGMENTS))
     if not math.isfinite(raw_sum) or abs(raw_sum - 1.0) > MASS_SUM_TOLERANCE:
         raise ValidationError(
-            f"mass fractions from {mass_labels} ({sex}): hat + 2 × (thigh + shank + foot) = {raw_sum:.4f}; expected "
-            f"1 within {MASS_SUM_TOLERANCE:.0%} for an intact body (hat {raw['hat']:.4g}, thigh {raw['thigh']:.4g}, "
-            f"shank {raw['shank']:.4g}, foot {raw['foot']:.4g})"
+            f"mass fractions from {mass_labels} ({sex}): hat + 2 × (thigh + shank + foot) = {raw_sum:.4f}; "
+            f"expected 1 within {MASS_SUM_TOLERANCE:.0%} for an intact body (hat {raw['hat']:.4g}, thigh "
+            f"{raw['thigh']:.4g}, shank {raw['shank']:.4g}, foot {raw['foot']:.4g})"
         )
     scale = 1.0 / raw_sum
     notes.append(
-        f"Mass fractions ({mass_labels}, {sex}): raw sum hat + 2 × (thigh + shank + foot) = {raw_sum:.4f}; every "
-        f"segment mass rescaled by 1/{raw_sum:.4f} = {scale:.6f} so the intact body sums to 1."
+        f"Mass fractions ({mass_labels}, {sex}): raw sum hat + 2 × (thigh + shank + foot) = {raw_sum:.4f}; "
+        f"every segment mass rescaled by 1/{raw_sum:.4f} = {scale:.6f} so the intact body sums to 1."
     )
     for seg in MODEL_SEGMENTS:  # derivations (HAT), sex fallbacks
         for q in _QUANTITIES:
@@ -566,18 +592,22 @@ def sagittal_segment_set(
             mixed.append(f"{seg} {' / '.join(labels)}")
     if mixed:
         notes.append(
-            "Tables mixed per segment (mass / COM / radius / length): " + "; ".join(mixed) + ". Each table cuts "
-            "segments at its own landmarks (e.g. Winter's thigh starts at the greater trochanter), so combining "
-            "them is a documented approximation."
+            f"Tables mixed per segment (mass / COM / radius / length): {'; '.join(mixed)}. Each table cuts "
+            "segments at its own landmarks (e.g. Winter's thigh starts at the greater trochanter), so "
+            "combining them is a documented approximation."
         )
 
     # foot: COM and radius fractions applied along the heel-toe length
     foot_com_row = picks["foot"]["com"].used[0][1]
     if "heel" not in foot_com_row.proximal.lower():
-        start = f"from '{foot_com_row.proximal}'" if foot_com_row.proximal else "from an end the source does not state"
+        start = (
+            f"from '{foot_com_row.proximal}'"
+            if foot_com_row.proximal
+            else "from an end the source does not state"
+        )
         notes.append(
-            f"foot: the COM fraction of {tables['com']['foot'].label} is defined {start}; here it is applied along "
-            "the heel-to-toe foot length from the heel, and the radius of gyration to the same length "
+            f"foot: the COM fraction of {tables['com']['foot'].label} is defined {start}; here it is applied "
+            "along the heel-to-toe foot length from the heel, and the radius of gyration to the same length "
             "(approximation)."
         )
 
@@ -603,8 +633,8 @@ def sagittal_segment_set(
     if heel_fraction == DEFAULT_HEEL_FRACTION:
         heel_src = "assumption (no sourced value found; override with heel_fraction=)"
         notes.append(
-            f"heel_fraction {DEFAULT_HEEL_FRACTION:g} (horizontal ankle-to-heel distance / foot length) is an "
-            "assumption: no sourced value was found."
+            f"heel_fraction {DEFAULT_HEEL_FRACTION:g} (horizontal ankle-to-heel distance / foot length) is "
+            "an assumption: no sourced value was found."
         )
     else:
         heel_src = "given by the caller"
@@ -626,7 +656,9 @@ def sagittal_segment_set(
     for table, row, columns in columns_of.values():
         parts = row.flags_for(*columns)
         if parts:
-            notes.append(f"flag of {table.label} {row.segment}/{row.sex} (line {row.line}): {' | '.join(parts)}")
+            notes.append(
+                f"flag of {table.label} {row.segment}/{row.sex} (line {row.line}): {' | '.join(parts)}"
+            )
         tc = table_columns.setdefault(table.label, (table, []))[1]
         tc.extend(c for c in columns if c not in tc)
     for table, columns in table_columns.values():

@@ -1,9 +1,9 @@
 """Body-segment parameter tables: packaged CSV files (or a user's CSV of the same form) loaded and validated.
 
-A table file is plain CSV preceded by a block of ``#`` comment lines. Comment lines of the form
-``# key: text`` start an entry (``title``, ``citation``, ``doi``, ``found``, ``units``, ``confidence``, ``flag``,
-``note``); indented ``#   text`` lines continue the previous entry. ``flag`` may repeat. Then comes one header row
-and the data rows, one per (segment, sex)::
+A table file is plain CSV preceded by a block of ``#`` comment lines. Comment lines of the form ``# key:
+text`` start an entry (``title``, ``citation``, ``doi``, ``found``, ``units``, ``confidence``, ``flag``,
+``note``); indented ``#   text`` lines continue the previous entry. ``flag`` may repeat. Then comes one header
+row and the data rows, one per (segment, sex)::
 
     # citation: Winter, D. A. (2009). Biomechanics and Motor Control of Human Movement ...
     # units: mass_fraction = segment mass / total body mass ...
@@ -21,14 +21,14 @@ Columns (``REQUIRED_COLUMNS`` must be present, cells may be empty = "not given b
 ``com_fraction``
     distance of the centre of mass from the ``proximal`` end / segment length, in [0, 1].
 ``rg_fraction``
-    radius of gyration about the centre of mass, for rotation in the sagittal plane / segment length, in (0, 1.5].
+    radius of gyration about the centre of mass, sagittal-plane rotation / segment length, in (0, 1.5].
 ``length_fraction``
     segment length (or a landmark height) / stature, in (0, 1).
 
 Optional numeric columns (``OPTIONAL_NUMERIC_COLUMNS``): ``rg_prox_fraction``, ``rg_dist_fraction`` (radius of
 gyration about the proximal / distal end), ``rg_sag_fraction``, ``rg_long_fraction`` (de Leva's other radius
-columns), ``length_mm`` (the source's reference-subject length). Optional text columns: ``proximal``, ``distal``,
-``flag``. Other columns are ignored with a warning.
+columns), ``length_mm`` (the source's reference-subject length). Optional text columns: ``proximal``,
+``distal``, ``flag``. Other columns are ignored with a warning.
 
 A ``flag`` cell (and a ``# flag:`` header entry) holds parts separated by ``" | "``; a part that starts with a
 column name without ``_fraction`` (``"mass: ..."``, ``"com: ..."``, ``"rg: ..."``, ``"length: ..."``,
@@ -43,24 +43,26 @@ import math
 import os
 import re
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 from mocap_id.errors import InputFileError, MissingFieldError, MissingFileError, ValidationError
 
 __all__ = [
-    "REQUIRED_COLUMNS",
     "OPTIONAL_NUMERIC_COLUMNS",
+    "REQUIRED_COLUMNS",
     "SEXES",
     "SHIPPED_TABLES",
     "SegmentRow",
     "SegmentTable",
     "flag_parts",
     "load_table",
+    "parse_table",
     "shipped_tables",
 ]
 
@@ -105,7 +107,7 @@ def _short(column: str) -> str:
 
 
 _FLAG_TAGS = frozenset(_short(c) for c in _RANGES)
-_FLAG_TAG = re.compile(r"^([a-z_]+):\s*(.*)$", re.S)
+_FLAG_TAG = re.compile(r"^([a-z_]+):\s*(.*)$", re.DOTALL)
 
 
 def flag_parts(text: str, columns: tuple[str, ...] | None = None) -> tuple[str, ...]:
@@ -169,7 +171,8 @@ class SegmentRow:
     length_fraction : float or None
         Segment length / stature ((0, 1)).
     proximal, distal : str
-        Endpoint names as the source gives them (``""`` when unknown); ``com_fraction`` is measured from ``proximal``.
+        Endpoint names as the source gives them (``""`` when unknown); ``com_fraction`` is measured from
+        ``proximal``.
     flag : str
         Confidence note or known problem of this row (``""`` when none).
     line : int
@@ -197,7 +200,7 @@ class SegmentRow:
         return self.extras.get(column)
 
     def flags_for(self, *columns: str) -> tuple[str, ...]:
-        """Parts of this row's flag that concern ``columns`` (see :func:`flag_parts`); all parts if none given."""
+        """Parts of this row's flag that concern ``columns`` (:func:`flag_parts`); all parts if none given."""
         return flag_parts(self.flag, columns or None)
 
     def to_dict(self) -> dict[str, Any]:
@@ -265,8 +268,10 @@ class SegmentTable:
         return None
 
     def flags_for(self, *columns: str) -> tuple[str, ...]:
-        """Table-level flag parts that concern ``columns`` by tag (untagged table flags are *not* returned here:
-        they describe the whole table and are in :attr:`flags`)."""
+        """Table-level flag parts tagged with one of ``columns``.
+
+        Untagged table flags describe the whole table; they are in :attr:`flags`, not returned here.
+        """
         wanted = {_short(c) for c in columns}
         out = []
         for entry in self.flags:
@@ -309,8 +314,8 @@ def load_table(name_or_path: str | os.PathLike[str] | SegmentTable) -> SegmentTa
     Parameters
     ----------
     name_or_path : str or path-like or SegmentTable
-        ``"plagenhoef1983"``, ``"winter2009"``, ``"deleva1996"`` (see :data:`SHIPPED_TABLES`), or the path of a CSV
-        with the same columns. A :class:`SegmentTable` is returned unchanged.
+        ``"plagenhoef1983"``, ``"winter2009"``, ``"deleva1996"`` (see :data:`SHIPPED_TABLES`), or the path of
+        a CSV with the same columns. A :class:`SegmentTable` is returned unchanged.
 
     Returns
     -------
@@ -344,7 +349,7 @@ def load_table(name_or_path: str | os.PathLike[str] | SegmentTable) -> SegmentTa
     return parse_table(text, source=str(path), name=path.stem, shipped=False)
 
 
-@lru_cache(maxsize=None)
+@cache
 def _load_shipped(name: str) -> SegmentTable:
     resource = resources.files("mocap_id.anthropometry") / "data" / f"{name}.csv"
     text = resource.read_text(encoding="utf-8")
@@ -400,7 +405,9 @@ def parse_table(text: str, *, source: str, name: str, shipped: bool = False) -> 
     seen: set[str] = set()
     for c in columns:
         if c in seen:
-            raise InputFileError(f"segment table '{source}', line {header_line_no}: column '{c}' appears twice")
+            raise InputFileError(
+                f"segment table '{source}', line {header_line_no}: column '{c}' appears twice"
+            )
         seen.add(c)
     missing = [c for c in REQUIRED_COLUMNS if c not in columns]
     if missing:
