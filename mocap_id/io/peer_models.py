@@ -410,10 +410,10 @@ def opensim_inverse_dynamics(osim_model, q: np.ndarray, v: np.ndarray, a: np.nda
     Q[:, qi], U[:, ui], UD[:, ui] = q, v, a
     solver = osim.InverseDynamicsSolver(osim_model)
     out = np.empty((n, nv))
-    Vec = osim.Vector
+    vec = osim.Vector.createFromMat  # copies a float64 array (cheaper than osim.Vector(list))
     for k in range(n):
-        state.setQ(Vec(Q[k].tolist()))
-        state.setU(Vec(U[k].tolist()))
+        state.setQ(vec(Q[k]))
+        state.setU(vec(U[k]))
         osim_model.realizeVelocity(state)
         for side, (F, P, M) in la.items():
             fx, fy, px, py, mz = consts[side]
@@ -427,7 +427,7 @@ def opensim_inverse_dynamics(osim_model, q: np.ndarray, v: np.ndarray, a: np.nda
             px.setValue(float(x))
             py.setValue(float(y))
             mz.setValue(float(M[k]))
-        out[k] = solver.solve(state, Vec(UD[k].tolist())).to_numpy()
+        out[k] = solver.solve(state, vec(UD[k])).to_numpy()
     for side in la:  # leave the model's loads at zero
         for c in consts[side]:
             c.setValue(0.0)
