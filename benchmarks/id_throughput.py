@@ -1,29 +1,29 @@
 """Throughput of the project's full-system + subsystem inverse dynamics against two baselines (SPEC §11).
 
-Not a test. Run ``PYTHONPATH=. python benchmarks/id_throughput.py [--frames N] [--repeats R]``. The last line of
-stdout is ``ratio_vs_rnea=<x> ratio_vs_opensim=<y>`` (``%.4g``; ``nan`` when OpenSim is not installed); the
-script exits 0 whether or not the goals (ratio_vs_rnea ≤ 4, ratio_vs_opensim ≤ 0.2) are met. Ratios are
-ours / theirs, each time the minimum over ``repeats`` runs, all in this process on the same frames.
+Not a test. Run ``PYTHONPATH=. python benchmarks/id_throughput.py [--frames N] [--repeats R]``. The last line
+of stdout is ``ratio_vs_rnea=<x> ratio_vs_opensim=<y>`` (``%.4g``; ``nan`` when OpenSim is not installed); the
+script exits 0 whether or not the goals (ratio_vs_rnea ≤ 4, ratio_vs_opensim ≤ 0.2) are met. Ratios are ours /
+theirs, each time the minimum over ``repeats`` runs, all in this process on the same frames.
 
-Frames: ``N`` random consistent states of the default model (paper subject, right transfemoral, AMPRO3-informed
-prosthesis; socket coordinates and their derivatives zero, :func:`mocap_id.dynamics.checks.random_states`) with a
-random ground reaction on each foot (force, COP and free moment, world axes), so the prosthesis is in stance in
-every frame.
+Frames: ``N`` random consistent states of the default model (paper subject, right transfemoral,
+AMPRO3-informed prosthesis; socket coordinates and their derivatives zero,
+:func:`mocap_id.dynamics.checks.random_states`) with a random ground reaction on each foot (force, COP and
+free moment, world axes), so the prosthesis is in stance in every frame.
 
 (A) ours — ``equivalence(models, q, v, a, loads=...)`` exactly as a user calls it: full-system ID with the
-    measured loads on both feet (every torque, F_f in world and socket axes, residual, socket kinematics), then
-    the equivalent subsystem fed the socket kinematics and F_f (ū and the solved prosthesis-foot reaction),
-    including input validation and result assembly.
+    measured loads on both feet (every torque, F_f in world and socket axes, residual, socket kinematics),
+    then the equivalent subsystem fed the socket kinematics and F_f (ū and the solved prosthesis-foot
+    reaction), including input validation and result assembly.
 (B) bare Pinocchio — a Python loop doing per frame: ``forwardKinematics(q)`` on the full model, the two foot
     wrenches converted to joint-local ``pin.Force`` with ``oMi.actInv`` (from world spatial forces about the
-    world origin, computed vectorized for all frames inside the timed region), one ``pin.rnea`` with them; then
-    ``forwardKinematics`` on the subsystem model, the prosthesis-foot wrench converted the same way and one
-    ``pin.rnea`` on the subsystem. The ``pin.StdVec_Force`` containers are allocated once and their foot entries
-    assigned per frame (the cheapest way); the subsystem states (socket pose, velocity, acceleration + prosthesis
-    joints) are precomputed outside the timed region. It returns the generalized forces only.
+    world origin, computed vectorized for all frames inside the timed region), one ``pin.rnea`` with them;
+    then ``forwardKinematics`` on the subsystem model, the prosthesis-foot wrench converted the same way and
+    one ``pin.rnea`` on the subsystem. The ``pin.StdVec_Force`` containers are allocated once and their foot
+    entries assigned per frame (the cheapest way); the subsystem states (socket pose, velocity, acceleration +
+    prosthesis joints) are precomputed outside the timed region. It returns the generalized forces only.
 (C) OpenSim — :func:`mocap_id.io.peer_models.opensim_inverse_dynamics` on the full model built by
-    :func:`~mocap_id.io.peer_models.to_opensim`: per frame ``setQ``/``setU``/``realizeVelocity``, the two
-    foot PrescribedForces' constants set (force, point, free moment), ``InverseDynamicsSolver.solve``; plus one
+    :func:`~mocap_id.io.peer_models.to_opensim`: per frame ``setQ``/``setU``/``realizeVelocity``, the two foot
+    PrescribedForces' constants set (force, point, free moment), ``InverseDynamicsSolver.solve``; plus one
     ``initSystem`` per call. The full model only (no subsystem), as an OpenSim user would run it.
 
 All three results are compared (max |difference| printed) so that a fast but wrong path cannot look good.

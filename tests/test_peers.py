@@ -5,9 +5,10 @@ on forces up to ~1e3 N and moments ~1e2 N·m give ~1e-12 (seen); a wrong sign, f
 O(1..1e3).
 
 Variants: the default subject (right transfemoral, AMPRO3-informed prosthesis), a left-side amputee, the
-Open-Source Leg prosthesis, able-bodied subjects with virtual sockets at the hip, mid-thigh and mid-shank, and a
-synthetic spec with non-zero placement angles on every joint and massive translation links (so the
-SliderJoint / single-dof paths and rotated placements are exercised too; the shipped models have neither).
+Open-Source Leg prosthesis, able-bodied subjects with virtual sockets at the right hip, right mid-thigh and
+left shank (0.4), and a synthetic spec with non-zero placement angles on every joint and massive translation
+links (so the SliderJoint / single-dof paths and rotated placements are exercised too; the shipped models have
+neither).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ N_STATES = 100
 
 
 def _synthetic() -> SystemModels:
-    """The default spec with random placement angles and offsets everywhere and mass on the translation links."""
+    """The default spec with random placement angles and offsets everywhere, mass on the translation links."""
     rng = np.random.default_rng(7)
     spec = build_models().full.spec
     joints = []
@@ -51,7 +52,8 @@ VARIANTS = {
     "default-right-ampro3": lambda: build_models(),
     "left-amputee": lambda: build_models(Subject(side="left")),
     "osl-v2": lambda: build_models(prosthesis=load_prosthesis("osl-v2")),
-    "able-socket-hip": lambda: build_models(able_bodied_subject(1.75, 70, socket=VirtualSocket("right", "hip"))),
+    "able-socket-hip": lambda: build_models(
+        able_bodied_subject(1.75, 70, socket=VirtualSocket("right", "hip"))),
     "able-socket-thigh": lambda: build_models(
         able_bodied_subject(1.75, 70, socket=VirtualSocket("right", "thigh", 0.5))),
     "able-socket-shank": lambda: build_models(

@@ -1,37 +1,39 @@
 """The project's model for independent rigid-body engines: OpenSim (Simbody) and biorbd (RBDL).
 
 Both are generated from the same :class:`~mocap_id.model.spec.ModelSpec` as the Pinocchio model
-(:mod:`mocap_id.model.build`), so the three engines see the same bodies, placements and gravity and must agree on
-inverse dynamics to rounding error (SPEC §9 row "independent engines": ≤ 1e-8 N·m). They serve as cross-checks
-of the project's dynamics (``tests/test_peers.py``) and as a baseline in ``benchmarks/id_throughput.py``; the
-``.osim`` / ``.bioMod`` writers let OpenSim and biorbd users load the very model the tool used.
+(:mod:`mocap_id.model.build`), so the three engines see the same bodies, placements and gravity and must agree
+on inverse dynamics to rounding error (SPEC §9 row "independent engines": ≤ 1e-8 N·m). They serve as
+cross-checks of the project's dynamics (``tests/test_peers.py``) and as a baseline in
+``benchmarks/id_throughput.py``; the ``.osim`` / ``.bioMod`` writers let OpenSim and biorbd users load the
+very model the tool used.
 
 How the spec's joints are reproduced (the Pinocchio model: PX / PY translate along the *parent* joint frame's
-x / y axes, RZ rotates about +z, or about −z when ``axis_sign = −1``; every joint frame sits at ``placement`` =
-(x, y, angle) in its parent's joint frame and carries one body):
+x / y axes, RZ rotates about +z, or about −z when ``axis_sign = −1``; every joint frame sits at ``placement``
+= (x, y, angle) in its parent's joint frame and carries one body):
 
 * A **PX → PY → RZ triple** (massless translations with identity placements, rotation about +z) becomes one
   joint with three coordinates whose translations are along the placement frame's axes: OpenSim
   ``PlanarJoint`` with its parent offset frame at the PX placement (state order (rz, tx, ty), mapped back to
-  (x, y, rz)); biorbd one segment with ``RT`` = the placement, ``translations xy`` and ``rotations z`` (dof order
-  tx, ty, rz). This covers the floating base at the root (translations in ground axes) and the socket joint in
-  the middle of the tree (translations along the residual thigh's axes).
+  (x, y, rz)); biorbd one segment with ``RT`` = the placement, ``translations xy`` and ``rotations z`` (dof
+  order tx, ty, rz). This covers the floating base at the root (translations in ground axes) and the socket
+  joint in the middle of the tree (translations along the residual thigh's axes).
 * Any other **PX / PY** joint: OpenSim ``SliderJoint`` (translation along the joint frames' common x axis; for
   PY both joint frames are turned by +90° about z so that x is the parent's y); biorbd ``translations x`` or
   ``translations y``.
 * **RZ about +z**: OpenSim ``PinJoint``; biorbd ``rotations z``.
-* **RZ about −z** (the knee, SPEC §6 "flexion +"): OpenSim ``PinJoint`` whose parent and child joint frames are
-  both turned by 180° about x, so the pin axis is the body's −z and the OpenSim coordinate *is* the project's
-  (same value, same sign, nothing to map); biorbd ``rotations z`` with the opposite sense: q, q̇, q̈ are negated
-  on the way in and the generalized force on the way out (the ``// mocap_id dofs`` header line records the sign).
+* **RZ about −z** (the knee, SPEC §6 "flexion +"): OpenSim ``PinJoint`` whose parent and child joint frames
+  are both turned by 180° about x, so the pin axis is the body's −z and the OpenSim coordinate *is* the
+  project's (same value, same sign, nothing to map); biorbd ``rotations z`` with the opposite sense: q, q̇, q̈
+  are negated on the way in and the generalized force on the way out (the ``// mocap_id dofs`` header line
+  records the sign).
 
 Each spec joint's body gets mass, COM and inertia about the COM with Ixx = Iyy = Izz (as the Pinocchio model).
-Ground reactions on a foot (the body of joint ``ankle_<side>``) are planar wrenches by the ground in world axes
-— force (Fx, Fy) at a point plus a free moment Mz (:class:`~mocap_id.dynamics.inverse.PlanarWrench`). In
+Ground reactions on a foot (the body of joint ``ankle_<side>``) are planar wrenches by the ground in world
+axes — force (Fx, Fy) at a point plus a free moment Mz (:class:`~mocap_id.dynamics.inverse.PlanarWrench`). In
 OpenSim they are ``PrescribedForce`` components named ``ground_reaction_<side>`` (force and point in ground,
-torque = free moment) whose constant values are set per frame; in biorbd ``ExternalForceSet.add`` (global frame,
-at the point). A frame with no application point (NaN) applies the force at the foot joint origin, as the
-project does.
+torque = free moment) whose constant values are set per frame; in biorbd ``ExternalForceSet.add`` (global
+frame, at the point). A frame with no application point (NaN) applies the force at the foot joint origin, as
+the project does.
 
 OpenSim and biorbd are optional: they are imported inside the functions, and a missing one raises
 :class:`PeerEngineMissingError` (an ``ImportError`` and a :class:`~mocap_id.errors.MocapIdError`).
@@ -76,8 +78,8 @@ def _import_opensim():
     try:
         import opensim
     except ImportError as e:  # pragma: no cover - depends on the environment
-        raise PeerEngineMissingError("OpenSim is not installed: `pip install opensim` (4.6 or later) to build "
-                                     f"and solve OpenSim models ({e})") from e
+        raise PeerEngineMissingError("OpenSim is not installed: `pip install opensim` (4.6 or later) to "
+                                     f"build and solve OpenSim models ({e})") from e
     return opensim
 
 
@@ -85,8 +87,8 @@ def _import_biorbd():
     try:
         import biorbd
     except ImportError as e:  # pragma: no cover - depends on the environment
-        raise PeerEngineMissingError("biorbd is not installed: `pip install biorbd` (1.12 or later) to build and "
-                                     f"solve biorbd models ({e})") from e
+        raise PeerEngineMissingError("biorbd is not installed: `pip install biorbd` (1.12 or later) to build "
+                                     f"and solve biorbd models ({e})") from e
     return biorbd
 
 
@@ -127,7 +129,8 @@ def _groups(spec: ModelSpec, combine_planar: bool = True) -> list[_Group]:
     """Spec joints grouped into engine joints, in spec order of each group's first joint."""
     for j in spec.joints:
         if j.kind not in ("px", "py", "rz"):
-            raise ValidationError(f"model '{spec.name}': joint {j.name} has kind {j.kind!r}; expected px, py or rz")
+            raise ValidationError(f"model '{spec.name}': joint {j.name} has kind {j.kind!r}; "
+                                  "expected px, py or rz")
         if j.kind == "rz" and j.axis_sign not in (1, -1):
             raise ValidationError(f"model '{spec.name}': joint {j.name} has axis_sign {j.axis_sign!r}; "
                                   "expected +1 or -1")
@@ -197,23 +200,24 @@ def _states(q, v, a, n_coords: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return q, v, a
 
 
-def _load_arrays(loads, n: int, feet: Mapping[str, str]) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """side → (force (n, 2), point (n, 2) with NaN rows = no point, moment (n,)), NaN forces/moments zeroed."""
+def _load_arrays(loads, n: int, feet: Mapping[str, Any]) -> dict[str, tuple[np.ndarray, ...]]:
+    """side → (force (n, 2), point (n, 2), NaN rows = no point, moment (n,)); NaN forces/moments zeroed."""
     out = {}
     for side, w in dict(loads or {}).items():
         if side not in feet:
-            raise ValidationError(f"load on foot {side!r}: the model has no joint {FOOT_JOINT.format(side=side)} "
-                                  f"(feet: {', '.join(sorted(feet)) or 'none'})")
+            have = ", ".join(sorted(feet)) or "none"
+            raise ValidationError(f"load on foot {side!r}: the model has no joint "
+                                  f"{FOOT_JOINT.format(side=side)} (feet: {have})")
         F, P, M = np.asarray(w.force, float), np.asarray(w.point, float), np.asarray(w.moment, float)
         if F.shape != (n, 2) or P.shape != (n, 2) or M.shape != (n,):
-            raise ValidationError(f"load on foot {side}: expected force (n, 2), point (n, 2), moment (n,) with "
-                                  f"n = {n}; got {F.shape}, {P.shape}, {M.shape}")
+            raise ValidationError(f"load on foot {side}: expected force (n, 2), point (n, 2), moment (n,) "
+                                  f"with n = {n}; got {F.shape}, {P.shape}, {M.shape}")
         out[side] = (np.nan_to_num(F), P, np.nan_to_num(M))
     return out
 
 
 def _atomic_replace(path: str | os.PathLike, write, what: str) -> Path:
-    """Call ``write(tmp_path)`` for a temporary file in the target folder, then os.replace it onto ``path``."""
+    """Call ``write(tmp)`` for a temporary file in the target folder, then os.replace it onto ``path``."""
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
     if not folder.is_dir():
@@ -243,18 +247,18 @@ def to_opensim(spec: ModelSpec, foot_loads: bool = True, combine_planar: bool = 
     ----------
     spec : ModelSpec
     foot_loads : bool
-        Add a zero ``PrescribedForce`` ``ground_reaction_<side>`` on each foot body (force and point in ground,
-        torque = free moment), which :func:`opensim_inverse_dynamics` sets per frame.
+        Add a zero ``PrescribedForce`` ``ground_reaction_<side>`` on each foot body (force and point in
+        ground, torque = free moment), which :func:`opensim_inverse_dynamics` sets per frame.
     combine_planar : bool
         Reproduce PX → PY → RZ triples as one ``PlanarJoint`` (default). ``False`` builds every spec joint as
-        its own ``SliderJoint`` / ``PinJoint`` (same dynamics). Simbody refuses two massless moving bodies in a
-        row, so this only works where the translations carry mass.
+        its own ``SliderJoint`` / ``PinJoint`` (same dynamics). Simbody refuses two massless moving bodies
+        in a row, so this only works where the translations carry mass.
 
     Returns
     -------
     opensim.Model
-        Not yet initialized. Coordinates carry the project's names (SPEC §6) and senses; bodies are named after
-        the spec's segments (``<joint>_link`` for massless links). Gravity (0, −g, 0).
+        Not yet initialized. Coordinates carry the project's names (SPEC §6) and senses; bodies are named
+        after the spec's segments (``<joint>_link`` for massless links). Gravity (0, −g, 0).
     """
     osim = _import_opensim()
     groups = _groups(spec, combine_planar)
@@ -313,16 +317,16 @@ def to_opensim(spec: ModelSpec, foot_loads: bool = True, combine_planar: bool = 
     try:
         model.finalizeConnections()
     except RuntimeError as e:
-        raise ValidationError(f"model '{spec.name}' cannot be built in OpenSim: {e}. Simbody refuses a chain "
-                              "of massless bodies on moving joints (build with combine_planar=True, or give the "
-                              "links mass)") from e
+        raise ValidationError(f"model '{spec.name}' cannot be built in OpenSim: {e}. Simbody refuses a "
+                              "chain of massless bodies on moving joints (build with combine_planar=True, or "
+                              "give the links mass)") from e
     return model
 
 
 def opensim_coordinate_order(osim_model) -> tuple[str, ...]:
     """Coordinate names in the project's order for a model from :func:`to_opensim`: joints in model order,
     a ``PlanarJoint``'s (rz, tx, ty) reordered to (tx, ty, rz)."""
-    osim = _import_opensim()
+    _import_opensim()
     names: list[str] = []
     js = osim_model.getJointSet()
     for i in range(js.getSize()):
@@ -331,7 +335,6 @@ def opensim_coordinate_order(osim_model) -> tuple[str, ...]:
         if j.getConcreteClassName() == "PlanarJoint":
             cn = [cn[1], cn[2], cn[0]]
         names.extend(cn)
-    del osim
     return tuple(names)
 
 
@@ -362,7 +365,8 @@ def _opensim_indices(osim, model, state, names: Sequence[str]) -> tuple[np.ndarr
 def opensim_inverse_dynamics(osim_model, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                              loads: Mapping[str, Any] | None = None,
                              names: Sequence[str] | None = None) -> np.ndarray:
-    """Generalized forces from OpenSim's ``InverseDynamicsSolver``, in the project's coordinate order and signs.
+    """Generalized forces from OpenSim's ``InverseDynamicsSolver``, in the project's coordinate order and
+    signs.
 
     Parameters
     ----------
@@ -400,7 +404,8 @@ def opensim_inverse_dynamics(osim_model, q: np.ndarray, v: np.ndarray, a: np.nda
     for side in la:
         pf = pfs[side]
         f, p, t = pf.upd_forceFunctions(), pf.upd_pointFunctions(), pf.upd_torqueFunctions()
-        consts[side] = [osim.Constant.safeDownCast(s.get(i)) for s, i in ((f, 0), (f, 1), (p, 0), (p, 1), (t, 2))]
+        consts[side] = [osim.Constant.safeDownCast(fn.get(i))
+                        for fn, i in ((f, 0), (f, 1), (p, 0), (p, 1), (t, 2))]  # Fx, Fy, px, py, Mz
         if any(c is None for c in consts[side]):
             raise ValidationError(f"OpenSim force {OPENSIM_FORCE.format(side=side)} is not made of Constant "
                                   "functions (build the model with to_opensim)")
@@ -437,8 +442,9 @@ def opensim_inverse_dynamics(osim_model, q: np.ndarray, v: np.ndarray, a: np.nda
 def write_osim(spec: ModelSpec, path: str | os.PathLike) -> Path:
     """Write ``spec`` as an OpenSim model file (``.osim``), atomically.
 
-    The file has the project's coordinate names and senses (knee + in flexion, unlike OpenSim's gait models) and
-    no loads: add ground reactions with OpenSim's ExternalLoads (applied to the foot bodies, expressed in ground).
+    The file has the project's coordinate names and senses (knee + in flexion, unlike OpenSim's gait models)
+    and no loads: add ground reactions with OpenSim's ExternalLoads (applied to the foot bodies, expressed in
+    ground).
     """
     model = to_opensim(spec, foot_loads=False)
 
@@ -534,19 +540,21 @@ def _biomod_mapping(text: str, source: str) -> tuple[list[str], list[str], np.nd
     return coords, dofs, np.array(signs), feet
 
 
-def biorbd_inverse_dynamics(model_path_or_text: str | os.PathLike, q: np.ndarray, v: np.ndarray, a: np.ndarray,
-                            loads: Mapping[str, Any] | None = None) -> np.ndarray:
-    """Generalized forces from biorbd's ``InverseDynamics`` (RBDL), in the project's coordinate order and signs.
+def biorbd_inverse_dynamics(model_path_or_text: str | os.PathLike, q: np.ndarray, v: np.ndarray,
+                            a: np.ndarray, loads: Mapping[str, Any] | None = None) -> np.ndarray:
+    """Generalized forces from biorbd's ``InverseDynamics`` (RBDL), in the project's coordinate order and
+    signs.
 
     Parameters
     ----------
     model_path_or_text : str or path
-        A ``.bioMod`` file written by :func:`write_biomod`, or the text of :func:`to_biomod_text` (written to a
-        temporary file, as biorbd reads models from files only).
+        A ``.bioMod`` file written by :func:`write_biomod`, or the text of :func:`to_biomod_text` (written to
+        a temporary file, as biorbd reads models from files only).
     q, v, a : ndarray, shape (n, nv)
         States in the project's order (the ``// mocap_id coordinates`` header).
     loads : mapping side → PlanarWrench, optional
-        Ground reactions on the feet, world axes: ``ExternalForceSet.add(foot, [0, 0, Mz, Fx, Fy, 0], point)``.
+        Ground reactions on the feet, world axes:
+        ``ExternalForceSet.add(foot, [0, 0, Mz, Fx, Fy, 0], point)``.
 
     Returns
     -------
@@ -554,8 +562,7 @@ def biorbd_inverse_dynamics(model_path_or_text: str | os.PathLike, q: np.ndarray
     """
     biorbd = _import_biorbd()
     src = os.fspath(model_path_or_text)
-    is_text = "\n" in src or src.lstrip().startswith("version")
-    if is_text:
+    if "\n" in src:  # model text (a path has no line break)
         text, source = src, "(text)"
         fd, tmp = tempfile.mkstemp(prefix="mocap_id_", suffix=".bioMod")
         try:
