@@ -1,0 +1,1683 @@
+"""Read and write C3D files with ezc3d, guarded so that a hostile file cannot crash or freeze the caller.
+
+Reading happens in three steps:
+
+1. **Pre-pass** (pure Python, about a millisecond): the 512-byte header and the parameter section are
+   checked against the C3D layout (key byte 0x50, parameter block, processor type 84/85/86, data start,
+   every parameter record inside its own bounds, ANALOG:RATE/SCALE/OFFSET present when there are analogs)
+   and the file size is compared with the frames the header promises. A renamed text file, an empty or a
+   truncated file is refused here with an :class:`~mocap_id.errors.InputFileError` that says what is wrong
+   ("the header promises frames 1-487 ... but the file holds 240"); ezc3d 1.7 would silently read the 240.
+2. **ezc3d** runs in a persistent worker process: a fresh interpreter started once with ``subprocess`` and
+   reused (no ``fork`` of a parent that may hold pinocchio and BLAS threads; no ``multiprocessing`` spawn,
+   which re-imports the caller's ``__main__``). Each request has a timeout; a segfault or a hang of ezc3d
+   becomes an ``InputFileError`` ("ezc3d crashed (signal 11, SIGSEGV) reading ...") and the next call starts
+   a new worker. ``isolate=False`` reads in-process, for trusted files.
+3. **Conversion** to :class:`~mocap_id.io.trial.Trial` in the caller: SI units, NaN for invalid marker
+   samples, force on the body by the ground, COP NaN below a load threshold, events, SPEC §10 sensor
+   channels, and metadata recording what the file said.
+
+Force-platform conventions (checked against ezc3d's ``src/modules/ForcePlatforms.cpp``, c3d.org's
+FORCE_PLATFORM:ORIGIN page and the files in ``../shared/data``):
+
+* The plate frame comes from ``FORCE_PLATFORM:CORNERS``: x = c1 - c2, y = c1 - c4, z = x × y. With the C3D
+  corner numbering this z axis points *down into the plate*; every plate in the shared files agrees.
+* ezc3d moves the channel moments to the centre of the plate surface with ``M_c = M_o + F × ORIGIN``, so
+  ``ORIGIN`` is the vector from the transducer origin to the centre of the working surface, in plate axes.
+  The transducer lies below the surface and z points down, so its z is negative (c3d.org: "the sign entered
+  in ORIGIN(3) will be negative"). When z > 0, ezc3d silently negates the whole vector (types 1-4). This
+  reader reports that case (:class:`C3DWarning`, ``metadata["plates"][i]["origin_sign_corrected"]``) and
+  keeps ezc3d's correction. ``Sample02_pc_real.c3d`` (Vicon-style), ``Qualisys.c3d`` and ``BTS.c3d`` do it.
+* ezc3d returns the force *as stored in the channels*, rotated to the lab. Manufacturers differ: the
+  AMTI-style type 2/4 files here store the reaction (vertical component up when loaded), the Kistler type-3
+  file the action (down). ``plate_force_convention="auto"`` decides per plate from the data, since the
+  ground can only push: the sign makes the loaded samples point along the plate's upward normal (-z).
+  The decision is recorded per plate.
+"""
+
+from __future__ import annotations
+
+import atexit
+import math
+import os
+import pickle
+import queue
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import time as _time
+import tomllib
+import uuid
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from mocap_id.errors import (
+    InputFileError,
+    MissingFieldError,
+    MissingFileError,
+    MocapIdError,
+    ValidationError,
+)
+from mocap_id.io.trial import Event, ForcePlate, Trial
+
+__all__ = [
+    "SENSOR_CHANNELS",
+    "C3DWarning",
+    "load_channel_map",
+    "read_c3d",
+    "require_channels",
+    "require_markers",
+    "shutdown_reader",
+    "warm_up_reader",
+    "write_c3d",
+]
+
+
+class C3DWarning(UserWarning):
+    """A recoverable problem in a C3D file (duplicate labels, corrected plate origin, guessed unit, ...)."""
+
+
+#: SPEC §10 sensor channels and the SI unit each is expected in once read.
+SENSOR_CHANNELS: dict[str, str] = {
+    "SOCKET_FX": "N",
+    "SOCKET_FY": "N",
+    "SOCKET_FZ": "N",
+    "SOCKET_MX": "N.m",
+    "SOCKET_MY": "N.m",
+    "SOCKET_MZ": "N.m",
+    "THIGH_ANGLE_Z": "rad",
+    "THIGH_GYRO_Z": "rad/s",
+    "THIGH_ACC_X": "m/s^2",
+    "THIGH_ACC_Y": "m/s^2",
+}
+
+# ----------------------------------------------------------------------------------------------------------
+# Units
+# ----------------------------------------------------------------------------------------------------------
+
+_LENGTH = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "dm": 0.1, "in": 0.0254, "inch": 0.0254,
+           "meter": 1.0, "meters": 1.0, "metre": 1.0, "metres": 1.0,
+           "millimeter": 1e-3, "millimeters": 1e-3, "millimetre": 1e-3, "millimetres": 1e-3}
+
+# written unit -> (SI unit, factor); keys are compared after stripping blanks, case matters where it must
+_ANALOG_UNITS: dict[str, tuple[str, float]] = {
+    **{k: ("N", 1.0) for k in ("N", "n", "nt", "Nt", "NT", "newton", "Newton", "newtons", "Newtons")},
+    "kN": ("N", 1e3),
+    "lbf": ("N", 4.4482216152605),
+    **{k: ("N.m", 1.0) for k in ("Nm", "N.m", "N*m", "N·m", "N-m", "Nxm", "ntm", "NM")},
+    **{k: ("N.m", 1e-3) for k in ("Nmm", "N.mm", "N*mm", "N·mm", "N-mm", "ntmm", "NMM", "Nxmm")},
+    "kNm": ("N.m", 1e3),
+    **{k: ("m", v) for k, v in _LENGTH.items()},
+    **{k: ("rad", math.pi / 180.0) for k in ("deg", "degree", "degrees", "°", "Deg")},
+    "rad": ("rad", 1.0),
+    **{k: ("rad/s", math.pi / 180.0) for k in ("deg/s", "°/s", "dps", "deg.s-1")},
+    **{k: ("rad/s", 1.0) for k in ("rad/s", "rad.s-1")},
+    **{k: ("m/s^2", 1.0) for k in ("m/s^2", "m/s2", "m/s²", "m.s-2", "m/s/s")},
+    "g": ("m/s^2", 9.80665),
+    "V": ("V", 1.0),
+    "v": ("V", 1.0),
+}
+# Units kept as written (not converted) although a conversion is obvious: the brief keeps mV as recorded.
+_KEPT_UNITS = {"mV", "uV", "µV", "microV"}
+
+
+def _analog_unit(written: str) -> tuple[str, float, str]:
+    """Map a written analog unit to ``(unit in the Trial, factor, status)``; status is si|kept|unknown."""
+    key = written.strip()
+    if key in _ANALOG_UNITS:
+        si, factor = _ANALOG_UNITS[key]
+        return si, factor, "si"
+    if key in _KEPT_UNITS:
+        return key, 1.0, "kept"
+    return key, 1.0, "unknown"
+
+
+def _length_factor(unit: str) -> float | None:
+    return _LENGTH.get(unit.strip().lower()) if unit.strip() else None
+
+
+def _guess_length_unit(span: float) -> str:
+    """Guess mm or m from the extent of a set of coordinates (lab or plate), in file units.
+
+    A gait lab or force plate spans 0.2-20 m; in mm that is 200-20000. Anything above 20 units is mm.
+    """
+    return "mm" if span > 20.0 else "m"
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Pre-pass: header and parameter section, pure Python
+# ----------------------------------------------------------------------------------------------------------
+
+_PROCESSORS = {84: ("Intel", "<"), 85: ("DEC", "<"), 86: ("MIPS", ">")}
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """What the header and the parameter section say about the file's layout (pre-pass result)."""
+
+    size: int
+    parameter_block: int
+    parameter_blocks: int
+    processor: int
+    processor_name: str
+    n_points: int
+    analog_per_frame: int  # analog samples of all channels in one point frame (header word 3)
+    first_frame: int  # header word 4 (C3D numbering starts at 1)
+    last_frame: int  # header word 5
+    float_data: bool
+    data_start_block: int
+    header_rate: float
+    frames_promised: int
+    frames_in_file: int | None
+    frame_bytes: int
+    parameters: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    parameters_complete: bool = False
+
+
+def _f32(b: bytes, processor: int) -> float:
+    if processor == 86:
+        return struct.unpack(">f", b)[0]
+    if processor == 85:  # DEC F-float: swap the 16-bit words, IEEE exponent bias differs by 2 (÷ 4)
+        return struct.unpack("<f", bytes((b[2], b[3], b[0], b[1])))[0] / 4.0
+    return struct.unpack("<f", b)[0]
+
+
+def _walk_parameters(buf: bytes, base: int, processor: int
+                     ) -> tuple[dict[str, dict[str, Any]], bool, str | None]:
+    """Walk the parameter section record by record (``buf`` starts at the section, file byte ``base``).
+
+    Returns ``(parameters, complete, problem)``: the values decoded, whether the walk reached a regular end
+    (a zero name length or a zero offset), and a description of the first structural defect met, if any: a
+    record whose declared dimensions, data or description run past the start of the next record. ezc3d 1.7
+    segfaults or loops on such records (seen when fuzzing real files), so the pre-pass refuses them.
+    A walk that merely stops early (neither complete nor defective) proves nothing and is left to ezc3d.
+    """
+    e = _PROCESSORS[processor][1]
+    end = len(buf)
+    groups: dict[int, str] = {}
+    raw: list[tuple[int, str, int, tuple[int, ...], bytes]] = []
+    pos = 4
+    complete = False
+    problem = None
+    for _ in range(20000):
+        if pos + 2 > end:
+            break
+        nchar = struct.unpack("b", buf[pos:pos + 1])[0]
+        gid = struct.unpack("b", buf[pos + 1:pos + 2])[0]
+        if nchar == 0:
+            complete = True
+            break
+        n = abs(nchar)
+        name = buf[pos + 2:pos + 2 + n].decode("latin-1").strip().upper()
+        p = pos + 2 + n
+        if p + 2 > end:
+            break
+        offset = struct.unpack(e + "h", buf[p:p + 2])[0]
+        record_end = p + offset if offset > 0 else end
+        where = f"record '{name}' at byte {base + pos}"
+        if gid == 0:
+            problem = f"{where} has group id 0"
+            break
+        q = p + 2
+        if gid > 0:
+            if q + 2 > record_end:
+                problem = f"{where} ends before its type and dimension count"
+                break
+            ptype = struct.unpack("b", buf[q:q + 1])[0]
+            nd = buf[q + 1]
+            if ptype not in (-1, 1, 2, 4):
+                problem = f"{where} has data type {ptype} (C3D types are -1, 1, 2, 4)"
+                break
+            if q + 2 + nd > record_end:
+                problem = (f"{where} declares {nd} dimensions, running past the next record at byte "
+                           f"{base + record_end}")
+                break
+            dims = tuple(buf[q + 2:q + 2 + nd])
+            q += 2 + nd
+            count = 1
+            for d in dims:
+                count *= d
+            nbytes = abs(ptype) * count
+            if q + nbytes > record_end:
+                problem = (f"{where} declares {nbytes} bytes of data (dimensions {list(dims)}), running past "
+                           f"the next record at byte {base + record_end}")
+                break
+            raw.append((gid, name, ptype, dims, buf[q:q + nbytes]))
+            q += nbytes
+        if q < end and q + 1 + buf[q] > record_end:
+            problem = (f"{where} declares a {buf[q]}-character description, running past the next record at "
+                       f"byte {base + record_end}")
+            break
+        if gid < 0:
+            groups[-gid] = name
+        if offset == 0:
+            complete = True
+            break
+        if offset < 0:
+            break
+        pos = record_end
+    out: dict[str, dict[str, Any]] = {}
+    for gid, name, ptype, _dims, data in raw:
+        gname = groups.get(gid)
+        if gname is None:
+            continue
+        if ptype == 2:
+            # unsigned: POINT:FRAMES may exceed 32767
+            value: Any = list(struct.unpack(e + f"{len(data) // 2}H", data))
+        elif ptype == 1:
+            value = list(data)
+        elif ptype == 4:
+            value = [_f32(data[i:i + 4], processor) for i in range(0, len(data), 4)]
+        else:
+            value = data.decode("latin-1")
+        out.setdefault(gname, {})[name] = value
+    return out, complete, problem
+
+
+def _first(values: Any, default: float | None = None) -> float | None:
+    try:
+        return float(values[0]) if len(values) else default
+    except (TypeError, ValueError, IndexError):
+        return default
+
+
+def _prepass(path: Path, allow_truncated: bool = False) -> _Layout:
+    """Check the header/parameter layout and the file size; raise ``InputFileError`` naming what is wrong."""
+    if not path.exists():
+        raise MissingFileError(f"C3D file '{path}' does not exist")
+    if not path.is_file():
+        raise InputFileError(f"'{path}' is not a file (expected a C3D file)")
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(512)
+            if size == 0:
+                raise InputFileError(f"'{path}' is empty (0 bytes); a C3D file starts with a 512-byte header")
+            if size < 512:
+                raise InputFileError(
+                    f"'{path}' is {size} bytes, shorter than the 512-byte C3D header: truncated or not a "
+                    f"C3D file")
+            if head[1] != 0x50:
+                raise InputFileError(
+                    f"'{path}' is not a C3D file: byte 2 of the header is 0x{head[1]:02x}, a C3D header has "
+                    f"0x50 there (the file starts with {head[:16]!r})")
+            pblock = head[0]
+            pstart = (pblock - 1) * 512
+            if pblock < 2 or pstart + 4 > size:
+                raise InputFileError(
+                    f"'{path}': the header puts the parameter section at block {pblock} "
+                    f"(byte {max(pstart, 0)}), expected block >= 2 inside the {size}-byte file")
+            fh.seek(pstart)
+            phead = fh.read(4)
+            processor = phead[3]
+            if processor not in _PROCESSORS:
+                raise InputFileError(
+                    f"'{path}': the parameter section has processor type {processor} at byte {pstart + 3}; "
+                    f"a C3D file has 84 (Intel), 85 (DEC) or 86 (MIPS) there")
+            nblocks = phead[2]
+            fh.seek(pstart)
+            pbuf = fh.read(max(nblocks, 1) * 512)
+    except OSError as exc:
+        raise InputFileError(f"cannot read '{path}': {exc}") from exc
+
+    e = _PROCESSORS[processor][1]
+    n_points, analog_per_frame, first, last = struct.unpack(e + "4H", head[2:10])
+    scale = _f32(head[12:16], processor)
+    data_start = struct.unpack(e + "H", head[16:18])[0]
+    rate = _f32(head[20:24], processor)
+    params, complete, problem = _walk_parameters(pbuf, pstart, processor)
+    if problem:
+        raise InputFileError(f"'{path}' has a damaged parameter section: {problem}")
+    if complete and analog_per_frame:
+        # ezc3d 1.7 segfaults without ANALOG:SCALE or OFFSET and loops without ANALOG:RATE (seen when
+        # fuzzing); a fully decoded section proves they are absent
+        absent = [f"ANALOG:{k}" for k in ("RATE", "SCALE", "OFFSET") if k not in params.get("ANALOG", {})]
+        if absent:
+            raise InputFileError(f"'{path}': the header announces {analog_per_frame} analog samples per "
+                                 f"frame but the parameter section has no {', '.join(absent)}")
+
+    if data_start < pblock + 1 or (data_start - 1) * 512 > size:
+        raise InputFileError(
+            f"'{path}': the header puts the data at block {data_start} "
+            f"(byte {max(data_start - 1, 0) * 512}), expected after the parameter section (block {pblock}) "
+            f"and inside the {size}-byte file")
+    frames = last - first + 1
+    point_frames = _first(params.get("POINT", {}).get("FRAMES", []))
+    if last == 0xFFFF and point_frames and point_frames > frames:  # 16-bit header word overflowed
+        frames = int(point_frames)
+    if frames < 0:
+        raise InputFileError(f"'{path}': the header says frames {first}-{last}, which is not a frame range")
+
+    # Bytes per frame from the header, and from the parameters when they disagree (the smaller one is used so
+    # that an inconsistent but readable file is left to ezc3d; its frame count is checked after reading).
+    float_data = scale < 0
+    candidates = {(4 * n_points + analog_per_frame) * (4 if float_data else 2)}
+    p_used = _first(params.get("POINT", {}).get("USED", []))
+    p_scale = _first(params.get("POINT", {}).get("SCALE", []))
+    if p_used is not None:
+        fl = float_data if p_scale is None else p_scale < 0
+        candidates.add((4 * int(p_used) + analog_per_frame) * (4 if fl else 2))
+    frame_bytes = min(candidates)
+    frames_in_file = None
+    if frame_bytes > 0:
+        frames_in_file = (size - (data_start - 1) * 512) // frame_bytes
+        if frames_in_file < frames and not allow_truncated:
+            raise InputFileError(
+                f"'{path}' is truncated: the header promises frames {first}-{last} ({frames} frames of "
+                f"{frame_bytes} bytes from byte {(data_start - 1) * 512}) but the file ({size} bytes) holds "
+                f"{frames_in_file} (read_c3d(..., allow_truncated=True) reads what is there)")
+    return _Layout(size=size, parameter_block=pblock, parameter_blocks=nblocks, processor=processor,
+                   processor_name=_PROCESSORS[processor][0], n_points=n_points,
+                   analog_per_frame=analog_per_frame, first_frame=first, last_frame=last,
+                   float_data=float_data, data_start_block=data_start, header_rate=rate,
+                   frames_promised=frames, frames_in_file=frames_in_file, frame_bytes=frame_bytes,
+                   parameters=params, parameters_complete=complete)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# ezc3d extraction (runs in the worker, or in-process with isolate=False): plain numpy arrays out
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _vec3_array(vectors: Any) -> np.ndarray:
+    """Sequence of ezc3d Vector3d -> (3, n) array; through ezc3d's Matrix when the binding allows it."""
+    import ezc3d
+
+    ez = ezc3d.ezc3d
+    if len(vectors) == 0:
+        return np.zeros((3, 0))
+    try:
+        return np.asarray(ez.Matrix(ez.VecVector3d(vectors)).to_array(), dtype=float).reshape(3, -1)
+    except Exception:  # noqa: BLE001 - older bindings: element by element
+        return np.array([v.to_array()[:, 0] for v in vectors], dtype=float).T
+
+
+def _ezc3d_extract(path: str) -> dict[str, Any]:
+    """Read one file with ezc3d and return plain Python/numpy data (picklable)."""
+    import ezc3d
+
+    c = ezc3d.c3d(path)
+    swig = c.c3d_swig
+    h = swig.header()
+    params: dict[str, dict[str, Any]] = {}
+    for gname, group in c["parameters"].items():
+        params[gname] = {k: {"type": v["type"], "value": v["value"]} for k, v in group.items()
+                         if k != "__METADATA__"}
+    d = c["data"]
+    points = d["points"]
+    residuals = d["meta_points"]["residuals"]
+    n_events = int(h.nbEvents())
+    out: dict[str, Any] = {
+        "ezc3d_version": ezc3d.__version__,
+        "first_frame": int(h.firstFrame()),
+        "last_frame": int(h.lastFrame()),
+        "frame_rate": float(h.frameRate()),
+        "analogs_per_frame": int(h.nbAnalogByFrame()),
+        "header_events": [(str(lab), float(t)) for lab, t in
+                          list(zip(h.eventsLabel(), h.eventsTime()))[:n_events]],
+        "points": np.ascontiguousarray(points[:3]),
+        "residuals": np.ascontiguousarray(residuals[0]) if residuals.size else np.zeros((0, points.shape[2])),
+        "analogs": np.ascontiguousarray(d["analogs"][0]),
+        "rotations_shape": tuple(int(s) for s in d["rotations"].shape),
+        "params": params,
+        "plates": [],
+    }
+    fp = params.get("FORCE_PLATFORM", {})
+    used = fp.get("USED", {}).get("value")
+    n_plates = int(np.asarray(used).ravel()[0]) if used is not None and np.asarray(used).size else 0
+    for i in range(max(n_plates, 0)):
+        try:
+            pf = ezc3d.ezc3d.ForcePlatform(i, swig)
+            out["plates"].append({
+                "ok": True,
+                "type": int(pf.type()),
+                "unit_force": str(pf.forceUnit()),
+                "unit_position": str(pf.positionUnit()),
+                "corners": np.array([v.to_array()[:, 0] for v in pf.corners()], dtype=float).T,
+                "origin": np.asarray(pf.origin().to_array(), dtype=float)[:, 0],
+                "force": _vec3_array(pf.forces()),
+                "cop": _vec3_array(pf.CoP()),
+                "tz": _vec3_array(pf.Tz()),
+            })
+        except Exception as exc:  # noqa: BLE001 - one bad plate must not hide the rest
+            out["plates"].append({"ok": False, "error": f"{type(exc).__name__}: {exc}"})
+    return out
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Persistent reader worker
+# ----------------------------------------------------------------------------------------------------------
+
+_FRAME = struct.Struct("!Q")
+_STARTUP_TIMEOUT_S = 120.0
+
+
+def _send(stream: Any, obj: Any) -> None:
+    body = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    stream.write(_FRAME.pack(len(body)))
+    stream.write(body)
+    stream.flush()
+
+
+def _read_exact(stream: Any, n: int) -> bytes | None:
+    chunks, left = [], n
+    while left:
+        chunk = stream.read(left)
+        if not chunk:
+            return None
+        chunks.append(chunk)
+        left -= len(chunk)
+    return b"".join(chunks)
+
+
+def _recv(stream: Any) -> Any:
+    head = _read_exact(stream, _FRAME.size)
+    if head is None:
+        return None
+    body = _read_exact(stream, _FRAME.unpack(head)[0])
+    return None if body is None else pickle.loads(body)
+
+
+def _pump(stream: Any, replies: queue.Queue) -> None:
+    """Reader thread: move framed replies from the worker's pipe to a queue; ``None`` marks end of stream."""
+    try:
+        while True:
+            head = _read_exact(stream, _FRAME.size)
+            if head is None:
+                break
+            body = _read_exact(stream, _FRAME.unpack(head)[0])
+            if body is None:
+                break
+            replies.put(body)
+    except (OSError, ValueError):
+        pass
+    finally:
+        replies.put(None)
+
+
+def _worker_main() -> None:
+    """Entry point of the worker process: answer read requests on stdin/stdout until stdin closes."""
+    if hasattr(signal, "SIGINT"):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's business
+    out = os.fdopen(os.dup(1), "wb")  # the protocol channel; fd 1 itself goes to devnull so that
+    devnull = os.open(os.devnull, os.O_WRONLY)  # anything ezc3d prints cannot corrupt the replies
+    os.dup2(devnull, 1)
+    sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - lives as long as the worker
+    inp = sys.stdin.buffer
+    import ezc3d
+
+    _send(out, ("ready", 0, ezc3d.__version__))
+    while True:
+        msg = _recv(inp)
+        if msg is None or msg[0] == "quit":
+            return
+        _kind, seq, payload = msg
+        try:
+            reply = ("ok", seq, _ezc3d_extract(payload))
+        except Exception as exc:  # noqa: BLE001 - every ezc3d failure goes back to the caller
+            reply = ("error", seq, (type(exc).__name__, str(exc)))
+        _send(out, reply)
+
+
+class _WorkerFailure(Exception):
+    """Internal: the worker crashed, hung or could not start; carries the message for the user."""
+
+
+class _ReaderWorker:
+    """One long-lived ezc3d reader process, restarted after a crash or a timeout."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._proc: subprocess.Popen | None = None
+        self._owner = 0
+        self._replies: queue.Queue | None = None
+        self._ready = False
+        self._seq = 0
+        self._stderr: Any = None
+
+    def _alive(self) -> bool:
+        return self._proc is not None and self._owner == os.getpid() and self._proc.poll() is None
+
+    def start(self) -> None:
+        """Start the process if it is not running (returns at once; the first request waits for it)."""
+        if self._alive():
+            return
+        self._discard()
+        root = str(Path(__file__).resolve().parents[2])
+        code = (f"import sys; sys.path.insert(0, {root!r}); "
+                "from mocap_id.io.c3d import _worker_main; _worker_main()")
+        env = dict(os.environ)
+        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            env.setdefault(var, "1")  # the worker does no linear algebra: no thread pools to start
+        self._stderr = tempfile.TemporaryFile()  # noqa: SIM115 - kept for the worker's lifetime
+        self._proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
+                                      stdout=subprocess.PIPE, stderr=self._stderr, env=env, close_fds=True)
+        self._owner = os.getpid()
+        self._ready = False
+        self._replies = queue.Queue()
+        threading.Thread(target=_pump, args=(self._proc.stdout, self._replies), daemon=True,
+                         name="mocap_id-c3d-reader").start()
+
+    def _discard(self, kill: bool = False) -> None:
+        proc, self._proc = self._proc, None
+        if proc is not None and self._owner == os.getpid():
+            if kill and proc.poll() is None:
+                proc.kill()
+            for stream in (proc.stdin, proc.stdout):
+                try:
+                    if stream is not None:
+                        stream.close()
+                except OSError:
+                    pass
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:  # pragma: no cover - kill did not take
+                pass
+        if self._stderr is not None:
+            self._stderr.close()
+            self._stderr = None
+        self._replies = None
+        self._ready = False
+
+    def _stderr_tail(self) -> str:
+        try:
+            self._stderr.seek(0)
+            text = self._stderr.read().decode("utf-8", "replace").strip()
+        except (OSError, ValueError, AttributeError):
+            return ""
+        return text.splitlines()[-1] if text else ""
+
+    def _died(self, what: str) -> _WorkerFailure:
+        rc = None
+        if self._proc is not None:
+            try:
+                rc = self._proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:  # closed its pipe but still running: stop it
+                self._proc.kill()
+                rc = self._proc.wait()
+        tail = self._stderr_tail()
+        self._discard()
+        if rc is not None and rc < 0:
+            try:
+                name = signal.Signals(-rc).name
+            except ValueError:
+                name = "unknown"
+            hint = " (possibly out of memory)" if name == "SIGKILL" else ""
+            return _WorkerFailure(f"ezc3d crashed (signal {-rc}, {name}){hint} {what}")
+        return _WorkerFailure(f"the ezc3d reader process exited with code {rc} {what}"
+                              + (f": {tail}" if tail else ""))
+
+    def request(self, path: str, timeout_s: float) -> tuple[str, Any]:
+        with self._lock:
+            try:
+                return self._request(path, timeout_s)
+            except _WorkerFailure:
+                raise
+            except BaseException:
+                self._discard(kill=True)  # interrupted mid-request (e.g. Ctrl-C): the worker state is unknown
+                raise
+
+    def _request(self, path: str, timeout_s: float) -> tuple[str, Any]:
+        for attempt in (0, 1):
+            self.start()
+            self._seq += 1
+            try:
+                _send(self._proc.stdin, ("read", self._seq, path))
+                break
+            except (BrokenPipeError, OSError):
+                self._discard(kill=True)  # the idle worker had died (killed from outside): start afresh
+                if attempt:
+                    raise _WorkerFailure("the ezc3d reader process could not be started")
+        if not self._ready:
+            self._wait(self._seq, _STARTUP_TIMEOUT_S, f"while starting (before reading '{path}')", ready=True)
+        return self._wait(self._seq, timeout_s, f"reading '{path}'")
+
+    def _wait(self, seq: int, timeout_s: float, what: str, ready: bool = False) -> Any:
+        deadline = _time.monotonic() + timeout_s
+        while True:
+            remaining = deadline - _time.monotonic()
+            try:
+                if remaining <= 0:
+                    raise queue.Empty
+                body = self._replies.get(timeout=remaining)
+            except queue.Empty:
+                self._discard(kill=True)
+                raise _WorkerFailure(
+                    f"ezc3d did not finish {what} within {timeout_s:g} s; the reader process was stopped "
+                    f"(a malformed file can make ezc3d loop; raise timeout_s for very large files)") from None
+            if body is None:
+                raise self._died(what)
+            kind, rseq, payload = pickle.loads(body)
+            if kind == "ready":
+                self._ready = True
+                if ready:
+                    return payload
+                continue
+            if rseq == seq:
+                return kind, payload
+
+    def close(self) -> None:
+        with self._lock:
+            if self._alive():
+                try:
+                    _send(self._proc.stdin, ("quit", 0, None))
+                except OSError:
+                    pass
+                try:
+                    self._proc.wait(timeout=2)
+                except subprocess.TimeoutExpired:
+                    pass
+            self._discard(kill=True)
+
+    @property
+    def pid(self) -> int | None:
+        return self._proc.pid if self._alive() else None
+
+
+_WORKER = _ReaderWorker()
+
+
+def _reset_worker_after_fork() -> None:
+    global _WORKER
+    _WORKER = _ReaderWorker()  # the parent's pipes belong to the parent; a forked child starts its own
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_reset_worker_after_fork)
+atexit.register(lambda: _WORKER.close())
+
+
+def warm_up_reader() -> None:
+    """Start the ezc3d reader process now (non-blocking), so that the first :func:`read_c3d` does not pay it.
+
+    Starting costs about 0.1 s (a fresh interpreter importing numpy and ezc3d); it happens once per process.
+    """
+    _WORKER.start()
+
+
+def shutdown_reader() -> None:
+    """Stop the reader process (it is also stopped at interpreter exit)."""
+    _WORKER.close()
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Sensor channel map
+# ----------------------------------------------------------------------------------------------------------
+
+
+def load_channel_map(channel_map: Mapping[str, str] | str | os.PathLike | None) -> dict[str, str]:
+    """Validate a SPEC §10 channel map: ``{canonical name: label in the file}``.
+
+    Parameters
+    ----------
+    channel_map : mapping, path to a TOML file, or None
+        A TOML file holds ``SOCKET_FX = "LoadCell.Fx"`` lines at top level or in a ``[channels]`` table.
+
+    Returns
+    -------
+    dict
+        Canonical name -> file label (only the entries given).
+
+    Raises
+    ------
+    MissingFileError
+        The TOML file does not exist.
+    InputFileError
+        The TOML file cannot be parsed.
+    ValidationError
+        A key is not a SPEC §10 channel or a value is not a non-empty string.
+    """
+    if channel_map is None:
+        return {}
+    source = "channel_map"
+    if isinstance(channel_map, (str, os.PathLike)):
+        p = Path(channel_map)
+        source = str(p)
+        if not p.exists():
+            raise MissingFileError(f"channel map '{p}' does not exist")
+        try:
+            with open(p, "rb") as fh:
+                table: Mapping[str, Any] = tomllib.load(fh)
+        except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError) as exc:
+            raise InputFileError(f"channel map '{p}' is not valid TOML: {exc}") from exc
+        for key in ("channels", "channel_map"):
+            if isinstance(table.get(key), Mapping):
+                table = table[key]
+                break
+    elif isinstance(channel_map, Mapping):
+        table = channel_map
+    else:
+        raise ValidationError(
+            f"channel_map must be a mapping or a TOML path, got {type(channel_map).__name__}")
+    out: dict[str, str] = {}
+    for key, value in table.items():
+        canonical = str(key).strip().upper()
+        if canonical not in SENSOR_CHANNELS:
+            raise ValidationError(
+                f"unknown sensor channel '{key}' in {source}; SPEC §10 channels are "
+                f"{', '.join(SENSOR_CHANNELS)}")
+        if not isinstance(value, str) or not value.strip():
+            raise ValidationError(f"{source}: {key} must map to a channel label (a non-empty string), "
+                                  f"got {value!r}")
+        out[canonical] = value.strip()
+    return out
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Conversion to Trial
+# ----------------------------------------------------------------------------------------------------------
+
+
+class _Params:
+    """Case-insensitive access to ezc3d's parameter dictionary (C3D names are case-insensitive)."""
+
+    def __init__(self, params: Mapping[str, Mapping[str, Any]]):
+        self._g: dict[str, dict[str, Any]] = {}
+        for g, group in params.items():
+            target = self._g.setdefault(str(g).strip().upper(), {})
+            for k, v in group.items():
+                target[str(k).strip().upper()] = v.get("value") if isinstance(v, Mapping) else v
+
+    def has(self, group: str, name: str | None = None) -> bool:
+        return group in self._g and (name is None or name in self._g[group])
+
+    def group(self, group: str) -> dict[str, Any]:
+        return self._g.get(group, {})
+
+    def raw(self, group: str, name: str) -> Any:
+        return self._g.get(group, {}).get(name)
+
+    def strings(self, group: str, name: str) -> list[str]:
+        v = self.raw(group, name)
+        if v is None:
+            return []
+        if isinstance(v, str):
+            return [v.strip()]
+        if isinstance(v, np.ndarray):
+            return [str(x).strip() for x in v.ravel(order="F")]
+        return [str(x).strip() for x in v]
+
+    def numbers(self, group: str, name: str) -> np.ndarray:
+        v = self.raw(group, name)
+        if v is None or isinstance(v, str) or (isinstance(v, list) and v and isinstance(v[0], str)):
+            return np.zeros(0)
+        try:
+            return np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            return np.zeros(0)
+
+    def number(self, group: str, name: str, default: float | None = None) -> float | None:
+        v = self.numbers(group, name).ravel(order="F")
+        return float(v[0]) if v.size else default
+
+    def labels(self, group: str, n: int, key: str = "LABELS") -> list[str]:
+        """LABELS, LABELS2, LABELS3, ... concatenated (C3D splits lists longer than 255)."""
+        out = self.strings(group, key)
+        i = 2
+        while self.has(group, f"{key}{i}"):
+            out += self.strings(group, f"{key}{i}")
+            i += 1
+        return out[:n]
+
+
+def _dedupe(labels: Sequence[str], prefix: str) -> tuple[list[str], dict[int, str]]:
+    """Make labels unique deterministically: empty -> ``prefix<k>``; repeats -> ``label_2``, ``label_3``..."""
+    out: list[str] = []
+    renamed: dict[int, str] = {}
+    taken = {lab for lab in labels if lab}
+    seen: set[str] = set()
+    for i, lab in enumerate(labels):
+        name = lab if lab else f"{prefix}{i + 1}"
+        if name in seen or (not lab and name in taken):
+            k = 2
+            while f"{name}_{k}" in taken or f"{name}_{k}" in seen:
+                k += 1
+            name = f"{name}_{k}"
+        if name != lab:
+            renamed[i] = name
+        seen.add(name)
+        out.append(name)
+    return out, renamed
+
+
+def _axis_name(v: np.ndarray) -> str | None:
+    k = int(np.argmax(np.abs(v)))
+    if abs(v[k]) < 0.9:
+        return None
+    return ("+" if v[k] > 0 else "-") + "XYZ"[k]
+
+
+def _plate_frame(corners: np.ndarray) -> np.ndarray | None:
+    """ezc3d's plate rotation (lab <- plate), columns x, y, z, from corners (4, 3); None if degenerate."""
+    ex = corners[0] - corners[1]
+    ey = corners[0] - corners[3]
+    ez = np.cross(ex, ey)
+    ey = np.cross(ez, ex)
+    norms = np.array([np.linalg.norm(ex), np.linalg.norm(ey), np.linalg.norm(ez)])
+    if not np.all(np.isfinite(norms)) or np.any(norms < 1e-12):
+        return None
+    return np.column_stack([ex / norms[0], ey / norms[1], ez / norms[2]])
+
+
+def _corner_problem(corners_m: np.ndarray) -> str | None:
+    """Why corners (4, 3) in metres are not a plausible plate outline, or None if they are."""
+    if not np.all(np.isfinite(corners_m)):
+        return "non-finite values"
+    if np.max(np.abs(corners_m)) > 1e3:
+        return f"coordinates up to {np.max(np.abs(corners_m)):.3g} m"
+    sides = np.linalg.norm(corners_m - np.roll(corners_m, -1, axis=0), axis=1)
+    if np.min(sides) < 0.05 or np.max(sides) > 10.0:
+        return f"side lengths {np.round(sides, 3).tolist()} m (a plate is 0.05-10 m a side)"
+    frame = _plate_frame(corners_m)
+    if frame is None:
+        return "degenerate (collinear) corners"
+    off_plane = abs(float((corners_m[2] - corners_m[0]) @ frame[:, 2]))
+    if off_plane > 0.02:
+        return f"corners {off_plane:.3f} m out of a plane"
+    return None
+
+
+def _nan_plate(name: str, t: np.ndarray, ptype: int | None, threshold: float) -> ForcePlate:
+    nan = np.full((t.size, 3), np.nan)
+    return ForcePlate(name=name, time=t, force=nan, cop=nan.copy(), free_moment=nan.copy(), plate_type=ptype,
+                      corners=None, threshold_N=threshold)
+
+
+def _build_trial(path: Path, layout: _Layout, raw: Mapping[str, Any], channel_map: Mapping[str, str],
+                 threshold: float, convention: str, notes: list[str], allow_truncated: bool = False) -> Trial:
+    src = str(path)
+    name = path.name
+    P = _Params(raw["params"])
+    points = np.asarray(raw["points"], dtype=float)
+    residuals = np.asarray(raw["residuals"], dtype=float)
+    analogs = np.asarray(raw["analogs"], dtype=float)
+    n_frames = int(points.shape[2]) if points.ndim == 3 else 0
+    n_points = int(points.shape[1]) if points.ndim == 3 else 0
+    per_frame = int(raw["analogs_per_frame"])
+    n_analogs = int(analogs.shape[0]) if analogs.ndim == 2 else 0
+
+    if n_frames < layout.frames_promised:
+        what = (f"the header promises frames {layout.first_frame}-{layout.last_frame} "
+                f"({layout.frames_promised} frames) but ezc3d read {n_frames}")
+        if not allow_truncated:
+            raise InputFileError(f"'{src}' is truncated or damaged: {what}")
+        notes.append(f"'{name}' is truncated: {what}; the {n_frames} frames read are returned "
+                     f"(allow_truncated=True)")
+
+    # --- rates and time axes
+    point_rate = P.number("POINT", "RATE", 0.0) or 0.0
+    if not (point_rate > 0 and math.isfinite(point_rate)):
+        point_rate = raw["frame_rate"] if raw["frame_rate"] > 0 else 0.0
+    analog_rate = P.number("ANALOG", "RATE", 0.0) or 0.0
+    if not (point_rate > 0 and math.isfinite(point_rate)):
+        if analog_rate > 0 and per_frame > 0:
+            point_rate = analog_rate / per_frame
+            notes.append(f"'{name}': POINT:RATE and the header rate are 0; frame rate derived as "
+                         f"ANALOG:RATE {analog_rate:g} Hz / {per_frame} analog samples per frame = "
+                         f"{point_rate:g} Hz")
+        elif n_frames > 1:
+            raise InputFileError(f"'{src}': POINT:RATE and the header frame rate are 0 or invalid "
+                                 f"({point_rate}); the time stamps of its {n_frames} frames are unknown")
+        else:
+            point_rate = 1.0
+    if n_analogs and per_frame > 0:
+        expected = point_rate * per_frame
+        if not (analog_rate > 0) or abs(analog_rate - expected) > 1e-6 * expected:
+            if analog_rate > 0:
+                notes.append(f"'{name}': ANALOG:RATE {analog_rate:g} Hz disagrees with {per_frame} samples "
+                             f"per {point_rate:g} Hz frame; {expected:g} Hz used (the data layout)")
+            analog_rate = expected
+    t0 = raw["first_frame"] / point_rate  # ezc3d's first frame is 0-based: frame 1 of the capture is t = 0
+    time = t0 + np.arange(n_frames) / point_rate
+    n_analog_samples = int(analogs.shape[1]) if n_analogs else 0
+    analog_time = t0 + np.arange(n_analog_samples) / analog_rate if n_analogs else np.zeros(0)
+
+    # --- markers
+    units_written = P.strings("POINT", "UNITS")
+    point_labels_written = P.labels("POINT", n_points)
+    point_labels_written += [""] * (n_points - len(point_labels_written))
+    labels, renamed = _dedupe(point_labels_written, "POINT")
+    if renamed:
+        notes.append(f"'{name}': repeated or empty POINT labels renamed: " + ", ".join(
+            f"#{i + 1} '{point_labels_written[i]}' -> '{new}'" for i, new in renamed.items()))
+    xyz = np.transpose(points, (2, 1, 0)) if n_points else np.zeros((n_frames, 0, 3))  # (T, N, 3)
+    invalid = ~np.all(np.isfinite(xyz), axis=2) | np.all(xyz == 0.0, axis=2)
+    if residuals.shape == (n_points, n_frames):
+        invalid |= (residuals < 0).T
+    unit_status = "as written"
+    per_point_units: list[str]
+    if len(units_written) == n_points and n_points > 1 and len(set(units_written)) > 1:
+        per_point_units = units_written
+    else:
+        per_point_units = [units_written[0] if units_written else ""] * n_points
+    factors = np.empty(n_points)
+    for i, u in enumerate(per_point_units):
+        f = _length_factor(u)
+        if f is None:
+            valid = xyz[:, i][~invalid[:, i]]
+            span = float(np.ptp(valid)) if valid.size else 0.0
+            guess = _guess_length_unit(span) if n_points else "m"
+            if unit_status == "as written":
+                notes.append(f"'{name}': POINT:UNITS is {u!r} (missing or unknown); marker coordinates span "
+                             f"{span:.3g} units, so they are read as {guess}")
+            unit_status = f"guessed {guess}"
+            f = _LENGTH[guess]
+        factors[i] = f
+    markers: dict[str, np.ndarray] = {}
+    for i, lab in enumerate(labels):
+        m = xyz[:, i, :] * factors[i]
+        m[invalid[:, i]] = np.nan
+        markers[lab] = m
+
+    # --- analogs
+    analog_labels_written = P.labels("ANALOG", n_analogs)
+    analog_labels_written += [""] * (n_analogs - len(analog_labels_written))
+    alabels, arenamed = _dedupe(analog_labels_written, "ANALOG")
+    if arenamed:
+        notes.append(f"'{name}': repeated or empty ANALOG labels renamed: " + ", ".join(
+            f"#{i + 1} '{analog_labels_written[i]}' -> '{new}'" for i, new in arenamed.items()))
+    aunits_written = P.labels("ANALOG", n_analogs, key="UNITS")
+    aunits_written += [""] * (n_analogs - len(aunits_written))
+    analog_data: dict[str, np.ndarray] = {}
+    analog_units: dict[str, str] = {}
+    kept, unknown = {}, {}
+    for j, lab in enumerate(alabels):
+        unit, factor, status = _analog_unit(aunits_written[j])
+        analog_data[lab] = analogs[j] * factor if factor != 1.0 else analogs[j]
+        analog_units[lab] = unit
+        if status == "kept":
+            kept[lab] = unit
+        elif status == "unknown":
+            unknown[lab] = unit
+    if kept:
+        notes.append(f"'{name}': analog channels kept in their written units (not SI): "
+                     + ", ".join(f"{k} [{v}]" for k, v in kept.items()))
+
+    # --- force platforms
+    plate_meta: list[dict[str, Any]] = []
+    plates: list[ForcePlate | None] = []
+    raw_plates = list(raw["plates"])
+    types = [int(x) for x in P.numbers("FORCE_PLATFORM", "TYPE").ravel(order="F")]
+    origins_written = P.numbers("FORCE_PLATFORM", "ORIGIN")
+    origins_written = origins_written.reshape(3, -1, order="F") if origins_written.size % 3 == 0 and \
+        origins_written.size else np.zeros((3, 0))
+    channel_idx = P.numbers("FORCE_PLATFORM", "CHANNEL")
+    channel_rows = channel_idx.shape[0] if channel_idx.ndim == 2 else 0
+    plate_labels = P.strings("FORCE_PLATFORM", "LABELS")
+    plate_time = analog_time if analog_time.size else t0 + np.arange(
+        max(n_frames * max(per_frame, 1), 0)) / (analog_rate or point_rate)
+    signs: list[float | None] = []
+    no_point_units = not units_written or _length_factor(units_written[0]) is None
+    for i, pr in enumerate(raw_plates):
+        pname = f"FP{i + 1}"
+        ptype = types[i] if i < len(types) else None
+        meta: dict[str, Any] = {"name": pname, "type": ptype,
+                                "label": plate_labels[i] if i < len(plate_labels) else ""}
+        if channel_rows and i < channel_idx.shape[1]:
+            chans = [int(c) for c in channel_idx[:, i]]
+            meta["channels"] = [alabels[c - 1] if 0 < c <= n_analogs else f"#{c}" for c in chans]
+        if i < origins_written.shape[1]:
+            meta["origin_as_written"] = origins_written[:, i].tolist()
+        plate_meta.append(meta)
+        if not pr.get("ok"):
+            meta["error"] = pr.get("error")
+            notes.append(f"'{name}': force platform {pname} (type {ptype}) could not be extracted by ezc3d "
+                         f"({pr.get('error')}); its force, COP and free moment are NaN")
+            plates.append(_nan_plate(pname, plate_time, ptype, threshold))
+            signs.append(None)
+            continue
+        force_raw = np.asarray(pr["force"], dtype=float).T
+        if force_raw.shape[0] != plate_time.size:
+            plate_time_i = t0 + np.arange(force_raw.shape[0]) / (analog_rate or point_rate)
+        else:
+            plate_time_i = plate_time
+        pos_unit = pr["unit_position"]
+        corners_file = np.asarray(pr["corners"], dtype=float).T  # (4, 3), file units
+        if no_point_units:  # ezc3d then assumes metres; check against the plate's size
+            span = float(np.nanmax(np.abs(corners_file - corners_file.mean(axis=0)))) * 2 \
+                if np.all(np.isfinite(corners_file)) else 0.0
+            guess = _guess_length_unit(span)
+            if guess != "m":
+                notes.append(f"'{name}': POINT:UNITS is missing, ezc3d assumes m for plate {pname}, but its "
+                             f"corners span {span:.0f} units; plate positions and moments are read as mm")
+            pos_unit = guess
+            meta["position_unit_guessed"] = guess
+        pfac = _length_factor(pos_unit)
+        if pfac is None:
+            pfac = 1e-3
+            notes.append(f"'{name}': plate position unit {pos_unit!r} unknown; read as mm")
+        ffac = {"N": 1.0, "kN": 1e3, "lbf": 4.4482216152605}.get(pr["unit_force"].strip(), None)
+        if ffac is None:
+            ffac = 1.0
+            notes.append(f"'{name}': FORCE_PLATFORM:UNITS {pr['unit_force']!r} unknown; read as N")
+        meta["units_as_used_by_ezc3d"] = {"force": pr["unit_force"], "position": pr["unit_position"]}
+        corners = corners_file * pfac
+        origin_used = np.asarray(pr["origin"], dtype=float) * pfac
+        meta["origin_used_m"] = origin_used.tolist()
+        if "origin_as_written" in meta:
+            meta["origin_as_written_m"] = (np.asarray(meta["origin_as_written"]) * pfac).tolist()
+        flipped = ptype in (2, 3, 4) and i < origins_written.shape[1] and origins_written[2, i] > 0
+        meta["origin_sign_corrected"] = bool(flipped)
+        if flipped:
+            notes.append(
+                f"'{name}': FORCE_PLATFORM:ORIGIN of {pname} is "
+                f"{np.round(origins_written[:, i], 3).tolist()} {pos_unit} with z > 0 (transducer above the "
+                f"surface); the C3D convention has z < 0, so it is read negated, as ezc3d does: "
+                f"{np.round(origin_used / pfac, 3).tolist()} {pos_unit}")
+        problem = _corner_problem(corners)
+        meta["corners_as_written"] = corners_file.tolist()
+        if problem is not None:
+            meta["corners_valid"] = False
+            notes.append(f"'{name}': FORCE_PLATFORM:CORNERS of {pname} are not a plate outline ({problem}); "
+                         f"its lab-frame force, COP and free moment are unknown and set to NaN")
+            plates.append(_nan_plate(pname, plate_time_i, ptype, threshold))
+            signs.append(None)
+            continue
+        meta["corners_valid"] = True
+        frame = _plate_frame(corners)
+        up = -frame[:, 2]
+        meta["up_axis"] = _axis_name(up)
+        meta["up_vector"] = up.tolist()
+        force_lab = force_raw * ffac
+        cop = np.asarray(pr["cop"], dtype=float).T * pfac
+        tz = np.asarray(pr["tz"], dtype=float).T * (ffac * pfac)
+        plates.append(ForcePlate(name=pname, time=plate_time_i, force=force_lab, cop=cop, free_moment=tz,
+                                 plate_type=ptype, corners=corners, threshold_N=threshold))
+        vertical = force_lab @ up
+        loaded = np.isfinite(vertical) & (np.abs(vertical) >= threshold)
+        if convention == "reaction":
+            signs.append(1.0)
+        elif convention == "action":
+            signs.append(-1.0)
+        elif loaded.any():
+            signs.append(1.0 if np.median(vertical[loaded]) > 0 else -1.0)
+        else:
+            signs.append(None)
+    zero = [int(z) for z in P.numbers("FORCE_PLATFORM", "ZERO").ravel(order="F")[:2]]
+    zero_range = None
+    if len(zero) == 2 and (zero[0] or zero[1]):
+        lo, hi = max(zero[0], 1), zero[1]  # "0,10" means 1-10 (c3d.org); numbered from the first stored frame
+        if 1 <= lo <= hi <= n_frames:
+            zero_range = (lo, hi)
+    decided = [s for s in signs if s is not None]
+    fallback = 1.0 if not decided or sum(decided) >= 0 else -1.0
+    final_plates: list[ForcePlate] = []
+    for i, plate in enumerate(plates):
+        meta = plate_meta[i]
+        if plate.corners is None:  # NaN plate
+            final_plates.append(plate)
+            continue
+        s = signs[i]
+        if s is None:
+            s = fallback
+            meta["stored_force"] = ("reaction" if s > 0 else "action") + " (assumed: plate never loaded)"
+        else:
+            meta["stored_force"] = "reaction" if s > 0 else "action"
+            if convention != "auto":
+                meta["stored_force"] += " (as told by plate_force_convention)"
+        force = s * plate.force
+        up = np.asarray(meta["up_vector"])
+        vertical = force @ up
+        unloaded = ~(np.abs(vertical) >= threshold)
+        cop = plate.cop.copy()
+        cop[unloaded] = np.nan
+        free = s * plate.free_moment
+        free[unloaded] = 0.0
+        final_plates.append(ForcePlate(name=plate.name, time=plate.time, force=force, cop=cop,
+                                       free_moment=free, plate_type=plate.plate_type, corners=plate.corners,
+                                       threshold_N=threshold))
+        if zero_range is not None:
+            lo, hi = zero_range
+            seg = vertical[(lo - 1) * max(per_frame, 1):hi * max(per_frame, 1)]
+            if seg.size and np.all(np.isfinite(seg)):
+                baseline = float(np.median(seg))
+                meta["baseline_vertical_N"] = baseline
+                if threshold > 0 and abs(baseline) >= 0.5 * threshold:
+                    notes.append(
+                        f"'{name}': {plate.name} reads {baseline:.1f} N vertical during FORCE_PLATFORM:ZERO "
+                        f"frames {lo}-{hi}, which the file declares unloaded: a baseline offset that is not "
+                        f"removed (ezc3d does not apply ZERO), so the unloaded plate can exceed "
+                        f"plate_threshold_N = {threshold:g} N and give noise COPs; a threshold of "
+                        f"{abs(baseline) + threshold:.0f} N avoids them")
+        if convention == "auto" and signs[i] is not None and np.any(vertical[~unloaded] < 0):
+            frac = float(np.mean(vertical[~unloaded] < 0))
+            if frac > 0.05:
+                notes.append(f"'{name}': {pname} has {100 * frac:.0f} % of its loaded samples pulling the "
+                             f"body down; check the plate's sign convention")
+
+    # --- sensor channels (SPEC §10)
+    found: dict[str, str] = {}
+    missing_mapped: list[str] = []
+    lower = {k.strip().lower(): k for k in analog_data}
+    for canonical in SENSOR_CHANNELS:
+        wanted = channel_map.get(canonical, canonical)
+        key = wanted if wanted in analog_data else lower.get(wanted.strip().lower())
+        if key is None:
+            if canonical in channel_map:
+                missing_mapped.append(f"{canonical} -> '{wanted}'")
+            continue
+        found[canonical] = key
+    if missing_mapped:
+        notes.append(f"'{name}': mapped sensor channels not found among its analogs: "
+                     + ", ".join(missing_mapped))
+    for canonical, key in found.items():
+        if key != canonical:
+            if canonical in analog_data and canonical not in found.values():
+                notes.append(f"'{name}': analog '{canonical}' is replaced by '{key}' (channel_map)")
+            analog_data[canonical] = analog_data.pop(key)
+            analog_units[canonical] = analog_units.pop(key)
+        if analog_units[canonical] != SENSOR_CHANNELS[canonical]:
+            notes.append(f"'{name}': sensor channel {canonical} ('{key}') is in {analog_units[canonical]!r}; "
+                         f"SPEC §10 expects {SENSOR_CHANNELS[canonical]}; kept as is")
+
+    # --- events
+    events: list[Event] = []
+    events_from = None
+    used = int(P.number("EVENT", "USED", 0) or 0)
+    if used > 0:
+        times = P.numbers("EVENT", "TIMES")
+        if times.ndim == 2 and times.shape[0] == 2:
+            secs = 60.0 * times[0] + times[1]
+        elif times.ndim == 1 and times.size == 2 * used:
+            secs = 60.0 * times[0::2] + times[1::2]
+        else:
+            secs = times.ravel(order="F")
+        elabels = P.strings("EVENT", "LABELS")
+        contexts = P.strings("EVENT", "CONTEXTS")
+        n_ev = min(used, secs.size)
+        if n_ev < used:
+            notes.append(f"'{name}': EVENT:USED is {used} but EVENT:TIMES holds {secs.size}")
+        for k in range(n_ev):
+            if not math.isfinite(secs[k]):
+                continue
+            events.append(Event(label=elabels[k] if k < len(elabels) else "",
+                                context=contexts[k] if k < len(contexts) else "", time=float(secs[k])))
+        events_from = "EVENT"
+    elif raw["header_events"]:
+        for lab, t in raw["header_events"]:
+            if (lab.strip() or t) and math.isfinite(t):
+                events.append(Event(label=lab.strip(), context="", time=float(t)))
+        events_from = "header" if events else None
+    events.sort(key=lambda ev: ev.time)
+
+    # --- metadata
+    manufacturer = {k.lower(): (" ".join(P.strings("MANUFACTURER", k)) if P.strings("MANUFACTURER", k)
+                                else P.numbers("MANUFACTURER", k).ravel().tolist())
+                    for k in P.group("MANUFACTURER")}
+    rot = raw["rotations_shape"]
+    plate_channel_labels = {lab for m in plate_meta for lab in m.get("channels", [])}
+    metadata: dict[str, Any] = {
+        "file": src,
+        "format": "C3D",
+        "ezc3d_version": raw["ezc3d_version"],
+        "processor": layout.processor_name,
+        "data_format": "float" if layout.float_data else "integer",
+        "point_rate_Hz": point_rate,
+        "analog_rate_Hz": analog_rate if n_analogs else None,
+        "analog_samples_per_frame": per_frame,
+        "first_frame": layout.first_frame,
+        "last_frame": layout.last_frame,
+        "frames_promised": layout.frames_promised,
+        "frames_read": n_frames,
+        "first_frame_read": raw["first_frame"] + 1,
+        "last_frame_read": raw["first_frame"] + n_frames,
+        "point_units": units_written if len(units_written) != 1 else units_written[0],
+        "point_units_status": unit_status,
+        "n_points": n_points,
+        "n_analogs": n_analogs,
+        "point_labels_as_written": point_labels_written,
+        "point_label_renames": {point_labels_written[i]: new for i, new in renamed.items()},
+        "analog_labels_as_written": analog_labels_written,
+        "analog_units_as_written": dict(zip(alabels, aunits_written)),
+        "analog_units_not_si": kept,
+        "analog_units_unknown": unknown,
+        "analogs_not_on_plates": [lab for lab in alabels if lab not in plate_channel_labels],
+        "n_plates": len(final_plates),
+        "plate_types": [p.plate_type for p in final_plates],
+        "plate_origins_m": [m.get("origin_used_m") for m in plate_meta],
+        "plates": plate_meta,
+        "axis_hints": {
+            "X_SCREEN": (P.strings("POINT", "X_SCREEN") or [None])[0],
+            "Y_SCREEN": (P.strings("POINT", "Y_SCREEN") or [None])[0],
+            "plate_up": sorted({m["up_axis"] for m in plate_meta if m.get("up_axis")}) or None,
+        },
+        "manufacturer": manufacturer,
+        "events_from": events_from,
+        "sensor_channels": found,
+        "rotations": {"count": rot[2], "frames": rot[3]} if len(rot) == 4 and rot[2] else None,
+        "groups": sorted(P._g),
+        "warnings": notes,
+    }
+    if P.has("FPLOC"):
+        metadata["notes"] = ["FPLOC group present (undocumented Vicon plate-location fix-up); not applied"]
+    return Trial(source=src, time=time, markers=markers, analog_time=analog_time, analogs=analog_data,
+                 analog_units=analog_units, force_plates=tuple(final_plates), events=tuple(events),
+                 metadata=metadata)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Public reader
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _default_timeout(size_bytes: int) -> float:
+    """20 s plus 2 s per MB: ezc3d reads about 1-25 MB/s here, plate extraction included."""
+    return 20.0 + 2.0 * size_bytes / 1e6
+
+
+def read_c3d(
+    path: str | os.PathLike,
+    *,
+    channel_map: Mapping[str, str] | str | os.PathLike | None = None,
+    plate_threshold_N: float = 20.0,
+    timeout_s: float | None = None,
+    isolate: bool = True,
+    plate_force_convention: Literal["auto", "reaction", "action"] = "auto",
+    allow_truncated: bool = False,
+) -> Trial:
+    """Read a C3D file into a :class:`~mocap_id.io.trial.Trial` (lab axes, SI units).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The C3D file.
+    channel_map : mapping, TOML path or None
+        SPEC §10 sensor channels as ``{canonical: label in the file}``, e.g. ``{"SOCKET_FX": "LoadCell.Fx"}``;
+        channels not mapped are looked for under their canonical names (case-insensitive). Found channels
+        appear in ``analogs`` under the canonical name; ``metadata["sensor_channels"]`` says which.
+    plate_threshold_N : float
+        N. Below this vertical load the COP is NaN and the free moment 0 (the force is kept as measured).
+    timeout_s : float or None
+        s. Longest time ezc3d may take; default 20 s + 2 s per MB of file.
+    isolate : bool
+        True (default): ezc3d runs in the persistent worker process, so a segfault or hang cannot take the
+        caller down. False: in-process, a little faster, for trusted files only.
+    plate_force_convention : {"auto", "reaction", "action"}
+        What the file's plate channels hold. "auto" decides per plate so that the loaded samples push the body
+        up (the ground cannot pull); "reaction" takes the channels as the force on the body, "action" as the
+        force on the plate.
+    allow_truncated : bool
+        False (default): a file holding fewer frames than its header promises is refused. True: the frames
+        that are there are returned, with a warning (``metadata["frames_promised"]`` vs ``["frames_read"]``).
+
+    Returns
+    -------
+    Trial
+        ``time`` (n,) s from frame 1 of the capture (``(first_frame - 1) / rate``, the time base of
+        ``EVENT:TIMES``); ``markers`` (n, 3) m, NaN where the residual is negative, the sample is all zero or
+        non-finite; ``analogs`` (m,) scaled by ezc3d (``(raw - OFFSET) * SCALE * GEN_SCALE``) and converted
+        to SI where the unit is known (N, N.m, m, rad, rad/s, m/s^2; mV and unknown units kept as written);
+        ``force_plates`` with the force on the body by the ground, COP and free moment in the lab frame;
+        ``events`` from ``EVENT`` or, failing that, the header; ``metadata`` with what the file said.
+
+    Raises
+    ------
+    MissingFileError
+        The file does not exist.
+    InputFileError
+        Not a C3D file, empty, truncated, refused by ezc3d, or ezc3d crashed or timed out on it.
+    ValidationError
+        A bad argument (threshold, timeout, channel map).
+
+    Warns
+    -----
+    C3DWarning
+        Recoverable problems: renamed duplicate labels, corrected plate origins, guessed units, plates that
+        could not be used (their arrays are NaN), sensor channels in unexpected units. They are also listed in
+        ``metadata["warnings"]``.
+    """
+    p = Path(path)
+    if not (isinstance(plate_threshold_N, (int, float)) and plate_threshold_N >= 0
+            and math.isfinite(plate_threshold_N)):
+        raise ValidationError(f"plate_threshold_N must be a finite number >= 0 N, got {plate_threshold_N!r}")
+    if timeout_s is not None and not (isinstance(timeout_s, (int, float)) and timeout_s > 0):
+        raise ValidationError(f"timeout_s must be > 0 s or None, got {timeout_s!r}")
+    if plate_force_convention not in ("auto", "reaction", "action"):
+        raise ValidationError(f"plate_force_convention must be 'auto', 'reaction' or 'action', got "
+                              f"{plate_force_convention!r}")
+    cmap = load_channel_map(channel_map)
+    layout = _prepass(p, allow_truncated)
+    if isolate:
+        try:
+            limit = float(timeout_s or _default_timeout(layout.size))
+            kind, payload = _WORKER.request(str(p.resolve()), limit)
+        except _WorkerFailure as exc:
+            raise InputFileError(str(exc)) from None
+        if kind != "ok":
+            etype, msg = payload
+            raise InputFileError(f"ezc3d could not read '{p}': {etype}: {msg}")
+        raw = payload
+    else:
+        try:
+            raw = _ezc3d_extract(str(p))
+        except Exception as exc:
+            raise InputFileError(f"ezc3d could not read '{p}': {type(exc).__name__}: {exc}") from exc
+    notes: list[str] = []
+    try:
+        trial = _build_trial(p, layout, raw, cmap, float(plate_threshold_N), plate_force_convention, notes,
+                             allow_truncated)
+    except MocapIdError:
+        raise
+    except Exception as exc:  # malformed content that ezc3d accepted: still the file's problem
+        raise InputFileError(f"'{p}' was read by ezc3d but its content could not be interpreted: "
+                             f"{type(exc).__name__}: {exc}") from exc
+    for note in notes:
+        warnings.warn(note, C3DWarning, stacklevel=2)
+    return trial
+
+
+def require_markers(trial: Trial, names: Sequence[str] | None = None) -> Mapping[str, np.ndarray]:
+    """Return the trial's markers, or raise if kinematics cannot be computed from it.
+
+    Parameters
+    ----------
+    trial : Trial
+    names : sequence of str, optional
+        Markers that must be present with at least one valid sample.
+
+    Raises
+    ------
+    MissingFieldError
+        The trial has no marker data (e.g. a rotations-only or forces-only C3D), or a named marker is absent
+        or entirely NaN.
+    """
+    if not trial.markers:
+        extra = ""
+        rot = trial.metadata.get("rotations") if trial.metadata else None
+        if rot:
+            extra = f"; it holds {rot['count']} rotation (segment pose) channels, which mocap_id does not use"
+        raise MissingFieldError(
+            f"'{trial.source}' has no marker (point) data (POINT:USED is 0){extra}: kinematics need markers")
+    if names:
+        absent = [n for n in names if n not in trial.markers]
+        empty = [n for n in names if n in trial.markers and not np.isfinite(trial.markers[n]).any()]
+        if absent or empty:
+            parts = []
+            if absent:
+                parts.append("missing: " + ", ".join(absent))
+            if empty:
+                parts.append("no valid sample: " + ", ".join(empty))
+            raise MissingFieldError(f"markers needed for kinematics are unavailable in '{trial.source}' "
+                                    f"({'; '.join(parts)}); it has {', '.join(list(trial.markers)[:40])}")
+    return trial.markers
+
+
+def require_channels(trial: Trial, names: Sequence[str]) -> dict[str, np.ndarray]:
+    """Return the named analog channels (e.g. SPEC §10 ``SOCKET_FX``), or raise ``MissingFieldError``."""
+    absent = [n for n in names if n not in trial.analogs]
+    if absent:
+        raise MissingFieldError(
+            f"analog channels {', '.join(absent)} not found in '{trial.source}' (map them with channel_map); "
+            f"its channels are {', '.join(list(trial.analogs)[:60]) or 'none'}")
+    return {n: trial.analogs[n] for n in names}
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Writer
+# ----------------------------------------------------------------------------------------------------------
+
+
+def _set_int_parameter(c: Any, group: str, name: str, values: Sequence[int] | np.ndarray) -> None:
+    """Store an INT parameter (C3D type 2) in an ``ezc3d.c3d`` object.
+
+    ``c.add_parameter`` turns Python ints into floats, which readers refuse for FORCE_PLATFORM:USED, TYPE, ...
+    (see reference/ezc3d-notes.md). This goes through ezc3d's low-level Parameter (``ezc3d.ezc3d``) and the
+    Parameters mapper's ``add_parameter``: the one place that touches ezc3d below its public Python layer.
+    """
+    import ezc3d
+
+    arr = np.asarray(values, dtype=np.int64)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    param = ezc3d.ezc3d.Parameter(name)
+    param.set(ezc3d.ezc3d.VecInt([int(v) for v in arr.reshape(-1, order="F")]), list(arr.shape))
+    c["parameters"].add_parameter(group, param)
+
+
+def _uniform_rate(t: np.ndarray, what: str) -> float:
+    if t.size < 2:
+        raise ValidationError(f"{what} needs at least 2 time stamps to define a rate, got {t.size}")
+    dt = np.diff(t)
+    step = float(np.median(dt))
+    if not (step > 0) or np.max(np.abs(dt - step)) > 1e-6 * step + 1e-9:
+        raise ValidationError(f"{what} must be uniformly sampled to be written as C3D (steps from "
+                              f"{dt.min():.6g} to {dt.max():.6g} s)")
+    return 1.0 / step
+
+
+def write_c3d(
+    path: str | os.PathLike,
+    trial: Trial,
+    *,
+    point_units: Literal["mm", "m"] = "mm",
+    plate_origins: Sequence[Sequence[float]] | None = None,
+) -> Path:
+    """Write a :class:`~mocap_id.io.trial.Trial` as C3D, so that ``read_c3d(write_c3d(p, trial))`` ≈ trial.
+
+    Markers, analogs, force plates (as **type-2** platforms) and events are written; the file is replaced
+    atomically (temporary file in the same folder, then ``os.replace``), so a crash never leaves a
+    half-written file at ``path``.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Destination.
+    trial : Trial
+        Uniformly sampled ``time``; ``markers`` (n, 3) in m (NaN = missing, written with residual -1);
+        ``analogs`` on ``analog_time`` (m = k·n samples, k integer); ``force_plates`` each with ``corners``
+        (4, 3) m in the lab frame in C3D order (the reader recomputes the plate axes from them), ``force``
+        (m, 3) N on the body by the ground, ``cop`` (m, 3) m on the plate surface (NaN where unloaded) and
+        ``free_moment`` (m, 3) N·m about the COP along the plate normal, sampled on ``analog_time``.
+    point_units : {"mm", "m"}
+        POINT:UNITS to write; plate corners, origins and moment channels follow it (N·mm or N·m).
+    plate_origins : sequence of (3,) in m, optional
+        FORCE_PLATFORM:ORIGIN per plate in the plate frame (C3D convention: transducer origin to the
+        surface centre, z <= 0). Default (0, 0, 0).
+
+    Returns
+    -------
+    Path
+        The written file.
+
+    Raises
+    ------
+    ValidationError
+        The trial cannot be written (non-uniform time, analog samples not k per frame, plate without
+        corners, wrong shapes, ...).
+    InputFileError
+        The destination cannot be written.
+
+    Notes
+    -----
+    Plate channels FX<i> FY<i> FZ<i> MX<i> MY<i> MZ<i> are written in the plate frame as the force on the body
+    (the AMTI-style reaction storage of the type-2 files in the shared data), moments about the transducer
+    origin. Values are stored as 32-bit floats, so a round trip is exact to about 1e-7 relative.
+    """
+    import ezc3d
+
+    dest = Path(path)
+    if not isinstance(trial, Trial):
+        raise ValidationError(f"write_c3d needs a Trial, got {type(trial).__name__}")
+    if point_units not in ("mm", "m"):
+        raise ValidationError(f"point_units must be 'mm' or 'm', got {point_units!r}")
+    scale = 1000.0 if point_units == "mm" else 1.0
+    moment_unit = "Nmm" if point_units == "mm" else "Nm"
+    time = np.asarray(trial.time, dtype=float)
+    rate = _uniform_rate(time, f"trial '{trial.source}' time")
+    n = time.size
+    first_frame0 = round(time[0] * rate)
+    if abs(first_frame0 - time[0] * rate) > 1e-3:
+        raise ValidationError(f"trial '{trial.source}': time[0] = {time[0]} s is not a whole number of "
+                              f"frames at {rate:g} Hz; C3D time stamps are (frame - 1) / rate")
+
+    # ---- markers
+    labels = list(trial.markers)
+    pts = np.zeros((4, len(labels), n))
+    res = np.zeros((1, len(labels), n))
+    for i, lab in enumerate(labels):
+        m = np.asarray(trial.markers[lab], dtype=float)
+        if m.shape != (n, 3):
+            raise ValidationError(f"marker '{lab}' has shape {m.shape}, expected ({n}, 3)")
+        bad = ~np.all(np.isfinite(m), axis=1)
+        pts[:3, i, :] = np.where(bad[:, None], 0.0, m * scale).T
+        pts[3, i, :] = 1.0
+        res[0, i, bad] = -1.0
+
+    # ---- analog time base
+    plates = list(trial.force_plates)
+    atime = np.asarray(trial.analog_time, dtype=float)
+    if atime.size == 0 and plates:
+        atime = np.asarray(plates[0].time, dtype=float)
+    if atime.size:
+        arate = _uniform_rate(atime, f"trial '{trial.source}' analog_time")
+        k = round(arate / rate)
+        if k < 1 or abs(k * rate - arate) > 1e-6 * arate or atime.size != k * n \
+                or abs(atime[0] - time[0]) > 0.5 / arate:
+            raise ValidationError(
+                f"trial '{trial.source}': analogs must hold k = analog rate / frame rate samples per frame "
+                f"starting at time[0]; got {atime.size} samples at {arate:g} Hz for {n} frames at "
+                f"{rate:g} Hz")
+    else:
+        k, arate = 1, rate
+    m_samples = atime.size
+
+    # ---- plate channels
+    if plate_origins is not None and len(plate_origins) != len(plates):
+        raise ValidationError(f"plate_origins has {len(plate_origins)} entries for {len(plates)} plates")
+    a_labels: list[str] = []
+    a_units: list[str] = []
+    a_data: list[np.ndarray] = []
+    corners_param = np.zeros((3, 4, len(plates)))
+    origin_param = np.zeros((3, len(plates)))
+    channel_param = np.zeros((6, len(plates)), dtype=np.int64)
+    notes: list[str] = []
+    for ip, plate in enumerate(plates):
+        tag = f"plate {plate.name!r} of trial '{trial.source}'"
+        if plate.corners is None:
+            raise ValidationError(f"{tag} has no corners; a type-2 plate needs FORCE_PLATFORM:CORNERS")
+        corners = np.asarray(plate.corners, dtype=float)
+        F = np.asarray(plate.force, dtype=float)
+        cop = np.asarray(plate.cop, dtype=float)
+        T = np.asarray(plate.free_moment, dtype=float)
+        if corners.shape != (4, 3) or _corner_problem(corners) is not None:
+            why = _corner_problem(corners) if corners.shape == (4, 3) else "wrong shape"
+            raise ValidationError(f"{tag}: corners must be a (4, 3) plate outline in m, got "
+                                  f"{corners.shape}: {why}")
+        for arr, what in ((F, "force"), (cop, "cop"), (T, "free_moment")):
+            if arr.shape != (m_samples, 3):
+                raise ValidationError(f"{tag}: {what} has shape {arr.shape}, expected ({m_samples}, 3) on "
+                                      f"the analog time base")
+        R = _plate_frame(corners)
+        if R is None:
+            raise ValidationError(f"{tag}: degenerate corners")
+        loaded = np.all(np.isfinite(cop), axis=1) & np.all(np.isfinite(F), axis=1)
+        if loaded.any() and np.median(F[loaded] @ R[:, 2]) > 0:
+            # The force on the body points along the corner-derived z: the corners run the other way round
+            # (z up). Reorder them so that z points into the plate, as C3D and the reader expect.
+            corners = corners[[0, 3, 2, 1]]
+            R = _plate_frame(corners)
+            notes.append(f"{tag}: corners reordered (0, 3, 2, 1) so that the plate z axis points into "
+                         f"the plate")
+        centre = corners.mean(axis=0)
+        normal = R[:, 2]
+        Fz = np.where(np.isfinite(F), F, 0.0)
+        r = np.where(loaded[:, None], cop - centre, 0.0)
+        off = np.abs(r @ normal)
+        if off.size and off.max() > 1e-3:
+            notes.append(f"{tag}: COP up to {off.max() * 1e3:.1f} mm off the plate surface; projected "
+                         f"onto it")
+        r = r - np.outer(r @ normal, normal)
+        Tn = np.where(np.isfinite(T), T, 0.0) @ normal
+        M_centre = np.cross(r, Fz) + np.outer(Tn, normal)  # lab axes, about the surface centre
+        F_plate = Fz @ R  # R^T F: plate axes
+        M_plate = M_centre @ R
+        origin = np.zeros(3) if plate_origins is None else np.asarray(plate_origins[ip], dtype=float)
+        if origin.shape != (3,):
+            raise ValidationError(f"{tag}: plate origin must be 3 numbers (m), got {origin.shape}")
+        M_origin = M_plate - np.cross(F_plate, origin)  # inverse of ezc3d's M_c = M_o + F × ORIGIN
+        base = len(a_labels)
+        for j, comp in enumerate("XYZ"):
+            a_labels.append(f"F{comp}{ip + 1}")
+            a_units.append("N")
+            a_data.append(F_plate[:, j])
+        for j, comp in enumerate("XYZ"):
+            a_labels.append(f"M{comp}{ip + 1}")
+            a_units.append(moment_unit)
+            a_data.append(M_origin[:, j] * scale)
+        channel_param[:, ip] = np.arange(base + 1, base + 7)
+        corners_param[:, :, ip] = corners.T * scale
+        origin_param[:, ip] = origin * scale
+    for lab in trial.analogs:
+        if lab in a_labels:
+            notes.append(f"trial '{trial.source}': analog '{lab}' is replaced by the plate channel of that "
+                         f"name")
+            continue
+        data = np.asarray(trial.analogs[lab], dtype=float)
+        if data.shape != (m_samples,):
+            raise ValidationError(f"analog '{lab}' has shape {data.shape}, expected ({m_samples},)")
+        a_labels.append(lab)
+        a_units.append(trial.analog_units.get(lab, ""))
+        a_data.append(data)
+
+    # ---- assemble
+    c = ezc3d.c3d()
+    par = c["parameters"]
+    c["header"]["points"]["first_frame"] = first_frame0
+    par["POINT"]["RATE"]["value"] = [float(rate)]
+    par["POINT"]["LABELS"]["value"] = labels
+    par["POINT"]["UNITS"]["value"] = [point_units]
+    c["data"]["points"] = pts
+    c["data"]["meta_points"] = {"residuals": res, "camera_masks": np.zeros((7, len(labels), n), dtype=bool)}
+    par["ANALOG"]["RATE"]["value"] = [float(arate if a_labels else rate)]
+    par["ANALOG"]["LABELS"]["value"] = a_labels
+    n_cols = m_samples if a_labels else 0
+    c["data"]["analogs"] = np.array(a_data, dtype=float).reshape(1, len(a_labels), n_cols)
+    if a_labels:
+        c.add_parameter("ANALOG", "UNITS", a_units)
+        c.add_parameter("ANALOG", "SCALE", np.ones(len(a_labels)))
+    if plates:
+        _set_int_parameter(c, "FORCE_PLATFORM", "USED", [len(plates)])
+        _set_int_parameter(c, "FORCE_PLATFORM", "TYPE", [2] * len(plates))
+        _set_int_parameter(c, "FORCE_PLATFORM", "ZERO", [0, 0])  # no baseline zeroing: data are final
+        _set_int_parameter(c, "FORCE_PLATFORM", "CHANNEL", channel_param)
+        c.add_parameter("FORCE_PLATFORM", "CORNERS", corners_param)
+        c.add_parameter("FORCE_PLATFORM", "ORIGIN", origin_param)
+    if trial.events:
+        ev = list(trial.events)
+        _set_int_parameter(c, "EVENT", "USED", [len(ev)])
+        c.add_parameter("EVENT", "TIMES", np.array([[0.0] * len(ev), [float(e.time) for e in ev]]))
+        c.add_parameter("EVENT", "LABELS", [e.label for e in ev])
+        c.add_parameter("EVENT", "CONTEXTS", [e.context for e in ev])
+        c.add_parameter("EVENT", "DESCRIPTIONS", [e.source for e in ev])
+        _set_int_parameter(c, "EVENT", "ICON_IDS", [0] * len(ev))
+        _set_int_parameter(c, "EVENT", "GENERIC_FLAGS", [0] * len(ev))
+    c.add_parameter("MANUFACTURER", "COMPANY", ["mocap_id"])
+    c.add_parameter("MANUFACTURER", "SOFTWARE", ["mocap_id.io.c3d"])
+
+    # ---- atomic write: same folder, then replace
+    if not dest.parent.exists():
+        raise InputFileError(f"cannot write '{dest}': folder '{dest.parent}' does not exist")
+    tmp = dest.parent / f".{dest.stem}.{uuid.uuid4().hex[:12]}.tmp.c3d"  # ezc3d appends .c3d otherwise
+    try:
+        c.write(str(tmp))
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, dest)
+    except OSError as exc:
+        raise InputFileError(f"cannot write '{dest}': {exc}") from exc
+    except (RuntimeError, ValueError, TypeError) as exc:
+        raise ValidationError(f"ezc3d refused to write trial '{trial.source}' to '{dest}': {exc}") from exc
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    for note in notes:
+        warnings.warn(note, C3DWarning, stacklevel=2)
+    return dest
