@@ -10,7 +10,8 @@ AMPRO3-informed prosthesis; socket coordinates and their derivatives zero,
 :func:`mocap_id.dynamics.checks.random_states`) with a random ground reaction on each foot (force, COP and
 free moment, world axes), so the prosthesis is in stance in every frame.
 
-(A) ours — ``equivalence(models, q, v, a, loads=...)`` exactly as a user calls it: full-system ID with the
+(A) ours — ``equivalence(models, q, v, a, loads=...)`` exactly as a user calls it (the planar Newton–Euler
+    recursion of :mod:`mocap_id.dynamics.planar`, vectorized over frames): full-system ID with the
     measured loads on both feet (every torque, F_f in world and socket axes, residual, socket kinematics),
     then the equivalent subsystem fed the socket kinematics and F_f (ū and the solved prosthesis-foot
     reaction), including input validation and result assembly.

@@ -273,7 +273,7 @@ def test_subject_tables_choose_the_segment_set(tmp_path):
 def test_user_table_path_is_relative_to_the_subject_file(tmp_path):
     from importlib import resources
 
-    src = (resources.files("mocap_id.anthropometry") / "data" / "winter2009.csv").read_text()
+    src = (resources.files("mocap_id.anthropometry") / "data" / "winter2009.csv").read_text(encoding="utf-8")
     (tmp_path / "mine.csv").write_text(src)
     s = load_subject(_write(tmp_path, "u.toml", GOOD_SUBJECT + '[tables]\nuser_table = "mine.csv"\n'))
     assert Path(s.tables["user_table"]) == tmp_path / "mine.csv"

@@ -28,7 +28,7 @@ def test_math_core_imports_no_io_cli_or_plotting():
 
 
 def test_every_package_directory_is_listed_in_pyproject():
-    cfg = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    cfg = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]
     listed = set(cfg["packages"])
     mapped = {v: k for k, v in cfg["package-dir"].items()}
     found = set()

@@ -21,12 +21,11 @@ from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
-import pinocchio as pin
 
+from mocap_id.dynamics.planar import (BodyWrench, PlanarTree, TreeKinematics, forward_kinematics,
+                                      point_wrench_generalized, rnea)
 from mocap_id.errors import DataQualityError, ValidationError
 from mocap_id.model.build import RigidModel, SystemModels
-
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 # Characteristic length that puts moments and forces on one scale in the double-support minimum-norm split.
 DISTRIBUTION_LENGTH_M = 0.2
 
@@ -94,6 +93,9 @@ class FullSystemID:
         Foot side ("l"/"r") → solved contact wrench (world axes, at the COP on the sole line), for the feet
         that were treated as constrained; NaN where the foot was not in contact.
     socket : SocketKinematics
+    joint_wrench : ndarray, shape (n, 12, 3)
+        Per joint, the wrench by the parent on the subtree below it: (Fx, Fy) N in world axes and Mz N·m about
+        the joint origin (joint reaction forces; for a revolute joint Mz is ± its torque).
     method : Mapping[str, str]
         What was done (e.g. the double-support distribution).
     """
@@ -106,6 +108,7 @@ class FullSystemID:
     residual: np.ndarray
     contact: Mapping[str, PlanarWrench]
     socket: SocketKinematics
+    joint_wrench: np.ndarray
     method: Mapping[str, str] = field(default_factory=dict)
 
     def torque(self, name: str) -> np.ndarray:
@@ -163,57 +166,97 @@ def _as_frames(x: np.ndarray, k: int, what: str) -> np.ndarray:
     return a
 
 
-def _rot(angle: np.ndarray) -> np.ndarray:
+def _rotate(angle: np.ndarray, xy: np.ndarray, inverse: bool = False) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
-    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (n, 2, 2)
+    if inverse:
+        s = -s
+    return np.column_stack([c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]])
 
 
-def _world_to_local_force(oMi: pin.SE3, F: np.ndarray, p: np.ndarray, Mz: float) -> pin.Force:
-    """pin.Force in joint-local axes about the joint origin, for a world force F (2,) at world point p (2,)
-    plus a free moment Mz."""
-    t = oMi.translation
-    mz = Mz + (p[0] - t[0]) * F[1] - (p[1] - t[1]) * F[0]
-    R = oMi.rotation
-    return pin.Force(R.T @ np.array([F[0], F[1], 0.0]), R.T @ np.array([0.0, 0.0, mz]))
+def _check_load(w: PlanarWrench, n: int, what: str) -> None:
+    if w.force.shape != (n, 2) or w.point.shape != (n, 2) or w.moment.shape != (n,):
+        raise ValidationError(f"{what}: expected force (n, 2), point (n, 2), moment (n,) with n = {n}; got "
+                              f"{w.force.shape}, {w.point.shape}, {w.moment.shape}")
 
 
-def _planar_jacobian(rm: RigidModel, data: pin.Data, frame: str) -> np.ndarray:
-    """(3, nv) Jacobian of (vx, vy, ωz) of a frame origin, world axes (after computeJointJacobians)."""
-    J = pin.getFrameJacobian(rm.model, data, rm.frame_id[frame], LWA)
-    return J[[0, 1, 5], :]
+def _loaded(w: PlanarWrench) -> np.ndarray:
+    """Frames in which a measured load is present (any non-zero force or moment)."""
+    return (np.abs(np.nan_to_num(w.force)).sum(axis=1) + np.abs(np.nan_to_num(w.moment))) > 0
 
 
-def _foot_joint(rm: RigidModel, side: str) -> str:
-    return f"ankle_{side}"
+def _body_wrench(joint: int, w: PlanarWrench, kin: TreeKinematics) -> BodyWrench:
+    """A measured load as a body wrench; where the point is NaN (no COP) the force acts at the joint origin."""
+    P = np.where(np.isfinite(w.point), w.point, kin.origin(joint))
+    return BodyWrench(joint, np.nan_to_num(w.force), P, np.nan_to_num(w.moment))
+
+
+def _solve_contacts(tree: PlanarTree, kin: TreeKinematics, b: np.ndarray, soles: list[tuple[int, np.ndarray]],
+                    active: np.ndarray, share: np.ndarray) -> np.ndarray:
+    """Contact wrenches W (n, n_feet, 3) = (Fx, Fy, M at the sole point) such that the base rows of Σ Jᵀ W
+    equal ``b`` (n, 3), for the feet ``active`` (n, n_feet) in each frame.
+
+    For a PX → PY → RZ world base the base rows of Jᵀ W are (Fx, Fy, M + (p − o_base) × F), so single support
+    has the closed form F = b[:2], M = b[2] − (p − o) × F; with several active feet, the weighted minimum norm
+    of (F, M/ℓ) with weights ``share`` (n, n_feet) is solved per frame.
+    """
+    n, nf = active.shape
+    W = np.zeros((n, nf, 3))
+    o = kin.origin(2)  # base_rz origin = world position of the base (the root PX → PY → RZ chain)
+    pts = np.stack([kin.point(j, loc) for j, loc in soles], axis=1)  # (n, nf, 2)
+    count = active.sum(axis=1)
+    one = count == 1
+    if one.any():
+        k = np.argmax(active[one], axis=1)
+        rows = np.nonzero(one)[0]
+        r = pts[rows, k] - o[rows]
+        F = b[rows, :2]
+        W[rows, k, 0], W[rows, k, 1] = F[:, 0], F[:, 1]
+        W[rows, k, 2] = b[rows, 2] - (r[:, 0] * F[:, 1] - r[:, 1] * F[:, 0])
+    many = count > 1
+    if many.any():
+        rows = np.nonzero(many)[0]
+        A = np.zeros((rows.size, 3, 3 * nf))
+        wts = np.zeros((rows.size, 3 * nf))
+        for f in range(nf):
+            r = pts[rows, f] - o[rows]
+            A[:, 0, 3 * f] = 1.0
+            A[:, 1, 3 * f + 1] = 1.0
+            A[:, 2, 3 * f] = -r[:, 1]
+            A[:, 2, 3 * f + 1] = r[:, 0]
+            A[:, 2, 3 * f + 2] = 1.0
+            s = share[rows, f] * active[rows, f]
+            wts[:, 3 * f:3 * f + 3] = s[:, None] * np.array([1.0, 1.0, DISTRIBUTION_LENGTH_M ** 2])
+        AS = A * wts[:, None, :]
+        lam = np.linalg.solve(AS @ np.transpose(A, (0, 2, 1)), b[rows][:, :, None])
+        sol = (np.transpose(AS, (0, 2, 1)) @ lam)[:, :, 0]
+        W[rows] = sol.reshape(rows.size, nf, 3)
+    return W
+
+
+def _cop(W: np.ndarray, sole: np.ndarray, active: np.ndarray) -> PlanarWrench:
+    """A sole-point wrench (Fx, Fy, M) expressed at the COP on the sole line (zero free moment) where the
+    normal force is non-negligible, else at the sole point; NaN where the foot is not in contact."""
+    F = np.where(active[:, None], W[:, :2], np.nan)
+    strong = active & (np.abs(W[:, 1]) > 1e-6)
+    P = np.where(active[:, None], sole, np.nan)
+    P[strong, 0] = sole[strong, 0] + W[strong, 2] / W[strong, 1]
+    M = np.where(active, np.where(strong, 0.0, W[:, 2]), np.nan)
+    return PlanarWrench(F, P, M)
 
 
 def socket_kinematics(full: RigidModel, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> SocketKinematics:
     """θ̄_B, θ̄̇_B, θ̄̈_B of the socket frame from full-system states (paper's T(x), Sec. III-B)."""
     n = full.nv
     q, v, a = (_as_frames(x, n, w) for x, w in ((q, "q"), (v, "v"), (a, "a")))
-    m, d = full.model, full.data()
-    fid = full.frame_id["socket"]
-    out = np.empty((3, q.shape[0], 3))
-    for k in range(q.shape[0]):
-        pin.forwardKinematics(m, d, q[k], v[k], a[k])
-        _socket_row(m, d, fid, out, k)
-    return SocketKinematics(out[0], out[1], out[2])
-
-
-def _socket_row(m, d, fid, out, k):
-    M = pin.updateFramePlacement(m, d, fid)
-    out[0, k] = (M.translation[0], M.translation[1], np.arctan2(M.rotation[1, 0], M.rotation[0, 0]))
-    vel = pin.getFrameVelocity(m, d, fid, LWA)
-    out[1, k] = (vel.linear[0], vel.linear[1], vel.angular[2])
-    acc = pin.getFrameClassicalAcceleration(m, d, fid, LWA)
-    out[2, k] = (acc.linear[0], acc.linear[1], acc.angular[2])
+    kin = forward_kinematics(full.tree, q, v, a)
+    return SocketKinematics(*kin.frame_state(*full.tree.frames["socket"]))
 
 
 def full_system_id(full: RigidModel, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                    loads: Mapping[str, PlanarWrench] | None = None,
                    contact: Mapping[str, np.ndarray] | None = None,
                    share: Mapping[str, np.ndarray] | None = None) -> FullSystemID:
-    """Full-system inverse dynamics (paper eq. 11).
+    """Full-system inverse dynamics (paper eq. 11), all frames at once.
 
     Parameters
     ----------
@@ -222,13 +265,13 @@ def full_system_id(full: RigidModel, q: np.ndarray, v: np.ndarray, a: np.ndarray
     q, v, a : ndarray, shape (n, 12)
         Coordinates, velocities, accelerations (socket coordinates zero).
     loads : mapping side → PlanarWrench, optional
-        Measured ground reactions on the feet ("l", "r"), world axes.
+        Measured ground reactions on the feet ("l", "r"), world axes. A NaN point means no COP (unloaded).
     contact : mapping side → bool ndarray (n,), optional
-        Frames in which a foot with no measured load is in flat contact: its wrench is solved from the
-        contact constraint (3 unknowns per foot) so that the base rows vanish. Single support is exactly
-        determined. Where both feet are unknown (double support without plates) the wrenches are distributed by
-        a weighted minimum norm: minimize Σ_k (|F_k|² + (M_k/ℓ)²)/s_k with ℓ = 0.2 m and s_k = ``share[k]``
-        (default 0.5 each), subject to the base equations.
+        Frames in which a foot **without a measured load in that frame** is in flat contact: its wrench is
+        solved from the contact constraint (3 unknowns per foot) so that the base rows vanish. Single support is
+        exactly determined. Where both feet are unknown (double support without plates) the wrenches are
+        distributed by a weighted minimum norm: minimize Σ_k (|F_k|² + (M_k/ℓ)²)/s_k with ℓ = 0.2 m and
+        s_k = ``share[k]`` (default 0.5 each), subject to the base equations.
     share : mapping side → ndarray (n,), optional
         Load share per foot for double support (e.g. from a smooth-transition assumption), in (0, 1].
 
@@ -247,75 +290,46 @@ def full_system_id(full: RigidModel, q: np.ndarray, v: np.ndarray, a: np.ndarray
         if s not in ("l", "r"):
             raise ValidationError(f"foot side must be 'l' or 'r', got {s!r}")
     for s, w in loads.items():
-        if w.force.shape != (n, 2) or w.point.shape != (n, 2) or w.moment.shape != (n,):
-            raise ValidationError(f"load on foot {s}: expected force (n, 2), point (n, 2), moment (n,) with "
-                                  f"n = {n}; got {w.force.shape}, {w.point.shape}, {w.moment.shape}")
-    overlap = set(loads) & {s for s, c in contact.items() if c.any()}
-    if overlap:
-        raise ValidationError(f"foot {sorted(overlap)} has both a measured load and a contact constraint")
-    m, d = full.model, full.data()
-    base = full.indices(("base_x", "base_y", "base_rz"))
+        _check_load(w, n, f"load on foot {s}")
+        if s in contact:
+            both = contact[s] & _loaded(w)
+            if both.any():
+                raise ValidationError(f"foot {s} has both a measured load and a contact constraint in "
+                                      f"{int(both.sum())} frame(s), first at frame {int(np.argmax(both))}")
+    tree = full.tree
+    kin = forward_kinematics(tree, q, v, a)
+    jfoot = {s: full.index[f"ankle_{s}"] for s in ("l", "r")}
+    tau, f, mo = rnea(tree, kin, [_body_wrench(jfoot[s], w, kin) for s, w in loads.items()])
+    sides = sorted(contact)
+    solved: dict[str, PlanarWrench] = {}
+    if sides:
+        active = np.column_stack([contact[s] for s in sides])
+        shr = np.column_stack([np.broadcast_to(np.asarray((share or {}).get(s, 0.5), float), (n,))
+                               for s in sides])
+        soles = [tree.frames[f"foot_{s}_sole"] for s in sides]
+        base = full.indices(("base_x", "base_y", "base_rz"))
+        W = _solve_contacts(tree, kin, tau[:, base], soles, active, shr)
+        extra = []
+        for k, s in enumerate(sides):
+            sole = kin.point(*soles[k])
+            Wk = np.where(active[:, k, None], W[:, k], 0.0)
+            extra.append(BodyWrench(jfoot[s], Wk[:, :2], sole, Wk[:, 2]))
+            solved[s] = _cop(W[:, k], sole, active[:, k])
+        tau, f, mo = rnea(tree, kin, [_body_wrench(jfoot[s], w, kin) for s, w in loads.items()] + extra)
     sock = full.indices(("socket_x", "socket_y", "socket_rz"))
-    jfoot = {s: full.joint_id[_foot_joint(full, s)] for s in ("l", "r")}
-    fid_sock = full.frame_id["socket"]
-    fext = pin.StdVec_Force()
-    for _ in range(m.njoints):
-        fext.append(pin.Force.Zero())
-    tau = np.empty((n, n_v))
-    sk = np.empty((3, n, 3))
-    solved = {s: (np.full((n, 2), np.nan), np.full((n, 2), np.nan), np.full(n, np.nan)) for s in contact}
-    shares = {s: np.broadcast_to(np.asarray(share.get(s, 0.5) if share else 0.5, float), (n,)) for s in contact}
-    load_arrays = {s: (np.nan_to_num(w.force), w.point, np.nan_to_num(w.moment)) for s, w in loads.items()}
-    for k in range(n):
-        pin.forwardKinematics(m, d, q[k], v[k], a[k])
-        _socket_row(m, d, fid_sock, sk, k)
-        for s, (F, P, Mz) in load_arrays.items():
-            j = jfoot[s]
-            if np.isfinite(P[k]).all():
-                fext[j] = _world_to_local_force(d.oMi[j], F[k], P[k], Mz[k])
-            else:  # no COP: unloaded foot (the force must be ~0); apply any force at the joint origin
-                fext[j] = _world_to_local_force(d.oMi[j], F[k], d.oMi[j].translation[:2], Mz[k])
-        t = pin.rnea(m, d, q[k], v[k], a[k], fext).copy()
-        active = [s for s, c in contact.items() if c[k]]
-        if active:
-            pin.computeJointJacobians(m, d, q[k])
-            Js = [_planar_jacobian(full, d, f"foot_{s}_sole") for s in active]
-            A = np.hstack([J[:, base].T for J in Js])  # (3, 3·n_active): base rows of Σ Jᵀ W
-            b = t[base]
-            if len(active) == 1:
-                W = np.linalg.solve(A, b)
-            else:
-                wts = np.concatenate([shares[s][k] * np.array([1.0, 1.0, DISTRIBUTION_LENGTH_M ** 2])
-                                      for s in active])
-                W = wts * (A.T @ np.linalg.solve((A * wts) @ A.T, b))
-            for i, s in enumerate(active):
-                Wi = W[3 * i:3 * i + 3]
-                t -= Js[i].T @ Wi
-                sole = d.oMf[full.frame_id[f"foot_{s}_sole"]].translation
-                Fx, Fy, Ms = Wi
-                # COP on the sole line (at the sole point's height) with zero free moment where |Fy| is
-                # large enough; otherwise report the wrench at the sole point.
-                if abs(Fy) > 1e-6:
-                    solved[s][1][k] = (sole[0] + Ms / Fy, sole[1])
-                    solved[s][2][k] = 0.0
-                else:
-                    solved[s][1][k] = sole[:2]
-                    solved[s][2][k] = Ms
-                solved[s][0][k] = (Fx, Fy)
-        tau[k] = t
-        for s in load_arrays:
-            fext[jfoot[s]] = pin.Force.Zero()
+    pose, vel, acc = kin.frame_state(*tree.frames["socket"])
     F_s = tau[:, sock]
-    R = _rot(sk[0][:, 2])
-    F_w = np.concatenate([np.einsum("nij,nj->ni", R, F_s[:, :2]), F_s[:, 2:]], axis=1)
-    method = {"contact_feet": ",".join(sorted(s for s, c in contact.items() if c.any())) or "none",
+    F_w = np.column_stack([_rotate(pose[:, 2], F_s[:, :2]), F_s[:, 2]])
+    method = {"contact_feet": ",".join(s for s in sides if contact[s].any()) or "none",
               "double_support_distribution": (f"weighted minimum norm of (F, M/{DISTRIBUTION_LENGTH_M} m), "
-                                              "weights = load share" if len(contact) > 1 else "n/a"),
-              "gravity_m_s2": f"{full.spec.gravity:g}"}
+                                              "weights = load share" if len(sides) > 1 else "n/a"),
+              "gravity_m_s2": f"{full.spec.gravity:g}",
+              "recursion": "planar Newton-Euler vectorized over frames (checked against pinocchio.rnea)"}
     return FullSystemID(names=full.names, tau=tau, actuated=tuple(full.names[i] for i in full.actuated),
-                        F_f_socket=F_s, F_f_world=F_w, residual=tau[:, base],
-                        contact={s: PlanarWrench(*solved[s]) for s in contact},
-                        socket=SocketKinematics(sk[0], sk[1], sk[2]), method=method)
+                        F_f_socket=F_s, F_f_world=F_w, residual=tau[:, full.indices(("base_x", "base_y",
+                                                                                      "base_rz"))],
+                        contact=solved, socket=SocketKinematics(pose, vel, acc),
+                        joint_wrench=np.concatenate([f, mo[:, :, None]], axis=2), method=method)
 
 
 def subsystem_id(sub: RigidModel, socket: SocketKinematics, q_s: np.ndarray, v_s: np.ndarray, a_s: np.ndarray,
@@ -336,7 +350,7 @@ def subsystem_id(sub: RigidModel, socket: SocketKinematics, q_s: np.ndarray, v_s
     grf : PlanarWrench, optional
         Measured prosthesis-foot ground reaction (force plate / instrumented foot), world axes.
     stance : bool ndarray (n,), optional
-        Frames in which the prosthesis foot is in flat contact; needed when ``F_f_world`` is given without
+        Frames in which the prosthesis foot is in flat contact; used when ``F_f_world`` is given without
         ``grf`` (the foot reaction F̄ is then solved). Default: no stance.
 
     Returns
@@ -356,66 +370,40 @@ def subsystem_id(sub: RigidModel, socket: SocketKinematics, q_s: np.ndarray, v_s
     ab = _as_frames(socket.acceleration, 3, "socket acceleration")
     if qb.shape[0] != n:
         raise ValidationError(f"socket kinematics have {qb.shape[0]} frames, joint states {n}")
-    Q, V, A = np.hstack([qb, q_s]), np.hstack([vb, v_s]), np.hstack([ab, a_s])
     if F_f_world is not None:
         F_f_world = _as_frames(F_f_world, 3, "F_f")
-    st = np.zeros(n, bool) if stance is None else np.broadcast_to(np.asarray(stance, bool), (n,))
-    m, d = sub.model, sub.data()
+    st = np.zeros(n, bool) if stance is None else np.broadcast_to(np.asarray(stance, bool), (n,)).copy()
+    tree = sub.tree
+    kin = forward_kinematics(tree, np.hstack([qb, q_s]), np.hstack([vb, v_s]), np.hstack([ab, a_s]))
     side = sub.spec.side
-    jfoot = sub.joint_id[f"ankle_{side}"]
-    fsole = sub.frame_id[f"foot_{side}_sole"]
-    fext = pin.StdVec_Force()
-    for _ in range(m.njoints):
-        fext.append(pin.Force.Zero())
-    u = np.empty((n, ns))
-    F_out = np.empty((n, 3))
+    jfoot = sub.index[f"ankle_{side}"]
+    sole_frame = tree.frames[f"foot_{side}_sole"]
     res = np.full((n, 3), np.nan)
-    foot_F = np.full((n, 2), np.nan)
-    foot_P = np.full((n, 2), np.nan)
-    foot_M = np.full(n, np.nan)
-    mode = np.empty(n, dtype=object)
     if grf is not None:
-        gF, gP, gM = np.nan_to_num(grf.force), grf.point, np.nan_to_num(grf.moment)
-    for k in range(n):
-        if grf is not None:
-            pin.forwardKinematics(m, d, Q[k])
-            P = gP[k] if np.isfinite(gP[k]).all() else d.oMi[jfoot].translation[:2]
-            fext[jfoot] = _world_to_local_force(d.oMi[jfoot], gF[k], P, gM[k])
-            t = pin.rnea(m, d, Q[k], V[k], A[k], fext)
-            u[k] = t[3:]
-            foot_F[k], foot_P[k], foot_M[k] = gF[k], P, gM[k]
-            if F_f_world is None:
-                F_out[k] = t[:3]
-                mode[k] = "grf"
-            else:
-                F_out[k] = F_f_world[k]
-                res[k] = t[:3] - F_f_world[k]
-                mode[k] = "F_f+grf"
-            continue
-        t = pin.rnea(m, d, Q[k], V[k], A[k])
-        F_out[k] = F_f_world[k]
-        if st[k]:
-            pin.computeJointJacobians(m, d, Q[k])
-            J = pin.getFrameJacobian(m, d, fsole, LWA)[[0, 1, 5], :]
-            W = np.linalg.solve(J[:, :3].T, t[:3] - F_f_world[k])
-            t = t - J.T @ W
-            u[k] = t[3:]
-            sole = d.oMf[fsole].translation
-            foot_F[k] = W[:2]
-            if abs(W[1]) > 1e-6:
-                foot_P[k], foot_M[k] = (sole[0] + W[2] / W[1], sole[1]), 0.0
-            else:
-                foot_P[k], foot_M[k] = sole[:2], W[2]
-            mode[k] = "F_f stance"
+        _check_load(grf, n, "prosthesis GRF")
+        bw = _body_wrench(jfoot, grf, kin)
+        tau, _, _ = rnea(tree, kin, [bw])
+        foot = PlanarWrench(bw.force, bw.point, bw.moment)
+        if F_f_world is None:
+            F_out, mode = tau[:, :3], np.full(n, "grf", dtype=object)
         else:
-            u[k] = t[3:]
-            res[k] = t[:3] - F_f_world[k]
-            foot_F[k], foot_M[k] = 0.0, 0.0
-            mode[k] = "F_f swing"
-    R = _rot(qb[:, 2])
-    F_sock = np.concatenate([np.einsum("nji,nj->ni", R, F_out[:, :2]), F_out[:, 2:]], axis=1)
-    return SubsystemID(names=sub.names[3:], u_bar=u, F_f_world=F_out, F_f_socket=F_sock,
-                       foot=PlanarWrench(foot_F, foot_P, foot_M), residual=res, mode=mode.astype(str))
+            F_out, res, mode = F_f_world, tau[:, :3] - F_f_world, np.full(n, "F_f+grf", dtype=object)
+    else:
+        tau, _, _ = rnea(tree, kin)
+        b = tau[:, :3] - F_f_world
+        W = _solve_contacts(tree, kin, b, [sole_frame], st[:, None], np.ones((n, 1)))[:, 0]
+        Wk = np.where(st[:, None], W, 0.0)
+        sole = kin.point(*sole_frame)
+        tau = tau - point_wrench_generalized(tree, kin, jfoot, Wk[:, :2], sole, Wk[:, 2])
+        res[~st] = b[~st]
+        F_out = F_f_world
+        foot = _cop(W, sole, st)
+        foot = PlanarWrench(np.where(st[:, None], foot.force, 0.0), foot.point,
+                            np.where(st, foot.moment, 0.0))
+        mode = np.where(st, "F_f stance", "F_f swing").astype(object)
+    F_sock = np.column_stack([_rotate(qb[:, 2], F_out[:, :2], inverse=True), F_out[:, 2]])
+    return SubsystemID(names=sub.names[3:], u_bar=tau[:, 3:], F_f_world=F_out, F_f_socket=F_sock,
+                       foot=foot, residual=res, mode=np.asarray(mode).astype(str))
 
 
 def equivalence(models: SystemModels, q: np.ndarray, v: np.ndarray, a: np.ndarray,

@@ -69,6 +69,7 @@ class RigidModel:
     frame_id: Mapping[str, int]
     actuated: np.ndarray
     B: np.ndarray
+    tree: "PlanarTree"
 
     @property
     def nv(self) -> int:
@@ -109,8 +110,10 @@ def build(spec: ModelSpec) -> RigidModel:
     actuated = np.array([index[j.name] for j in spec.joints if j.actuated], dtype=int)
     B = np.zeros((m.nv, actuated.size))
     B[actuated, np.arange(actuated.size)] = 1.0
+    from mocap_id.dynamics.planar import PlanarTree
+
     return RigidModel(spec=spec, model=m, names=names, index=index, joint_id=jid, frame_id=fid,
-                      actuated=actuated, B=B)
+                      actuated=actuated, B=B, tree=PlanarTree.from_spec(spec))
 
 
 @dataclass(frozen=True)
