@@ -698,9 +698,13 @@ atexit.register(lambda: _WORKER.close())
 def warm_up_reader() -> None:
     """Start the ezc3d reader process now (non-blocking), so that the first :func:`read_c3d` does not pay it.
 
-    Starting costs about 0.1 s (a fresh interpreter importing numpy and ezc3d); it happens once per process.
+    Starting costs about 0.15 s (a fresh interpreter importing numpy and ezc3d); it happens once per process.
     """
-    _WORKER.start()
+    if _WORKER._lock.acquire(blocking=False):  # busy means a read is running: the worker is up
+        try:
+            _WORKER.start()
+        finally:
+            _WORKER._lock.release()
 
 
 def shutdown_reader() -> None:
