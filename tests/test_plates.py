@@ -158,9 +158,10 @@ def test_m_shape_crossings_within_a_small_fraction_of_a_sample(w):
     (iv,) = loaded_intervals(plate.time, plate.force[:, 1])
     start, end = crossing_times(w, "r", 2, "M")
     h = 1e-3
-    # Linear interpolation of a smooth crossing errs by about h^2 |F''| / (8 |F'|). At the crossings (s ~ 0.005
-    # of the stance) |F'| ~ W*1.9*pi/stance ~ 6.3e3 N/s and |F''| ~ W*pi^3*s*9.1/stance^2 ~ 2e3 N/s^2, so the
-    # error is ~4e-8 s; the bound 0.01 of a sample (1e-5 s) is far tighter than the brief's half a sample.
+    # Linear interpolation of a smooth crossing errs by about h^2 |F''| / (8 |F'|). At the crossings (s ~
+    # 0.005 of the stance) |F'| ~ W*1.9*pi/stance ~ 6.3e3 N/s and |F''| ~ W*pi^3*s*9.1/stance^2 ~ 2e3
+    # N/s^2, so the error is ~4e-8 s; the bound 0.01 of a sample (1e-5 s) is far tighter than the brief's
+    # half a sample.
     assert abs(iv.start - start) < 0.01 * h
     assert abs(iv.end - end) < 0.01 * h
 

@@ -3,7 +3,8 @@
 SPEC §3 item 5 ("assign force plates to feet: COP near the foot, threshold ~20 N"). Everything here is already
 in the **sagittal world frame** (SPEC §6: x forward, y up; a plate's force is the force *on the body by the
 ground*, its COP lies on the plate surface, its free moment is about +z), each plate at its own analog rate
-and time stamps, the foot landmarks at the marker rate. This module is part of the math core: numpy only, no I/O.
+and time stamps, the foot landmarks at the marker rate. This module is part of the math core: numpy only, no
+I/O.
 
 Three steps, one entry point :func:`assign_plates`:
 
