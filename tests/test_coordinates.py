@@ -370,11 +370,11 @@ def leg2d_angles(shared_data):
 
 def test_leg2d_angles_with_the_documented_6hz_filter(leg2d_angles):
     """At the documented 6 Hz (Winter-corrected, 2nd order both ways) our angles agree with refresults to
-    0.57° / 1.80° / 2.58° (hip / knee / ankle), RMS 0.19° / 0.49° / 0.65°. The differences are not ours: they
-    are as large with leg2d's own filter (myfiltfilt.m, re-implemented for the diagnosis), and they vanish at
-    an effective ~4 Hz cut-off (next test), so refresults.mat was evidently produced with more smoothing than
-    the 6 Hz its test script states. Bounds: the observed maxima + ~10 %; a sign or offset error would be >=
-    10°."""
+    0.57° / 1.80° / 2.58° (hip / knee / ankle), RMS 0.19° / 0.49° / 0.65°. The differences do not come from
+    our filter: a throw-away re-implementation of leg2d's own filter (myfiltfilt.m, not kept) at 6 Hz was off
+    by as much (2.5° at the ankle), and they vanish at an effective ~4 Hz cut-off (next test), so
+    refresults.mat was evidently produced with more smoothing than the 6 Hz its test script states. Bounds:
+    the observed maxima + ~10 %; a sign or offset error would be >= 10°."""
     err = leg2d_angles(6.0)
     assert np.all(err.max(axis=0) < [0.65, 2.0, 2.85])
     assert np.all(np.sqrt((err**2).mean(axis=0)) < [0.25, 0.6, 0.75])
