@@ -1,0 +1,726 @@
+"""From a motion-capture trial to torques both ways: ``analyze_trial(trial, subject, prosthesis, settings)``.
+
+Steps (SPEC §3), each recorded in the result's metadata:
+
+1. **Sagittal frame**: detect the lab's vertical axis and direction of progression (or take the overrides).
+2. **Landmarks** from the marker map (gaps ≤ ``max_gap`` frames interpolated with a warning), trimmed to the
+   frames where every needed marker is seen.
+3. **Segment lengths** from a static trial when given, else from the trial's own landmarks (mean distances),
+   else height fractions (SPEC §8); then the models are built.
+4. **Joint coordinates** q in the model's order and SPEC §6 signs; **derivatives** on the real time stamps
+   (default: the paper's 0.05 s window-averaged accelerations).
+5. **Ground reactions**: plates projected to the sagittal plane, assigned to the feet (COP near the sole,
+   20 N threshold), resampled to the marker rate (impulse-conserving block averages) and then filtered exactly
+   like the kinematics (consistent filtering prevents spiky moments at heel strike).
+6. **Events** (file > plates > kinematics), strides, per-frame domains.
+7. **Inverse dynamics**: the full system with the measured ground reactions, and contact constraints for a foot
+   that is in stance with no plate under it (double support without plates: weighted minimum norm); the
+   equivalent subsystem fed the full system's socket kinematics and F_f (the equivalence, exact); where the trial
+   has a load cell, the subsystem again fed the *measured* F_f (a consistency check, never exact).
+8. **Spatiotemporal parameters**, intact-vs-prosthetic symmetry, strides normalized to 0–100 %.
+
+``analyze_prosthesis`` is the prosthesis-only analysis: socket kinematics from socket markers plus the
+prosthesis GRF or a load cell, no human model — what a prosthesis with on-board sensors sees.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+
+from mocap_id._version import __version__
+from mocap_id.dynamics.inverse import FullSystemID, PlanarWrench, SubsystemID, equivalence, subsystem_id
+from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
+from mocap_id.io.trial import Trial
+from mocap_id.kinematics import coordinates as kc
+from mocap_id.kinematics import events as ke
+from mocap_id.kinematics import markers as km
+from mocap_id.kinematics import plates as kp
+from mocap_id.kinematics.derivatives import differentiate, smooth_like
+from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
+from mocap_id.model.build import SystemModels, build_models
+from mocap_id.model.prosthesis import Prosthesis, load_prosthesis
+from mocap_id.model.subject import Subject, load_subject
+
+SCHEMA_VERSION = "1.0"
+DERIVATIVE_METHODS = ("window", "butterworth", "savgol")
+LOAD_CELL_CHANNELS = ("SOCKET_FX", "SOCKET_FY", "SOCKET_MZ")
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """How a trial is analyzed (every value lands in the result's metadata).
+
+    Attributes
+    ----------
+    derivative : {"window", "butterworth", "savgol"}
+        "window": the paper's central differences with accelerations averaged over ``window_s`` (default);
+        "butterworth": zero-lag 2nd order run both ways, Winter-corrected, ``cutoff_hz``;
+        "savgol": Savitzky–Golay over ``savgol_window_s`` with ``savgol_order``.
+    window_s, cutoff_hz, savgol_window_s, savgol_order : float, float, float, int
+    plate_threshold_N : float
+        Vertical load below which a plate is unloaded (no COP), N.
+    max_gap : int
+        Longest marker gap (frames) that is interpolated; longer gaps are refused.
+    marker_map : str
+        Shipped map name ("plugin_gait", "leg2d") or a TOML path.
+    vertical, forward : str or None
+        Overrides of the detected lab axes, e.g. "+z", "-x".
+    event_precedence : tuple of str
+        Which event sources win: "file", "plate", "kinematics".
+    kinematic_events : {"zeni", "velocity"}
+    lengths_from_markers : bool
+        Take segment lengths from the trial's own landmarks when no static trial is given (SPEC §8).
+    channel_map : str or None
+        TOML file renaming the SPEC §10 sensor channels for this lab.
+    """
+
+    derivative: str = "window"
+    window_s: float = 0.05
+    cutoff_hz: float = 6.0
+    savgol_window_s: float = 0.1
+    savgol_order: int = 3
+    plate_threshold_N: float = 20.0
+    max_gap: int = 10
+    marker_map: str = "plugin_gait"
+    vertical: str | None = None
+    forward: str | None = None
+    event_precedence: tuple[str, ...] = ("file", "plate", "kinematics")
+    kinematic_events: str = "zeni"
+    lengths_from_markers: bool = True
+    channel_map: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.derivative not in DERIVATIVE_METHODS:
+            raise ValidationError(f"settings: derivative must be one of {', '.join(DERIVATIVE_METHODS)}; "
+                                  f"got {self.derivative!r}")
+        for k in ("window_s", "cutoff_hz", "savgol_window_s", "plate_threshold_N"):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValidationError(f"settings: {k} must be a positive number, got {v!r}")
+        if not (isinstance(self.max_gap, int) and self.max_gap >= 0):
+            raise ValidationError(f"settings: max_gap must be a non-negative integer, got {self.max_gap!r}")
+        bad = set(self.event_precedence) - {"file", "plate", "kinematics"}
+        if bad:
+            raise ValidationError(f"settings: unknown event source(s) {sorted(bad)} in event_precedence")
+
+    def derivative_options(self) -> dict[str, Any]:
+        if self.derivative == "window":
+            return {"window_s": self.window_s}
+        if self.derivative == "butterworth":
+            return {"cutoff_hz": self.cutoff_hz}
+        return {"window_s": self.savgol_window_s, "polyorder": self.savgol_order}
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["event_precedence"] = list(self.event_precedence)
+        return d
+
+
+@dataclass(frozen=True)
+class AnalysisResult:
+    """Everything computed for one trial: plain data, no plotting. SI units; SPEC §6 names and signs.
+
+    Attributes
+    ----------
+    trial : str
+        Source of the trial.
+    time : ndarray, shape (n,)
+        s, the analyzed frames.
+    names : tuple of str
+        Full-system coordinate names.
+    q, v, a : ndarray, shape (n, 12)
+    full : FullSystemID
+    sub : SubsystemID
+        The subsystem fed the full system's socket kinematics and F_f (the equivalence).
+    sub_load_cell : SubsystemID or None
+        The subsystem fed the measured F_f of a load cell.
+    grf : Mapping[str, PlanarWrench]
+        Measured ground reactions per foot after assignment and filtering (NaN point where unloaded).
+    contact : Mapping[str, ndarray]
+        Per foot, frames solved with contact constraints (in stance without a plate).
+    events : GaitEvents
+    domains : Domains
+    strides : Mapping[str, tuple]
+        Side → complete strides.
+    spatiotemporal : Spatiotemporal or None
+    subsystem_joints : tuple of str
+        The subsystem joints (prosthesis, or distal to the virtual socket).
+    equivalence_max_abs_Nm : Mapping[str, float]
+        max |u_s − ū| per subsystem joint.
+    load_cell_torque_diff_max_abs_Nm : Mapping[str, float] or None
+    metadata : Mapping[str, Any]
+    support : Mapping[str, ndarray of str]
+        Per foot and frame, where its load came from: "plate", "contact constraint" or "swing".
+    """
+
+    trial: str
+    time: np.ndarray
+    names: tuple[str, ...]
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    full: FullSystemID
+    sub: SubsystemID
+    sub_load_cell: SubsystemID | None
+    grf: Mapping[str, PlanarWrench]
+    contact: Mapping[str, np.ndarray]
+    events: Any
+    domains: Any
+    strides: Mapping[str, tuple]
+    spatiotemporal: Any
+    subsystem_joints: tuple[str, ...]
+    equivalence_max_abs_Nm: Mapping[str, float]
+    load_cell_torque_diff_max_abs_Nm: Mapping[str, float] | None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+    support: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def body_mass_kg(self) -> float:
+        return float(self.metadata["subject"]["mass_kg"])
+
+    def torque(self, name: str) -> np.ndarray:
+        """Net joint moment (N·m) of a coordinate, full system."""
+        return self.full.torque(name)
+
+    def peak_torques(self) -> dict[str, dict[str, float]]:
+        """Per actuated joint: max and min of the full-system torque, N·m and N·m/kg."""
+        m = self.body_mass_kg
+        out = {}
+        for j in self.full.actuated:
+            t = self.full.torque(j)
+            out[j] = {"max_Nm": float(np.max(t)), "min_Nm": float(np.min(t)), "max_Nm_per_kg": float(np.max(t) / m),
+                      "min_Nm_per_kg": float(np.min(t) / m)}
+        return out
+
+    def tables(self) -> dict[str, pd.DataFrame]:
+        """Result tables, one row per frame (index ``time_s``) unless said otherwise."""
+        idx = pd.Index(self.time, name="time_s")
+        out: dict[str, pd.DataFrame] = {}
+        out["kinematics"] = pd.concat([
+            pd.DataFrame(self.q, index=idx, columns=list(self.names)),
+            pd.DataFrame(self.v, index=idx, columns=[f"{n}_vel" for n in self.names]),
+            pd.DataFrame(self.a, index=idx, columns=[f"{n}_acc" for n in self.names])], axis=1)
+        out["torques"] = pd.DataFrame(self.full.u, index=idx, columns=list(self.full.actuated))
+        out["subsystem_torques"] = pd.DataFrame(self.sub.u_bar, index=idx, columns=list(self.sub.names))
+        out["equivalence"] = pd.DataFrame(out["torques"][list(self.sub.names)].to_numpy() - self.sub.u_bar,
+                                          index=idx, columns=list(self.sub.names))
+        if self.sub_load_cell is not None:
+            out["subsystem_torques_load_cell"] = pd.DataFrame(self.sub_load_cell.u_bar, index=idx,
+                                                              columns=list(self.sub.names))
+        sw = self.full
+        out["socket_wrench"] = pd.DataFrame(np.hstack([sw.F_f_world, sw.F_f_socket]), index=idx, columns=[
+            "Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N", "Fy_socket_N", "Mz_socket_Nm"])
+        out["residuals"] = pd.DataFrame(sw.residual, index=idx, columns=["Fx_N", "Fy_N", "Mz_Nm"])
+        cols = {}
+        thr = float(self.metadata.get("ground_reactions", {}).get("threshold_N", 20.0))
+        for s, w in self.grf.items():
+            cop = cop_of(w, thr)
+            cols.update({f"{s}_Fx_N": w.force[:, 0], f"{s}_Fy_N": w.force[:, 1], f"{s}_cop_x_m": cop[:, 0],
+                         f"{s}_cop_y_m": cop[:, 1]})
+        for s, w in sw.contact.items():
+            cols.update({f"{s}_contact_Fx_N": w.force[:, 0], f"{s}_contact_Fy_N": w.force[:, 1],
+                         f"{s}_contact_cop_x_m": w.point[:, 0]})
+        out["ground_reactions"] = pd.DataFrame(cols, index=idx)
+        power = {j: self.full.torque(j) * self.v[:, self.names.index(j)] for j in self.full.actuated}
+        out["powers"] = pd.DataFrame(power, index=idx)
+        out["domains"] = pd.DataFrame({"domain": self.domains.label, "paper_domain": self.domains.domain,
+                                       **{f"support_{s}": v for s, v in self.support.items()}}, index=idx)
+        out["events"] = self.events.to_frame()
+        if self.spatiotemporal is not None:
+            out["spatiotemporal"] = self.spatiotemporal.per_stride
+            out["spatiotemporal_summary"] = self.spatiotemporal.summary.reset_index()
+            out["symmetry"] = self.spatiotemporal.symmetry.reset_index()
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` content (SPEC §5/§7)."""
+        md = dict(self.metadata)
+        md["equivalence_max_abs_Nm"] = dict(self.equivalence_max_abs_Nm)
+        if self.load_cell_torque_diff_max_abs_Nm is not None:
+            md["load_cell_torque_diff_max_abs_Nm"] = dict(self.load_cell_torque_diff_max_abs_Nm)
+        md["peak_torques"] = self.peak_torques()
+        r = self.full.residual
+        md["residuals_max_abs"] = {"Fx_N": float(np.abs(r[:, 0]).max()), "Fy_N": float(np.abs(r[:, 1]).max()),
+                                   "Mz_Nm": float(np.abs(r[:, 2]).max())}
+        return _jsonable(md)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def _subject(subject: Subject | str | Path | None) -> Subject:
+    return subject if isinstance(subject, Subject) else load_subject(subject)
+
+
+def _prosthesis(subj: Subject, prosthesis: Prosthesis | str | Path | None) -> Prosthesis | None:
+    if not subj.is_amputee:
+        return None
+    return prosthesis if isinstance(prosthesis, Prosthesis) else load_prosthesis(prosthesis)
+
+
+def _needed_landmarks(subj: Subject, legs: tuple[str, ...]) -> list[str]:
+    names = ["shoulder"]
+    for s in legs:
+        names += [f"hip_{s}", f"knee_{s}", f"ankle_{s}", f"heel_{s}", f"toe_{s}"]
+    if subj.is_amputee:
+        s = "r" if subj.side == "right" else "l"
+        names = [n for n in names if n not in (f"knee_{s}", f"ankle_{s}", f"heel_{s}", f"toe_{s}")]
+        names += [f"socket_{s}", f"socket_axis_{s}", f"pknee_{s}", f"pankle_{s}", f"pheel_{s}", f"ptoe_{s}"]
+    return names
+
+
+def _lengths(L: Mapping[str, np.ndarray], subj: Subject) -> dict[str, float]:
+    """Segment lengths from (static or dynamic) landmarks, for the intact legs."""
+    try:
+        return dict(kc.segment_lengths_from_static(L))
+    except (MissingFieldError, DataQualityError, ValidationError):
+        return {}
+
+
+def foot_near_floor(foot: "kp.FootLandmarks", margin_m: float = 0.05) -> np.ndarray:
+    """Frames in which the lower of heel and toe is within ``margin_m`` of its lowest height in the trial."""
+    low = np.minimum(foot.heel[:, 1], foot.toe[:, 1])
+    return low <= np.nanmin(low) + margin_m
+
+
+def _unwrap_angles(q: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    q = q.copy()
+    for i, n in enumerate(names):
+        if not n.endswith(("_x", "_y")):
+            q[:, i] = np.unwrap(q[:, i])
+    return q
+
+
+def _sagittal_plates(trial: Trial, frame: SagittalFrame, threshold: float) -> list[kp.PlateSignal]:
+    out = []
+    for p in trial.force_plates:
+        F = frame.to_world(p.force)
+        P = frame.to_world(p.cop)
+        M = frame.to_world(p.free_moment)
+        # The free moment of a level plate is about the vertical axis: it has no sagittal (z) component.
+        out.append(kp.PlateSignal(name=p.name, time=p.time, force=F[:, :2], cop=P[:, :2], moment=M[:, 2]))
+    return out
+
+
+def _filter_load(t: np.ndarray, w: PlanarWrench, settings: Mapping[str, Any], threshold_N: float) -> PlanarWrench:
+    """Filter a foot's marker-rate load exactly like the kinematics, keeping all of it.
+
+    Force and moment about the world origin are smoothed (both are continuous through contact on and off). The
+    smoothed load is kept wherever it is non-zero — also in the frames just before a strike and after a
+    foot-off into which the filter spreads it — because cutting it there would undo the consistent filtering
+    (the kinematics are smoothed through the impact too). Where the smoothed vertical force exceeds
+    ``threshold_N`` the wrench is expressed at its COP on the sole line (zero free moment); below it the same
+    wrench is given at the world origin with its moment (a COP of a tiny force is ill-conditioned).
+    """
+    has = np.isfinite(w.point).all(axis=1)
+    F = np.where(has[:, None], np.nan_to_num(w.force), 0.0)
+    P = np.where(has[:, None], np.nan_to_num(w.point), 0.0)
+    Mo = np.where(has, np.nan_to_num(w.moment) + P[:, 0] * F[:, 1] - P[:, 1] * F[:, 0], 0.0)
+    y_surface = float(np.median(w.point[has, 1])) if has.any() else 0.0
+    Fs = smooth_like(t, F, settings).values
+    Ms = smooth_like(t, Mo, settings).values
+    cop_ok = Fs[:, 1] > threshold_N
+    point = np.zeros((t.size, 2))
+    moment = Ms.copy()
+    # moment about the origin of a force at (x, y_s) with zero free moment: Mo = x Fy − y_s Fx
+    point[cop_ok, 0] = (Ms[cop_ok] + y_surface * Fs[cop_ok, 0]) / Fs[cop_ok, 1]
+    point[cop_ok, 1] = y_surface
+    moment[cop_ok] = 0.0
+    none = np.abs(Fs).sum(axis=1) + np.abs(Ms) == 0.0
+    point[none] = np.nan
+    return PlanarWrench(Fs, point, moment)
+
+
+def _without(w: PlanarWrench, frames: np.ndarray) -> PlanarWrench:
+    """The load with ``frames`` removed (set unloaded): a plate shared by both feet gives no per-foot split."""
+    keep = ~frames
+    return PlanarWrench(w.force * keep[:, None], np.where(keep[:, None], w.point, np.nan), w.moment * keep)
+
+
+def cop_of(w: PlanarWrench, threshold_N: float) -> np.ndarray:
+    """The COP (n, 2) of a filtered load where its vertical force exceeds ``threshold_N``, NaN elsewhere."""
+    return np.where((w.force[:, 1] > threshold_N)[:, None], w.point, np.nan)
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """The shared front half of the analyses: kinematics, loads, events (internal)."""
+
+    subject: Subject
+    prosthesis: Prosthesis | None
+    models: SystemModels
+    settings: AnalysisSettings
+    frame: SagittalFrame
+    sl: slice
+    time: np.ndarray
+    landmarks: Mapping[str, np.ndarray]
+    coords: Any
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    deriv_settings: Mapping[str, Any]
+    feet: Mapping[str, Any]
+    foot_loads: Any
+    grf: Mapping[str, PlanarWrench]
+    events: Any
+    domains: Any
+    legs: tuple[str, ...]
+    marker_map: Any
+    length_source: str
+
+
+def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
+             legs: tuple[str, ...] = ("l", "r")) -> _Prepared:
+    st = settings or AnalysisSettings()
+    subj = _subject(subject)
+    pros = _prosthesis(subj, prosthesis)
+    src = trial.source
+    if not trial.markers:
+        raise MissingFieldError(f"trial '{src}' has no marker (point) data: kinematics cannot be computed "
+                                "(a file of rotations or analogs only?)")
+    if trial.n_frames < 5:
+        raise DataQualityError(f"trial '{src}' has {trial.n_frames} frame(s); at least 5 are needed to "
+                               "differentiate")
+    from mocap_id.io.maps import load_marker_map
+
+    mmap = load_marker_map(st.marker_map)
+    needed = _needed_landmarks(subj, legs)
+    rate = trial.rate
+    frame = detect_sagittal_frame(trial.markers, vertical=st.vertical, forward=st.forward,
+                                  hints=trial.metadata, rate=rate)
+    # Frames where every needed marker is seen (markers often appear late and vanish early in a volume).
+    sl = km.usable_frames(trial.markers, mmap, names=needed)
+    time = np.asarray(trial.time[sl], float)
+    if time.size < 5:
+        raise DataQualityError(f"trial '{src}': only {time.size} frame(s) have every marker the model needs "
+                               f"({', '.join(mmap.marker_names(needed))})")
+    markers = {k: np.asarray(v)[sl] for k, v in trial.markers.items()}
+    L = km.landmarks(markers, mmap, names=needed, frame=frame, max_gap=st.max_gap, rate=rate, source=src)
+
+    # segment lengths: static trial > this trial's markers > height fractions (SPEC §8)
+    length_source = "height fractions (no marker lengths)"
+    measured: dict[str, float] = {}
+    if static is not None:
+        sframe = detect_sagittal_frame(static.markers, vertical=frame.vertical_axis, forward=frame.forward_axis)
+        Ls = km.landmarks(static.markers, mmap, names=needed, frame=sframe, max_gap=st.max_gap,
+                          rate=static.rate, source=static.source)
+        measured, length_source = _lengths(Ls, subj), f"static trial {static.source}"
+    elif st.lengths_from_markers:
+        measured, length_source = _lengths(L, subj), "this trial's markers (mean landmark distances)"
+    measured = {k: v for k, v in measured.items() if k in ("thigh", "shank", "hat", "foot", "ankle_height",
+                                                            "heel")}
+    if subj.is_amputee:  # the amputated side's geometry comes from the prosthesis file
+        measured.pop("shank", None)
+    if measured:
+        subj = replace(subj, segment_lengths={**measured, **dict(subj.segment_lengths)})
+    models = build_models(subj, pros)
+    jc = kc.coordinates_from_landmarks(L, models.full, legs=legs, foot_offset=dict(mmap.foot_offset),
+                                       source=src)
+    names = models.full.names
+    if len(legs) == 2:
+        q = _unwrap_angles(np.asarray(jc.q, float), names)
+    else:  # single leg: only the subsystem coordinates exist
+        q = _unwrap_angles(np.asarray(jc.subsystem_q, float), tuple(jc.subsystem_names))
+    d = differentiate(time, q, method=st.derivative, **st.derivative_options())
+    q, v, a = np.asarray(d.position), np.asarray(d.velocity), np.asarray(d.acceleration)
+
+    side = models.side
+    amp = subj.is_amputee
+
+    def lm(kind: str, s: str) -> np.ndarray:
+        return L[f"p{kind}_{s}" if amp and s == side else f"{kind}_{s}"][:, :2]
+
+    feet = {s: kp.FootLandmarks(heel=lm("heel", s), toe=lm("toe", s), ankle=None) for s in legs}
+    plates = _sagittal_plates(trial, frame, st.plate_threshold_N)
+    grf: dict[str, PlanarWrench] = {}
+    foot_loads = None
+    if plates:
+        foot_loads = kp.assign_plates(plates, feet, time, threshold_N=st.plate_threshold_N)
+        grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), d.settings,
+                               st.plate_threshold_N) for s in legs}
+    sets = []
+    if "file" in st.event_precedence and trial.events:
+        sets.append(ke.map_file_events(trial.events))
+    if "plate" in st.event_precedence and foot_loads is not None:
+        sets.append(ke.events_from_plates(foot_loads))
+    hip = L.get(f"hip_{side}", L.get(f"hip_{legs[0]}"))
+    if "kinematics" in st.event_precedence:
+        sets.append(ke.events_from_kinematics(time, feet, hip[:, 0], method=st.kinematic_events))
+    events = ke.merge_events(*sets, precedence=st.event_precedence)
+    dom = ke.domains(time, events, side) if len(legs) == 2 else None
+    return _Prepared(subject=subj, prosthesis=pros, models=models, settings=st, frame=frame, sl=sl, time=time,
+                     landmarks=L, coords=jc, q=q, v=v, a=a, deriv_settings=dict(d.settings), feet=feet,
+                     foot_loads=foot_loads, grf=grf, events=events, domains=dom, legs=legs, marker_map=mmap,
+                     length_source=length_source)
+
+
+def _metadata(trial: Trial, P: _Prepared, **extra: Any) -> dict[str, Any]:
+    st, fl = P.settings, P.foot_loads
+    return {
+        "schema_version": SCHEMA_VERSION, "software": {"name": "mocap_id", "version": __version__},
+        "trial": trial.source,
+        "analyzed_frames": {"first": int(P.sl.start or 0), "count": int(P.time.size), "of": int(trial.n_frames),
+                            "t0_s": float(P.time[0]), "t1_s": float(P.time[-1])},
+        "file": dict(trial.metadata),
+        "sagittal_frame": P.frame.to_dict(), "sagittal_plane_only": True,
+        "subject": P.subject.to_dict(), "prosthesis": None if P.prosthesis is None else P.prosthesis.to_dict(),
+        "model": P.models.full.spec.name, "model_metadata": dict(P.models.full.spec.metadata),
+        "segment_lengths_source": P.length_source,
+        "segment_lengths_m": dict(P.models.full.spec.metadata["lengths_m"]),
+        "marker_map": {"name": P.marker_map.name, "source": P.marker_map.source,
+                       "landmarks": P.marker_map.describe()},
+        "kinematics": {"layout": P.coords.layout, "socket": P.coords.socket,
+                       "length_variation_m": dict(P.coords.length_variation), "notes": list(P.coords.notes)},
+        "derivatives": dict(P.deriv_settings),
+        "ground_reactions": {"plates": [p.name for p in trial.force_plates],
+                             "assignment": fl.to_frame().to_dict("records") if fl is not None else [],
+                             "filtering": "resampled to the marker rate by impulse-conserving block averages, "
+                                          "then filtered exactly like the kinematics (see 'derivatives')",
+                             "threshold_N": st.plate_threshold_N},
+        "events": {"sources": sorted({e.source for e in P.events.events}), "count": len(P.events.events)},
+        "settings": st.to_dict(),
+        "notes": list(P.models.full.spec.metadata.get("notes", [])),
+        **extra,
+    }
+
+
+def analyze_trial(trial: Trial, subject: Subject | str | Path | None = None,
+                  prosthesis: Prosthesis | str | Path | None = None, settings: AnalysisSettings | None = None,
+                  *, static: Trial | None = None) -> AnalysisResult:
+    """Analyze one trial (module docstring). ``subject`` defaults to the paper's subject; for an able-bodied
+    trial pass a subject with ``side = "none"`` (a virtual socket, default right mid-thigh)."""
+    P = _prepare(trial, subject, prosthesis, settings, static)
+    models, time, q, v, a = P.models, P.time, P.q, P.v, P.a
+    side, legs, dom = models.side, P.legs, P.domains
+    contact, loads = {}, {}
+    for s in legs:
+        stance = np.asarray(dom.state[s]) == "stance"
+        if P.foot_loads is not None:
+            # both feet on one plate: the split is unknown, so a foot down there is contact-constrained
+            stance = stance | (P.foot_loads.shared & foot_near_floor(P.feet[s]))
+            on_plate = P.foot_loads.loaded(s) & ~P.foot_loads.shared
+        else:
+            on_plate = np.zeros(time.size, bool)
+        contact[s] = stance & ~on_plate
+        if s in P.grf:  # in contact-constrained frames the solved wrench is the whole load
+            loads[s] = _without(P.grf[s], contact[s])
+    full, sub = equivalence(models, q, v, a, loads=loads, contact={s: c for s, c in contact.items() if c.any()})
+    s_names = models.sub.names[3:]
+    s_idx = models.full.indices(s_names)
+    eq = {n: float(np.abs(full.tau[:, s_idx[i]] - sub.u_bar[:, i]).max()) for i, n in enumerate(s_names)}
+
+    # load cell (measured F_f, socket axes) → the subsystem fed the measured wrench
+    sub_lc, lc_diff, lc_meta = None, None, None
+    lc = _load_cell(trial, P.sl, time, P.deriv_settings)
+    if lc is not None:
+        F_socket, lc_meta = lc
+        F_world = _socket_to_world(F_socket, full.socket.pose[:, 2])
+        stance_p = np.asarray(dom.state[side]) == "stance"
+        sub_lc = subsystem_id(models.sub, full.socket, q[:, s_idx], v[:, s_idx], a[:, s_idx], F_f_world=F_world,
+                              stance=stance_p)
+        lc_diff = {n: float(np.abs(sub_lc.u_bar[:, i] - full.tau[:, s_idx[i]]).max())
+                   for i, n in enumerate(s_names)}
+
+    strides = {s: ke.strides(P.events, s) for s in legs}
+    try:
+        spt = ke.spatiotemporal(P.events, P.feet, time, pelvis_x=P.landmarks[f"hip_{side}"][:, 0],
+                                prosthesis_side=side)
+    except (ValidationError, DataQualityError) as exc:
+        warnings.warn(f"trial '{trial.source}': no spatiotemporal parameters: {exc}", stacklevel=2)
+        spt = None
+    support = {s: np.where(P.foot_loads.loaded(s) & ~contact[s] if P.foot_loads is not None else False, "plate",
+                           np.where(contact[s], "contact constraint", "swing")) for s in legs}
+    md = _metadata(trial, P, contact_constraints={s: int(c.sum()) for s, c in contact.items()},
+                   inverse_dynamics=dict(full.method), load_cell=lc_meta, subsystem_joints=list(s_names),
+                   support={s: {k: int((support[s] == k).sum()) for k in ("plate", "contact constraint", "swing")}
+                            for s in legs})
+    return AnalysisResult(trial=trial.source, time=time, names=models.full.names, q=q, v=v, a=a, full=full,
+                          sub=sub, sub_load_cell=sub_lc, grf=P.grf, contact=contact, events=P.events, domains=dom,
+                          strides=strides, spatiotemporal=spt, subsystem_joints=tuple(s_names),
+                          equivalence_max_abs_Nm=eq, load_cell_torque_diff_max_abs_Nm=lc_diff, metadata=md,
+                          support=support)
+
+
+@dataclass(frozen=True)
+class ProsthesisResult:
+    """The prosthesis-only (subsystem) analysis: what a prosthesis with on-board sensors sees.
+
+    Attributes
+    ----------
+    trial : str
+    time : ndarray, shape (n,)
+    names : tuple of str
+        Subsystem coordinate names (socket world pose, then the joints).
+    q, v, a : ndarray, shape (n, 3 + m_s)
+    sub : SubsystemID
+        ū and F_f (from a measured foot GRF), or ū and F̄ (from a load cell).
+    source : str
+        "force plate GRF" or "load cell".
+    events : GaitEvents
+    metadata : Mapping[str, Any]
+    """
+
+    trial: str
+    time: np.ndarray
+    names: tuple[str, ...]
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    sub: SubsystemID
+    source: str
+    events: Any
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def torque(self, name: str) -> np.ndarray:
+        return self.sub.u_bar[:, list(self.sub.names).index(name)]
+
+    def tables(self) -> dict[str, pd.DataFrame]:
+        idx = pd.Index(self.time, name="time_s")
+        return {"kinematics": pd.DataFrame(self.q, index=idx, columns=list(self.names)),
+                "subsystem_torques": pd.DataFrame(self.sub.u_bar, index=idx, columns=list(self.sub.names)),
+                "socket_wrench": pd.DataFrame(np.hstack([self.sub.F_f_world, self.sub.F_f_socket]), index=idx,
+                                              columns=["Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N",
+                                                       "Fy_socket_N", "Mz_socket_Nm"]),
+                "events": self.events.to_frame()}
+
+    def summary(self) -> dict[str, Any]:
+        return _jsonable(dict(self.metadata))
+
+
+def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None,
+                       prosthesis: Prosthesis | str | Path | None = None,
+                       settings: AnalysisSettings | None = None, *, legs: tuple[str, ...] | None = None,
+                       static: Trial | None = None) -> ProsthesisResult:
+    """Prosthesis-only analysis (separable-control-math §1): the equivalent subsystem driven by the socket's
+    pose from markers (differentiated like any coordinate) and either the prosthesis foot's measured ground
+    reaction (→ ū and F_f, **no human model at all**) or a socket load cell (→ ū and the foot reaction).
+
+    ``legs`` restricts the landmarks to one leg (e.g. ``("r",)`` for a single-leg trial such as leg2d with a
+    virtual socket at the hip: the subsystem is then the whole leg)."""
+    subj = _subject(subject)
+    side = "r" if (subj.socket.side == "right") else "l"
+    P = _prepare(trial, subj, prosthesis, settings, static, legs=legs or ("l", "r"))
+    models = P.models
+    jc = P.coords
+    if len(P.legs) == 2:
+        sub_names = tuple(jc.subsystem_names)
+        q_sub = _unwrap_angles(np.asarray(jc.subsystem_q, float), sub_names)
+        d = differentiate(P.time, q_sub, method=P.settings.derivative, **P.settings.derivative_options())
+        q, v, a = np.asarray(d.position), np.asarray(d.velocity), np.asarray(d.acceleration)
+    else:
+        sub_names, q, v, a = tuple(jc.subsystem_names), P.q, P.v, P.a
+    from mocap_id.dynamics.inverse import SocketKinematics
+
+    sock = SocketKinematics(q[:, :3], v[:, :3], a[:, :3])
+    lc = _load_cell(trial, P.sl, P.time, P.deriv_settings)
+    if P.foot_loads is not None and P.foot_loads.loaded(side).any():
+        sub = subsystem_id(models.sub, sock, q[:, 3:], v[:, 3:], a[:, 3:], grf=P.grf[side],
+                           F_f_world=None if lc is None else _socket_to_world(lc[0], q[:, 2]))
+        source = "force plate GRF" + (" + load cell (residual reported)" if lc is not None else "")
+    elif lc is not None:
+        stance = np.asarray(ke.domains(P.time, P.events, side).state[side]) == "stance" if len(P.legs) == 2 \
+            else foot_near_floor(P.feet[side])
+        sub = subsystem_id(models.sub, sock, q[:, 3:], v[:, 3:], a[:, 3:],
+                           F_f_world=_socket_to_world(lc[0], q[:, 2]), stance=stance)
+        source = "load cell"
+    else:
+        raise MissingFieldError(f"trial '{trial.source}': the prosthesis-only analysis needs the prosthesis foot's "
+                                "ground reaction (a force plate under it) or a socket load cell "
+                                f"({', '.join(LOAD_CELL_CHANNELS)}); neither was found")
+    md = _metadata(trial, P, analysis="prosthesis only (equivalent subsystem, no human model)",
+                   subsystem_source=source, load_cell=None if lc is None else lc[1])
+    return ProsthesisResult(trial=trial.source, time=P.time, names=sub_names, q=q, v=v, a=a, sub=sub,
+                            source=source, events=P.events, metadata=md)
+
+
+def _socket_to_world(F_socket: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    c, s = np.cos(phi), np.sin(phi)
+    return np.column_stack([c * F_socket[:, 0] - s * F_socket[:, 1], s * F_socket[:, 0] + c * F_socket[:, 1],
+                            F_socket[:, 2]])
+
+
+def _load_cell(trial: Trial, sl: slice, time: np.ndarray, deriv_settings: Mapping[str, Any]):
+    """The socket load cell (SPEC §10) at the marker rate, block-averaged then filtered like the kinematics:
+    (n, 3) in socket axes (Fx anterior, Fy along the pylon, Mz), and what the file said."""
+    ch = dict(trial.analogs)
+    if not all(c in ch for c in LOAD_CELL_CHANNELS):
+        return None
+    ta = np.asarray(trial.analog_time, float)
+    raw = np.column_stack([np.asarray(ch[c], float) for c in LOAD_CELL_CHANNELS])
+    edges = kp.block_edges(time)
+    idx = np.searchsorted(ta, edges, side="left")
+    out = np.empty((time.size, 3))
+    for k in range(time.size):
+        seg = raw[idx[k]:idx[k + 1]]
+        if seg.shape[0] == 0:
+            raise DataQualityError(f"trial '{trial.source}': no load-cell sample near t = {time[k]:.4f} s "
+                                   "(analog and marker time bases do not overlap)")
+        out[k] = seg.mean(axis=0)
+    out = smooth_like(time, out, deriv_settings).values
+    units = {c: trial.analog_units.get(c, "") for c in LOAD_CELL_CHANNELS}
+    return out, {"channels": list(LOAD_CELL_CHANNELS), "units_in_file": units,
+                 "frame": "socket (x anterior, y along the pylon)",
+                 "resampling": "block average per marker frame, then the kinematics' filter"}
+
+
+def read_trial(path: str | Path, *, spec: str | None = None, channel_map: str | None = None) -> Trial:
+    """Read a trial by its suffix: .c3d (ezc3d, guarded), .trc (OpenSim markers), or delimited text with a
+    ``spec`` (e.g. "leg2d")."""
+    p = Path(path)
+    suf = p.suffix.lower()
+    if suf == ".c3d":
+        from mocap_id.io.c3d import read_c3d
+
+        return read_c3d(p, channel_map=channel_map)
+    if suf == ".trc":
+        from mocap_id.io.opensim import read_trc
+
+        return read_trc(p)
+    if spec is not None:
+        from mocap_id.io.delimited import read_delimited
+
+        return read_delimited(p, spec)
+    from mocap_id.errors import InputFileError
+
+    if not p.exists():
+        from mocap_id.errors import MissingFileError
+
+        raise MissingFileError(f"trial file '{p}' does not exist")
+    raise InputFileError(f"trial file '{p}': unknown format '{suf}' (expected .c3d or .trc, or give a delimited-"
+                         "text spec)")
+
+
+def analyze_file(path: str | Path, subject: Subject | str | Path | None = None,
+                 prosthesis: Prosthesis | str | Path | None = None, settings: AnalysisSettings | None = None, *,
+                 static: str | Path | None = None, spec: str | None = None) -> AnalysisResult:
+    """Read a trial (and an optional static trial) from disk and :func:`analyze_trial` it."""
+    st = settings or AnalysisSettings()
+    trial = read_trial(path, spec=spec, channel_map=st.channel_map)
+    stat = read_trial(static, spec=spec, channel_map=st.channel_map) if static is not None else None
+    return analyze_trial(trial, subject, prosthesis, st, static=stat)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if isinstance(x, (str, int, bool)) or x is None:
+        return x
+    return str(x)
