@@ -54,6 +54,38 @@ def _emit_json(obj: dict) -> None:
     sys.stdout.write(json.dumps(obj, indent=2, allow_nan=True) + "\n")
 
 
+@app.command("analyze")
+def analyze_cmd(
+    trials: Optional[list[Path]] = typer.Argument(None, help="Trial files (.c3d, .trc). None: the embedded sample "
+                                                  "Gait.c3d with its subject file."),
+    subject: Optional[Path] = SubjectOpt,
+    prosthesis: Optional[str] = ProsthesisOpt,
+    markers: Optional[str] = typer.Option(None, "--markers", help="Marker map: 'plugin_gait' (default), 'leg2d' or "
+                                          "a TOML file."),
+    settings: Optional[Path] = typer.Option(None, "--settings", help="Analysis settings TOML (derivative method, "
+                                            "window/cut-off, thresholds, axis overrides)."),
+    derivative: Optional[str] = typer.Option(None, "--derivative", help="window (paper: 0.05 s window-averaged "
+                                             "accelerations, default) | butterworth (6 Hz) | savgol."),
+    static: Optional[Path] = typer.Option(None, "--static", help="Static trial for segment lengths."),
+    prosthesis_only: bool = typer.Option(False, "--prosthesis-only", help="Subsystem only: socket kinematics + "
+                                         "prosthesis GRF or load cell, no human model."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output root (default ./reports); results go to "
+                                       "<out>/<trial-stem>/."),
+    fmt: str = typer.Option("csv,sto", "--format", help="Comma-separated: csv, parquet, sto."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+) -> None:
+    """Joint torques of a trial, full system and equivalent subsystem, written to ./reports/<trial-stem>/."""
+    from mocap_id.api import analyze
+
+    outcome = analyze(trials, subject=subject, prosthesis=prosthesis, settings=settings, static=static,
+                      prosthesis_only=prosthesis_only, out=out, formats=[f for f in fmt.split(",") if f.strip()],
+                      marker_map=markers, derivative=derivative)
+    if as_json:
+        _emit_json(outcome.to_dict())
+    else:
+        typer.echo(outcome.to_text())
+
+
 @model_app.command("show")
 def model_show(
     subject: Optional[Path] = SubjectOpt,
@@ -109,8 +141,14 @@ def main(argv: list[str] | None = None) -> int:
 
     Click's standalone mode handles usage errors itself (message + exit code 2) and ``--help``.
     """
+    import warnings
+
     from mocap_id.errors import MocapIdError
 
+    def _show(message, category, filename, lineno, file=None, line=None):  # one line per warning, no source
+        typer.echo(f"mocap-id: warning: {message}", err=True)
+
+    warnings.showwarning = _show
     try:
         app(args=argv, standalone_mode=True, prog_name="mocap-id")
     except SystemExit as exc:

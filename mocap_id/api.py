@@ -114,3 +114,93 @@ def _jsonable(x: Any) -> Any:
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
+
+
+@dataclass(frozen=True)
+class AnalyzeOutcome:
+    """What ``mocap-id analyze`` did for each trial: where the results went and the headline numbers."""
+
+    trials: tuple[dict[str, Any], ...]
+    default_sample: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"default_sample": self.default_sample, "trials": [dict(t) for t in self.trials]}
+
+    def to_text(self) -> str:
+        lines = []
+        if self.default_sample:
+            lines.append(f"no trial given: analyzing the embedded sample {self.default_sample}")
+        for t in self.trials:
+            lines.append(f"{t['trial']}: {t['frames']} frames ({t['t0_s']:.2f}-{t['t1_s']:.2f} s), "
+                         f"{t['analysis']}")
+            lines.append(f"  model: {t['model']}")
+            lines.append(f"  lab frame: vertical {t['vertical_axis']}, forward {t['forward_axis']}; "
+                         f"derivatives: {t['derivative']}")
+            if t.get("equivalence_max_abs_Nm"):
+                eq = ", ".join(f"{k} {v:.1e}" for k, v in t["equivalence_max_abs_Nm"].items())
+                lines.append(f"  equivalence (full system vs subsystem fed F_f), max |diff| N·m: {eq}")
+            if t.get("load_cell_torque_diff_max_abs_Nm"):
+                lc = ", ".join(f"{k} {v:.2f}" for k, v in t["load_cell_torque_diff_max_abs_Nm"].items())
+                lines.append(f"  subsystem fed the measured load cell vs full system, max |diff| N·m: {lc}")
+            if t.get("peak_torques"):
+                pk = ", ".join(f"{k} {v['min_Nm']:.0f}..{v['max_Nm']:.0f}" for k, v in t["peak_torques"].items())
+                lines.append(f"  joint moments N·m (+ flexor / dorsiflexor): {pk}")
+            lines.append(f"  results: {t['out']}")
+        lines.append("sagittal plane only; SI units")
+        return "\n".join(lines)
+
+
+def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static=None, prosthesis_only=False,
+            out=None, formats=("csv", "sto"), marker_map=None, derivative=None) -> AnalyzeOutcome:
+    """Analyze trial files and write one results folder each (``<out>/<trial-stem>/``, default ``./reports``).
+
+    With no trial the embedded sample is analyzed (``Gait.c3d`` with its subject file, an able-bodied trial with a
+    virtual socket at the right mid-thigh) and the outcome says so.
+    """
+    from dataclasses import replace
+
+    from mocap_id.io.results import write_results
+    from mocap_id.io.settings import load_settings
+    from mocap_id.pipeline import analyze_prosthesis, analyze_trial, read_trial
+
+    st = settings if not isinstance(settings, (str, Path)) and settings is not None else load_settings(settings)
+    if marker_map is not None:
+        st = replace(st, marker_map=str(marker_map))
+    if derivative is not None:
+        st = replace(st, derivative=derivative)
+    default_sample = None
+    paths = [Path(p) for p in (trials or [])]
+    if not paths:
+        import mocap_id.sample as sample
+
+        paths = [sample.path(sample.DEFAULT_TRIAL)]
+        default_sample = f"{sample.DEFAULT_TRIAL} (c3d.org sample03, CC-BY-4.0; subject: {sample.DEFAULT_SUBJECT})"
+        if subject is None:
+            subject = sample.path(sample.DEFAULT_SUBJECT)
+    subj = subject if isinstance(subject, Subject) else load_subject(subject)
+    pros = None
+    if subj.is_amputee:
+        pros = prosthesis if isinstance(prosthesis, Prosthesis) else load_prosthesis(prosthesis)
+    stat = read_trial(static, channel_map=st.channel_map) if static is not None else None
+    out_root = Path(out) if out is not None else Path.cwd() / "reports"
+    done = []
+    for p in paths:
+        trial = read_trial(p, channel_map=st.channel_map)
+        if prosthesis_only:
+            res = analyze_prosthesis(trial, subj, pros, st, static=stat)
+            kind = f"prosthesis only (subsystem from {res.source}; no human model)"
+        else:
+            res = analyze_trial(trial, subj, pros, st, static=stat)
+            kind = "full system and equivalent subsystem"
+        folder = write_results(res, out_root / p.stem, formats=formats)
+        md = res.metadata
+        entry = {"trial": str(p), "out": str(folder), "analysis": kind, "frames": md["analyzed_frames"]["count"],
+                 "t0_s": md["analyzed_frames"]["t0_s"], "t1_s": md["analyzed_frames"]["t1_s"],
+                 "model": md["model"], "vertical_axis": md["sagittal_frame"]["vertical_axis"],
+                 "forward_axis": md["sagittal_frame"]["forward_axis"], "derivative": md["derivatives"]["method"]}
+        if not prosthesis_only:
+            entry["equivalence_max_abs_Nm"] = dict(res.equivalence_max_abs_Nm)
+            entry["load_cell_torque_diff_max_abs_Nm"] = res.load_cell_torque_diff_max_abs_Nm
+            entry["peak_torques"] = res.peak_torques()
+        done.append(_jsonable(entry))
+    return AnalyzeOutcome(trials=tuple(done), default_sample=default_sample)
