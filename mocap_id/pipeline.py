@@ -392,6 +392,14 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
 
     mmap = load_marker_map(st.marker_map)
     needed = _needed_landmarks(subj, legs)
+    lacking = [n for n in needed if n not in mmap.landmarks]
+    if lacking:
+        what = ("the socket and prosthesis landmarks of an amputee subject" if subj.is_amputee
+                else "the landmarks of the model")
+        raise MissingFieldError(
+            f"marker map '{mmap.name}' ({mmap.source}) does not define {what}: {', '.join(lacking)}. For an "
+            "able-bodied trial give a subject with side = \"none\" (--subject); for a human-prosthesis trial give a "
+            "marker map that places the socket and prosthesis markers (--markers FILE.toml)")
     rate = trial.rate
     frame = detect_sagittal_frame(trial.markers, vertical=st.vertical, forward=st.forward,
                                   hints=trial.metadata, rate=rate)

@@ -195,3 +195,22 @@ def test_leg2d_swing_hip_force_obeys_newton_on_the_markers(leg2d, shared_data):
     m[:30] = m[271:] = False
     ours = r.sub.F_f_world[:, :2] / 67.2
     assert np.abs(ours[m] - newton[m]).max() < 0.35
+
+
+def test_amputee_subject_with_a_map_lacking_socket_markers_says_what_to_do():
+    import mocap_id.sample as S
+
+    tr = read_trial(S.path("Gait.c3d"))
+    with pytest.raises(MissingFieldError, match=r"socket and prosthesis landmarks.*side = \"none\".*--markers"):
+        analyze_trial(tr)  # default subject: the paper's right transfemoral amputee
+
+
+def test_missing_markers_are_listed_once_with_the_available_ones():
+    tr = Trial(source="other.c3d", time=np.arange(20) / 100.0,
+               markers={"r asis": np.ones((20, 3)), "l asis": np.ones((20, 3))})
+    subj = able_bodied_subject(1.7, 70.0)
+    with pytest.raises(MissingFieldError) as info:
+        analyze_trial(tr, subj)
+    msg = str(info.value)
+    assert msg.count("hip_l needs mean(RASI, LASI)") == 1  # deduplicated
+    assert "Available markers: r asis, l asis" in msg and "--markers" in msg

@@ -312,13 +312,15 @@ def _resolve(
             else:
                 absent = [m for alt in p.alternatives for m in alt if _find(m, markers, table) is None]
                 missing_labels += absent
-                problems.append(f"{lm} needs {p.describe()} (missing: {', '.join(dict.fromkeys(absent))})")
+                problems.append(f"{lm} needs {p.describe()}")
     if problems:
         where = f" of trial {source}" if source else ""
+        needs = list(dict.fromkeys(problems))  # a landmark may use the same point several times
+        shown = needs[:6] + ([f"... ({len(needs) - 6} more)"] if len(needs) > 6 else [])
         raise MissingFieldError(
-            f"marker map '{marker_map.name}': markers missing{where}: "
-            f"{', '.join(dict.fromkeys(missing_labels))}; "
-            f"{'; '.join(problems)}. Available markers: {', '.join(markers) or 'none'}"
+            f"marker map '{marker_map.name}': {len(dict.fromkeys(missing_labels))} marker(s) missing{where}: "
+            f"{', '.join(dict.fromkeys(missing_labels))} ({'; '.join(shown)}). Available markers: "
+            f"{', '.join(markers) or 'none'}. Give a marker map for this marker set (--markers FILE.toml)"
         )
     return chosen
 
