@@ -401,10 +401,11 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
             "able-bodied trial give a subject with side = \"none\" (--subject); for a human-prosthesis trial give a "
             "marker map that places the socket and prosthesis markers (--markers FILE.toml)")
     rate = trial.rate
+    # Resolve the map first (a missing marker is the clearest error), and keep the frames where every needed
+    # marker is seen (markers often appear late and vanish early in a volume).
+    sl = km.usable_frames(trial.markers, mmap, names=needed)
     frame = detect_sagittal_frame(trial.markers, vertical=st.vertical, forward=st.forward,
                                   hints=trial.metadata, rate=rate)
-    # Frames where every needed marker is seen (markers often appear late and vanish early in a volume).
-    sl = km.usable_frames(trial.markers, mmap, names=needed)
     time = np.asarray(trial.time[sl], float)
     if time.size < 5:
         raise DataQualityError(f"trial '{src}': only {time.size} frame(s) have every marker the model needs "
