@@ -42,6 +42,7 @@ import pinocchio as pin
 
 from mocap_id.dynamics.checks import random_states
 from mocap_id.dynamics.inverse import PlanarWrench, equivalence, socket_kinematics
+from mocap_id.api import load_models
 from mocap_id.model.build import build_models
 
 GOAL_VS_RNEA = 4.0
@@ -108,7 +109,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     n = args.frames
-    models = build_models()
+    models = load_models()
     rng = np.random.default_rng(args.seed)
     q, v, a = random_states(models, n, rng)
     loads = {"l": _loads(rng, n), "r": _loads(rng, n)}

@@ -34,9 +34,10 @@ from mocap_id.errors import (
 _LAZY = {
     # definitions
     "Subject": "mocap_id.model.subject", "VirtualSocket": "mocap_id.model.subject",
-    "load_subject": "mocap_id.model.subject", "default_subject": "mocap_id.model.subject",
+    "load_subject": "mocap_id.io.definitions", "default_subject": "mocap_id.model.subject",
     "able_bodied_subject": "mocap_id.model.subject",
-    "Prosthesis": "mocap_id.model.prosthesis", "load_prosthesis": "mocap_id.model.prosthesis",
+    "Prosthesis": "mocap_id.model.prosthesis", "load_prosthesis": "mocap_id.io.definitions",
+    "load_prosthesis_urdf": "mocap_id.io.definitions",
     "sagittal_segment_set": "mocap_id.anthropometry", "load_table": "mocap_id.anthropometry",
     # models
     "ModelSpec": "mocap_id.model.spec", "full_system_spec": "mocap_id.model.spec",

@@ -12,8 +12,9 @@ from typing import Any
 
 from mocap_id.errors import ValidationError
 from mocap_id.model.build import SystemModels, build_models
-from mocap_id.model.prosthesis import Prosthesis, load_prosthesis
-from mocap_id.model.subject import Subject, load_subject
+from mocap_id.io.definitions import load_prosthesis, load_subject
+from mocap_id.model.prosthesis import Prosthesis
+from mocap_id.model.subject import Subject
 
 
 def load_models(subject: Subject | str | Path | None = None,
@@ -95,7 +96,8 @@ def check_model(subject=None, prosthesis=None, n_states: int = 200, seed: int = 
 
 def export_urdf(path: str | Path, subject=None, prosthesis=None, which: str = "full") -> Path:
     """Write the scaled full-system (or subsystem) model as URDF, atomically."""
-    from mocap_id.model.urdf import spec_to_urdf, write_text_atomic
+    from mocap_id.io.definitions import write_text_atomic
+    from mocap_id.model.urdf import spec_to_urdf
 
     if which not in ("full", "subsystem"):
         raise ValidationError(f"which must be 'full' or 'subsystem', got {which!r}")

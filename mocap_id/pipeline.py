@@ -45,8 +45,9 @@ from mocap_id.kinematics import plates as kp
 from mocap_id.kinematics.derivatives import differentiate, smooth_like
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
 from mocap_id.model.build import SystemModels, build_models
-from mocap_id.model.prosthesis import Prosthesis, load_prosthesis
-from mocap_id.model.subject import Subject, load_subject
+from mocap_id.io.definitions import load_prosthesis, load_subject
+from mocap_id.model.prosthesis import Prosthesis
+from mocap_id.model.subject import Subject
 
 SCHEMA_VERSION = "1.0"
 DERIVATIVE_METHODS = ("window", "butterworth", "savgol")

@@ -20,7 +20,7 @@ from mocap_id.kinematics.coordinates import (
     segment_length_variation,
     segment_lengths_from_static,
 )
-from mocap_id.model.prosthesis import load_prosthesis
+from mocap_id.io.definitions import load_prosthesis
 from mocap_id.model.spec import full_system_spec, subsystem_spec
 from mocap_id.model.subject import Subject, VirtualSocket, able_bodied_subject
 

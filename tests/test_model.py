@@ -11,12 +11,15 @@ import pytest
 
 from mocap_id import MocapIdError
 from mocap_id.errors import MissingFieldError, MissingFileError, ValidationError
+from mocap_id.api import load_models
 from mocap_id.model.build import build, build_models
-from mocap_id.model.prosthesis import load_prosthesis
+from mocap_id.io.definitions import load_prosthesis
 from mocap_id.model.spec import full_system_spec, human_segments, split_segment
 from mocap_id.model.rigid import PlanarInertia
-from mocap_id.model.subject import Subject, VirtualSocket, able_bodied_subject, load_subject
-from mocap_id.model.urdf import load_prosthesis_urdf, prosthesis_to_urdf, spec_to_urdf
+from mocap_id.io.definitions import load_subject
+from mocap_id.model.subject import Subject, VirtualSocket, able_bodied_subject
+from mocap_id.io.definitions import load_prosthesis_urdf
+from mocap_id.model.urdf import prosthesis_to_urdf, spec_to_urdf
 
 from variants import VARIANTS, models
 
@@ -25,7 +28,7 @@ RIGHT = ("base_x", "base_y", "base_rz", "hip_l", "knee_l", "ankle_l", "hip_r", "
 
 
 def test_default_model_has_the_papers_twelve_coordinates_in_order():
-    m = build_models()
+    m = load_models()
     assert m.full.names == RIGHT
     assert m.full.spec.group_names("f") == ("socket_x", "socket_y", "socket_rz")
     assert m.full.spec.group_names("s") == ("knee_r", "ankle_r")
@@ -63,7 +66,7 @@ def test_amputee_mass_bookkeeping_follows_spec8():
 def test_zero_configuration_geometry_and_signs():
     """SPEC §6: at zero the limbs hang straight and the soles are level; hip flexion moves the knee forward,
     knee flexion moves the ankle back, ankle dorsiflexion raises the toe."""
-    m = build_models()
+    m = load_models()
     rm = m.full
     d = rm.data()
 
@@ -122,7 +125,7 @@ def test_virtual_socket_does_not_change_the_able_bodied_dynamics():
 
 
 def test_full_model_urdf_export_reads_back_to_the_same_dynamics(tmp_path):
-    m = build_models()
+    m = load_models()
     path = tmp_path / "full.urdf"
     path.write_text(spec_to_urdf(m.full.spec))
     back = pin.buildModelFromUrdf(str(path))
@@ -201,7 +204,7 @@ def test_bad_subject_files_name_the_file_and_field(tmp_path, text, exc, pattern)
 def test_good_subject_file_loads(tmp_path):
     s = load_subject(_write(tmp_path, "s.toml", GOOD_SUBJECT + "[segment_lengths]\nthigh = 0.41\n"))
     assert s.side == "left" and s.segment_lengths["thigh"] == 0.41
-    m = build_models(s)
+    m = load_models(s)
     assert m.full.spec.metadata["lengths_m"]["thigh"] == 0.41
 
 
@@ -262,7 +265,7 @@ def test_virtual_socket_requires_an_able_bodied_subject():
 
 def test_subject_tables_choose_the_segment_set(tmp_path):
     s = load_subject(_write(tmp_path, "w.toml", GOOD_SUBJECT + '[tables]\npreset = "winter2009"\n'))
-    m = build_models(s)
+    m = load_models(s)
     # Winter's thigh is 0.100 of body mass (Plagenhoef male: 0.105)
     hs = m.full.spec.metadata["segment_table"]
     assert "winter2009" in str(hs)
@@ -277,4 +280,9 @@ def test_user_table_path_is_relative_to_the_subject_file(tmp_path):
     (tmp_path / "mine.csv").write_text(src)
     s = load_subject(_write(tmp_path, "u.toml", GOOD_SUBJECT + '[tables]\nuser_table = "mine.csv"\n'))
     assert Path(s.tables["user_table"]) == tmp_path / "mine.csv"
-    assert build_models(s).full.spec.total_mass == pytest.approx(70.0, rel=1e-12)
+    assert load_models(s).full.spec.total_mass == pytest.approx(70.0, rel=1e-12)
+
+
+def test_building_an_amputee_model_without_a_prosthesis_says_how_to_get_one():
+    with pytest.raises(ValidationError, match="needs a prosthesis.*load_prosthesis"):
+        build_models(Subject())

@@ -22,8 +22,9 @@ import pytest
 from mocap_id.dynamics.checks import random_states
 from mocap_id.dynamics.inverse import PlanarWrench, full_system_id, subsystem_id
 from mocap_id.io import peer_models as pm
+from mocap_id.api import load_models
 from mocap_id.model.build import SystemModels, build, build_models
-from mocap_id.model.prosthesis import load_prosthesis
+from mocap_id.io.definitions import load_prosthesis
 from mocap_id.model.rigid import PlanarInertia
 from mocap_id.model.spec import subsystem_spec
 from mocap_id.model.subject import Subject, VirtualSocket, able_bodied_subject
@@ -35,7 +36,7 @@ N_STATES = 100
 def _synthetic() -> SystemModels:
     """The default spec with random placement angles and offsets everywhere, mass on the translation links."""
     rng = np.random.default_rng(7)
-    spec = build_models().full.spec
+    spec = load_models().full.spec
     joints = []
     for j in spec.joints:
         b = j.body
@@ -49,9 +50,9 @@ def _synthetic() -> SystemModels:
 
 
 VARIANTS = {
-    "default-right-ampro3": lambda: build_models(),
-    "left-amputee": lambda: build_models(Subject(side="left")),
-    "osl-v2": lambda: build_models(prosthesis=load_prosthesis("osl-v2")),
+    "default-right-ampro3": lambda: load_models(),
+    "left-amputee": lambda: load_models(Subject(side="left")),
+    "osl-v2": lambda: load_models(prosthesis=load_prosthesis("osl-v2")),
     "able-socket-hip": lambda: build_models(
         able_bodied_subject(1.75, 70, socket=VirtualSocket("right", "hip"))),
     "able-socket-thigh": lambda: build_models(
@@ -127,7 +128,7 @@ def test_biorbd_subsystem(case):
 def test_biorbd_one_segment_per_joint():
     """Every spec joint as its own biorbd segment (massless translation links) gives the same forces."""
     pytest.importorskip("biorbd", reason="biorbd not installed (pip install biorbd)")
-    models = build_models()
+    models = load_models()
     rng = np.random.default_rng(3)
     q, v, a = random_states(models, 30, rng)
     loads = {"l": _load(rng, 30), "r": _load(rng, 30)}
@@ -142,7 +143,7 @@ def test_written_files_round_trip(tmp_path):
     """write_osim / write_biomod files load in the engines and give the same unloaded inverse dynamics."""
     osim = pytest.importorskip("opensim", reason="OpenSim not installed (pip install opensim)")
     pytest.importorskip("biorbd", reason="biorbd not installed (pip install biorbd)")
-    models = build_models()
+    models = load_models()
     rng = np.random.default_rng(5)
     q, v, a = random_states(models, 20, rng)
     ref = full_system_id(models.full, q, v, a).tau
@@ -156,7 +157,7 @@ def test_written_files_round_trip(tmp_path):
 
 
 def test_bad_inputs(monkeypatch):
-    models = build_models()
+    models = load_models()
     with pytest.raises(pm.ValidationError, match="no joint ankle_l"):
         pm.biorbd_inverse_dynamics(pm.to_biomod_text(models.sub.spec), np.zeros((1, 5)), np.zeros((1, 5)),
                                    np.zeros((1, 5)), {"l": PlanarWrench.zeros(1)})

@@ -11,12 +11,17 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 CORE = ("mocap_id.model", "mocap_id.kinematics", "mocap_id.dynamics", "mocap_id.control", "mocap_id.simulate",
         "mocap_id.anthropometry")
-FORBIDDEN = ("ezc3d", "typer", "matplotlib", "mocap_id.io", "mocap_id.cli", "mocap_id.report", "jinja2")
+# The core reads no files at import: no C3D, TOML or URDF readers, no CLI, plotting or reports.
+FORBIDDEN = ("ezc3d", "typer", "matplotlib", "mocap_id.io", "mocap_id.cli", "mocap_id.report", "jinja2", "tomllib",
+             "mocap_id.pipeline", "mocap_id.api")
 
 
 def test_math_core_imports_no_io_cli_or_plotting():
-    mods = [f"mocap_id.model.build", "mocap_id.model.spec", "mocap_id.dynamics.inverse", "mocap_id.dynamics.checks",
-            "mocap_id.dynamics.sensitivity", "mocap_id.dynamics.constrained", "mocap_id.kinematics",
+    mods = ["mocap_id.model.build", "mocap_id.model.spec", "mocap_id.model.subject", "mocap_id.model.prosthesis",
+            "mocap_id.model.urdf", "mocap_id.dynamics.inverse", "mocap_id.dynamics.checks",
+            "mocap_id.dynamics.sensitivity", "mocap_id.dynamics.constrained", "mocap_id.dynamics.planar",
+            "mocap_id.kinematics", "mocap_id.kinematics.events", "mocap_id.kinematics.plates",
+            "mocap_id.kinematics.coordinates", "mocap_id.kinematics.markers", "mocap_id.kinematics.frame",
             "mocap_id.anthropometry"] + list(CORE)
     code = ("import sys, importlib\n"
             f"for m in {mods!r}:\n    importlib.import_module(m)\n"

@@ -8,9 +8,10 @@ from functools import lru_cache
 from pathlib import Path
 
 from mocap_id.model.build import SystemModels, build_models
-from mocap_id.model.prosthesis import load_prosthesis
+from mocap_id.io.definitions import load_prosthesis
 from mocap_id.model.subject import Subject, VirtualSocket, able_bodied_subject
-from mocap_id.model.urdf import load_prosthesis_urdf, prosthesis_to_urdf
+from mocap_id.io.definitions import load_prosthesis_urdf
+from mocap_id.model.urdf import prosthesis_to_urdf
 
 VARIANTS = ("right-ampro3", "left-ampro3", "right-osl", "left-urdf", "able-hip", "able-thigh", "able-shank",
             "able-left-thigh-0.3")

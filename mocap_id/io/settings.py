@@ -14,7 +14,8 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any, Mapping
 
-from mocap_id._toml import read_toml, reject_unknown
+from mocap_id._validate import reject_unknown
+from mocap_id.io.toml import read_toml
 from mocap_id.errors import ValidationError
 
 

@@ -129,15 +129,16 @@ class SystemModels:
 
 
 def build_models(subject=None, prosthesis=None) -> SystemModels:
-    """Full-system and subsystem models for ``subject`` (default: the paper's) and ``prosthesis`` (default
-    AMPRO3-informed for amputees; ignored for able-bodied subjects)."""
-    from mocap_id.model.prosthesis import Prosthesis, load_prosthesis
+    """Full-system and subsystem models for ``subject`` (a :class:`Subject`; default: the paper's) and
+    ``prosthesis`` (a :class:`Prosthesis`, required for an amputee). Loading from files is
+    :func:`mocap_id.load_models`'s job (this module does no file I/O)."""
+    from mocap_id.errors import ValidationError
     from mocap_id.model.spec import full_system_spec, subsystem_spec
-    from mocap_id.model.subject import Subject, load_subject
+    from mocap_id.model.subject import default_subject
 
-    subj = subject if isinstance(subject, Subject) else load_subject(subject)
-    pros = None
-    if subj.is_amputee:
-        pros = prosthesis if isinstance(prosthesis, Prosthesis) else load_prosthesis(prosthesis)
-    full = full_system_spec(subj, pros)
+    subj = default_subject() if subject is None else subject
+    if subj.is_amputee and prosthesis is None:
+        raise ValidationError("an amputee model needs a prosthesis: load one with "
+                              "mocap_id.load_prosthesis('ampro3'), or use mocap_id.load_models()")
+    full = full_system_spec(subj, prosthesis if subj.is_amputee else None)
     return SystemModels(full=build(full), sub=build(subsystem_spec(full)))

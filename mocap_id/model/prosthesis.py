@@ -8,7 +8,7 @@ Shipped definitions (``mocap_id/model/prostheses/*.toml``):
 * ``osl-v2`` — the Open-Source Leg v2 from the public MuJoCo model (Apache-2.0), CAD-derived inertias, its
   sub-bodies lumped rigidly between joints with the parallel-axis theorem.
 
-A prosthesis can also be read from a URDF (:func:`load_prosthesis_urdf`): a chain whose root link is the socket,
+A prosthesis can also be read from a URDF (:func:`mocap_id.io.definitions.load_prosthesis_urdf`): a chain whose root link is the socket,
 with two revolute joints (knee, ankle) about ±z, projected onto the sagittal x–y plane.
 
 Frames (SPEC §6): the **socket frame** has x anterior and y along the pylon, up; at zero joint angles the pylon
@@ -41,12 +41,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
-from mocap_id._toml import number, read_toml, reject_unknown, vector2
-from mocap_id.errors import InputFileError, MissingFieldError, MissingFileError, ValidationError
+from mocap_id._validate import number, reject_unknown, vector2
+from mocap_id.errors import MissingFieldError, ValidationError
 from mocap_id.model.rigid import PlanarInertia
 
 SHIPPED = {"ampro3": "ampro3.toml", "osl-v2": "osl_v2.toml"}
@@ -203,26 +202,3 @@ def prosthesis_from_mapping(d: Mapping[str, Any], source: str = "mapping") -> Pr
     return Prosthesis(name=str(d.get("name", Path(source).stem)), socket=sock, knee=knee, shank=shank,
                       ankle=ankle, foot=foot, heel=heel, toe=toe, limits=limits, status=status, source=source,
                       description=str(d.get("description", "")).strip())
-
-
-def load_prosthesis(spec: str | Path | None = None) -> Prosthesis:
-    """Load a prosthesis: ``None`` (default ``ampro3``), a shipped name, a TOML path or a URDF path."""
-    if spec is None:
-        spec = "ampro3"
-    if isinstance(spec, str) and spec.lower() in SHIPPED:
-        res = resources.files("mocap_id.model") / "prostheses" / SHIPPED[spec.lower()]
-        import tomllib
-
-        return prosthesis_from_mapping(tomllib.loads(res.read_text(encoding="utf-8")),
-                                       source=f"shipped:{spec.lower()}")
-    p = Path(spec)
-    if not p.exists():
-        raise MissingFileError(f"prosthesis '{spec}' is neither a shipped name ({', '.join(SHIPPED)}) nor an "
-                               "existing file")
-    if p.suffix.lower() == ".urdf":
-        from mocap_id.model.urdf import load_prosthesis_urdf
-
-        return load_prosthesis_urdf(p)
-    if p.suffix.lower() != ".toml":
-        raise InputFileError(f"prosthesis file '{p}': expected a .toml or .urdf file")
-    return prosthesis_from_mapping(read_toml(p, "prosthesis"), source=str(p))

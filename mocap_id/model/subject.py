@@ -1,6 +1,6 @@
 """Subject definition: height, mass, sex, amputation side, residual limb, optional measured lengths.
 
-A subject is read from a small TOML file (``load_subject``) or built in code. With no file the default is the
+A subject is read from a small TOML file (``mocap_id.io.definitions.load_subject``) or built in code. With no file the default is the
 paper's subject (Sec. V): female, 65.8 kg **including the prosthesis**, 1.73 m, right transfemoral amputation,
 residual limb 0.5 of the thigh (the fraction of the public Open-Source Leg model). SPEC §8.
 
@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from mocap_id._toml import choice, number, read_toml, reject_unknown
+from mocap_id._validate import choice, number, reject_unknown
 from mocap_id.errors import MissingFieldError, ValidationError
 
 SEXES = ("female", "male", "average")
@@ -218,11 +218,3 @@ def subject_from_mapping(d: Mapping[str, Any], source: str = "mapping") -> Subje
     return Subject(height_m=height, mass_kg=mass, sex=sex, side=side, residual_fraction=residual,
                    segment_lengths=lengths, virtual_socket=vs, tables=dict(tables),
                    id=str(d.get("id", Path(source).stem)), source=source)
-
-
-def load_subject(path: str | Path | None = None) -> Subject:
-    """Read a subject TOML file (schema in the module docstring); ``None`` gives :func:`default_subject`."""
-    if path is None:
-        return default_subject()
-    d = read_toml(path, "subject")
-    return subject_from_mapping(d, source=str(path))

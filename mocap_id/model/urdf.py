@@ -5,7 +5,7 @@ links named after the joint; each link carries its body's mass, COM and inertia 
 Pinocchio model; only Izz matters in the sagittal plane); named frames become massless links on fixed joints.
 Pinocchio reads the file back to the same dynamics (tested).
 
-Import (:func:`load_prosthesis_urdf`): a chain whose root link is the socket, with exactly two non-fixed joints,
+Import (:func:`mocap_id.io.definitions.load_prosthesis_urdf`): a chain whose root link is the socket, with exactly two non-fixed joints,
 the knee and then the ankle, revolute about ±z (other axes are refused: the tool is sagittal-plane only).
 Fixed child links are lumped into their parent (Pinocchio does this). The sole is given by two links whose
 names contain ``heel`` and ``toe``, fixed to the foot. Only the x–y projection is used.
@@ -14,14 +14,12 @@ names contain ``heel`` and ``toe``, fixed to the foot. Only the x–y projection
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from mocap_id.errors import InputFileError, ValidationError
+from mocap_id.errors import ValidationError
 from mocap_id.model.rigid import PlanarInertia
 from mocap_id.model.spec import ModelSpec
 
@@ -57,22 +55,6 @@ def spec_to_urdf(spec: ModelSpec, robot_name: str = "mocap_id_model") -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
-    p = Path(path)
-    if not p.parent.exists():
-        raise InputFileError(f"cannot write '{p}': folder '{p.parent}' does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
-
-
 def prosthesis_to_urdf(prosthesis, knee: tuple[float, float] | None = None) -> str:
     """URDF of a prosthesis chain in the import format of :func:`load_prosthesis_urdf` (socket root link)."""
     k = prosthesis.knee if prosthesis.knee is not None else knee
@@ -92,74 +74,3 @@ def prosthesis_to_urdf(prosthesis, knee: tuple[float, float] | None = None) -> s
         f'  <joint name="heel_fixed" type="fixed"><parent link="foot"/><child link="heel"/>{_origin(*p.heel)}</joint>',
         f'  <joint name="toe_fixed" type="fixed"><parent link="foot"/><child link="toe"/>{_origin(*p.toe)}</joint>',
         "</robot>", ""])
-
-
-def _planar(inertia, where: str) -> PlanarInertia:
-    c = np.asarray(inertia.lever)
-    if abs(c[2]) > 1e-9:
-        # An out-of-plane COM offset does not change sagittal dynamics; the projection keeps (x, y).
-        pass
-    return PlanarInertia(float(inertia.mass), (float(c[0]), float(c[1])), float(inertia.inertia[2, 2]))
-
-
-def load_prosthesis_urdf(path: str | Path):
-    """Read a prosthesis chain from a URDF (see the module docstring for the expected structure)."""
-    import pinocchio as pin
-
-    from mocap_id.model.prosthesis import Prosthesis
-
-    p = Path(path)
-    try:
-        model = pin.buildModelFromUrdf(str(p))
-    except Exception as exc:  # pinocchio raises ValueError / RuntimeError with its parser message
-        raise InputFileError(f"prosthesis URDF '{p}' could not be parsed: {exc}") from None
-    if model.njoints != 3:
-        raise ValidationError(f"prosthesis URDF '{p}': expected exactly two moving joints (knee, then ankle) "
-                              f"below the socket root link; found {model.njoints - 1}: "
-                              f"{', '.join(list(model.names)[1:])}")
-    axes = []
-    data = model.createData()
-    pin.computeJointJacobians(model, data, pin.neutral(model))
-    for jid in (1, 2):
-        jm = model.joints[jid]
-        S = np.asarray(pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.LOCAL)).reshape(6, -1)
-        s = S[:, jm.idx_v] if jm.nv == 1 else None
-        if s is None or np.abs(s[:5]).max() > 1e-9 or abs(abs(s[5]) - 1) > 1e-9:
-            raise ValidationError(f"prosthesis URDF '{p}': joint '{model.names[jid]}' must be revolute about ±z "
-                                  f"(sagittal plane); it is {jm.shortname()} with motion subspace "
-                                  f"{None if s is None else np.round(s, 6).tolist()}")
-        axes.append(int(np.sign(s[5])))
-        pl = model.jointPlacements[jid]
-        if not np.allclose(pl.rotation, np.eye(3), atol=1e-9):
-            raise ValidationError(f"prosthesis URDF '{p}': joint '{model.names[jid]}' has a rotated origin; "
-                                  "only translations in the x-y plane are supported")
-    if axes != [-1, 1]:
-        raise ValidationError(f"prosthesis URDF '{p}': the knee axis must be −z (flexion +) and the ankle axis +z "
-                              f"(dorsiflexion +), SPEC §6; got {axes}")
-    frames = {f.name: f for f in model.frames}
-    heel = [n for n in frames if "heel" in n.lower() and frames[n].parentJoint == 2]
-    toe = [n for n in frames if "toe" in n.lower() and frames[n].parentJoint == 2]
-    if not heel or not toe:
-        raise ValidationError(f"prosthesis URDF '{p}': the foot needs fixed child links named '*heel*' and '*toe*' "
-                              "(the sole points)")
-    hp = frames[heel[0]].placement.translation
-    tp = frames[toe[0]].placement.translation
-    from mocap_id.model.prosthesis import _inertia  # reuse the physical-plausibility checks
-
-    def checked(inertia, name):
-        b = _planar(inertia, name)
-        return _inertia({"mass": b.mass, "com": list(b.com), "izz": b.izz}, f"prosthesis URDF '{p}' link {name}")
-
-    knee = model.jointPlacements[1].translation
-    ankle = model.jointPlacements[2].translation
-    from mocap_id.model.prosthesis import prosthesis_from_mapping
-
-    sock = checked(model.inertias[0], "socket (root)")
-    shank = checked(model.inertias[1], model.names[1])
-    foot = checked(model.inertias[2], model.names[2])
-    return prosthesis_from_mapping({
-        "name": model.name or p.stem,
-        "socket": {"mass": sock.mass, "com": list(sock.com), "izz": sock.izz, "knee": [knee[0], knee[1]]},
-        "shank": {"mass": shank.mass, "com": list(shank.com), "izz": shank.izz, "ankle": [ankle[0], ankle[1]]},
-        "foot": {"mass": foot.mass, "com": list(foot.com), "izz": foot.izz, "heel": [hp[0], hp[1]],
-                 "toe": [tp[0], tp[1]]}}, source=str(p))

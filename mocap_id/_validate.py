@@ -1,27 +1,11 @@
-"""Small helpers shared by the TOML-backed definitions (subject, prosthesis, settings, maps)."""
+"""Validation helpers for definitions parsed from TOML or built in code (pure: no file access)."""
 
 from __future__ import annotations
 
 import math
-import tomllib
-from pathlib import Path
 from typing import Any, Mapping
 
-from mocap_id.errors import InputFileError, MissingFieldError, MissingFileError, ValidationError
-
-
-def read_toml(path: str | Path, what: str) -> dict[str, Any]:
-    """Parse a TOML file, raising :class:`MocapIdError` subclasses that name the file."""
-    p = Path(path)
-    if not p.is_file():
-        raise MissingFileError(f"{what} file '{p}' does not exist")
-    try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(f"{what} file '{p}' is not valid TOML: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"{what} file '{p}' cannot be read: {exc}") from None
+from mocap_id.errors import MissingFieldError, ValidationError
 
 
 def number(table: Mapping[str, Any], key: str, source: str, *, required: bool = True, default: float | None = None,
