@@ -101,3 +101,23 @@ def test_help_is_fast_because_imports_are_lazy():
             "print('HEAVY=' + ','.join(heavy))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert "HEAVY=\n" in r.stdout or r.stdout.strip().endswith("HEAVY="), r.stdout + r.stderr
+
+
+def test_bad_user_table_is_one_line_and_exit_1(tmp_path):
+    (tmp_path / "t.csv").write_text("segment,sex,mass_fraction,com_fraction\nthigh,male,1.5,0.4\n")
+    s = tmp_path / "s.toml"
+    s.write_text('height_m = 1.7\nmass_kg = 70\nsex = "male"\nside = "none"\n[tables]\nuser_table = "t.csv"\n')
+    r = run("model", "show", "--subject", str(s), cwd=tmp_path)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    errs = [l for l in r.stderr.splitlines() if l.strip()]
+    assert len(errs) == 1 and "t.csv" in errs[0], r.stderr
+
+
+def test_non_physical_prosthesis_is_one_line_and_exit_1(tmp_path):
+    from mocap_id.model.urdf import prosthesis_to_urdf
+    from mocap_id.io.definitions import load_prosthesis
+
+    p = tmp_path / "p.urdf"
+    p.write_text(prosthesis_to_urdf(load_prosthesis("osl-v2")).replace('izz="0.00141"', 'izz="1e-12"'))
+    r = run("model", "show", "--prosthesis", str(p), cwd=tmp_path)
+    assert r.returncode == 1 and "Traceback" not in r.stderr and "p.urdf" in r.stderr, r.stderr
