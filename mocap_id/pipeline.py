@@ -471,6 +471,93 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
                      length_source=length_source)
 
 
+def _feet_from_q(models: SystemModels, q: np.ndarray, legs: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Heel and toe of each foot (n, 2) by forward kinematics of the model."""
+    from mocap_id.dynamics.planar import forward_kinematics
+
+    z = np.zeros_like(q)
+    kin = forward_kinematics(models.full.tree, q, z, z)
+    out = {}
+    for s in legs:
+        for k in ("heel", "toe"):
+            out[f"{k}_{s}"] = kin.point(*models.full.tree.frames[f"foot_{s}_{k}"])
+    out[f"hip_{models.side}"] = kin.origin(models.full.index["base_rz"])
+    return out
+
+
+def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesis, settings,
+                coordinate_map: str, legs: tuple[str, ...] = ("l", "r")) -> _Prepared:
+    """The front half from OpenSim IK coordinates (already SI and renamed by ``read_mot``) and a GRF file:
+    OpenSim's ground frame is taken as the lab frame (x forward, y up unless the settings override it)."""
+    from mocap_id.kinematics.ik import coordinates_from_ik
+
+    st = settings or AnalysisSettings()
+    subj = _subject(subject)
+    pros = _prosthesis(subj, prosthesis)
+    src = coords_trial.source
+    if coords_trial.n_frames < 5:
+        raise DataQualityError(f"IK file '{src}' has {coords_trial.n_frames} frame(s); at least 5 are needed")
+    models = build_models(subj, pros)
+    offset = coordinate_map if coordinate_map in ("opensim_gait2392", "opensim_rajagopal") else "opensim_gait2392"
+    jc = coordinates_from_ik(dict(coords_trial.coordinates), models.full, hip_offset_m=offset, legs=legs,
+                             source=src)
+    time = np.asarray(coords_trial.time, float)
+    names = models.full.names
+    q = _unwrap_angles(np.asarray(jc.q, float), names)
+    d = differentiate(time, q, method=st.derivative, **st.derivative_options())
+    q, v, a = np.asarray(d.position), np.asarray(d.velocity), np.asarray(d.acceleration)
+    frame = SagittalFrame.from_axes(vertical=st.vertical or "+y", forward=st.forward or "+x",
+                                    method={"vertical": "OpenSim ground frame (y up) or the settings override",
+                                            "forward": "OpenSim ground frame (x forward) or the settings override"})
+    L = _feet_from_q(models, q, legs)
+    feet = {s: kp.FootLandmarks(heel=L[f"heel_{s}"], toe=L[f"toe_{s}"], ankle=None) for s in legs}
+    foot_loads, grf = None, {}
+    if grf_trial is not None and grf_trial.force_plates:
+        plates = _sagittal_plates(grf_trial, frame, st.plate_threshold_N)
+        foot_loads = kp.assign_plates(plates, feet, time, threshold_N=st.plate_threshold_N)
+        grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), d.settings,
+                               st.plate_threshold_N) for s in legs}
+    sets = []
+    if "plate" in st.event_precedence and foot_loads is not None:
+        sets.append(ke.events_from_plates(foot_loads))
+    if "kinematics" in st.event_precedence:
+        sets.append(ke.events_from_kinematics(time, feet, L[f"hip_{models.side}"][:, 0],
+                                              method=st.kinematic_events))
+    events = ke.merge_events(*sets, precedence=st.event_precedence)
+    dom = ke.domains(time, events, models.side)
+
+    class _NoMap:  # IK input has no marker map
+        name, source = "none (OpenSim IK coordinates)", coordinate_map
+
+        @staticmethod
+        def describe():
+            return {}
+
+    return _Prepared(subject=subj, prosthesis=pros, models=models, settings=st, frame=frame,
+                     sl=slice(0, time.size), time=time, landmarks=L, coords=jc, q=q, v=v, a=a,
+                     deriv_settings=dict(d.settings), feet=feet, foot_loads=foot_loads, grf=grf, events=events,
+                     domains=dom, legs=legs, marker_map=_NoMap(),
+                     length_source="subject file / height fractions (an IK file carries no segment lengths)")
+
+
+def analyze_ik(ik_path: str | Path, grf_path: str | Path | None = None, subject=None, prosthesis=None,
+               settings: AnalysisSettings | None = None, *,
+               coordinate_map: str = "opensim_gait2392") -> AnalysisResult:
+    """Analyze joint coordinates straight from an OpenSim IK file (``.mot``) with an optional GRF ``.mot``.
+
+    ``coordinate_map`` names how OpenSim's columns become the model's coordinates ("opensim_gait2392": knee +
+    in extension, flipped; "opensim_rajagopal": knee + in flexion) and which pelvis-to-hip offset is used; a TOML
+    path gives your own map (the gait2392 hip offset is then assumed)."""
+    from mocap_id.io.opensim import read_grf_mot, read_mot
+
+    coords = read_mot(ik_path, coordinate_map=coordinate_map)
+    grf = read_grf_mot(grf_path) if grf_path is not None else None
+    P = _prepare_ik(coords, grf, subject, prosthesis, settings, coordinate_map)
+    merged = replace(coords, force_plates=grf.force_plates if grf is not None else (),
+                     metadata={**dict(coords.metadata), "grf_file": None if grf is None else dict(grf.metadata)})
+    return _analyze_prepared(merged, P)
+
+
 def _metadata(trial: Trial, P: _Prepared, **extra: Any) -> dict[str, Any]:
     st, fl = P.settings, P.foot_loads
     return {
@@ -506,7 +593,11 @@ def analyze_trial(trial: Trial, subject: Subject | str | Path | None = None,
                   *, static: Trial | None = None) -> AnalysisResult:
     """Analyze one trial (module docstring). ``subject`` defaults to the paper's subject; for an able-bodied
     trial pass a subject with ``side = "none"`` (a virtual socket, default right mid-thigh)."""
-    P = _prepare(trial, subject, prosthesis, settings, static)
+    return _analyze_prepared(trial, _prepare(trial, subject, prosthesis, settings, static))
+
+
+def _analyze_prepared(trial: Trial, P: _Prepared) -> AnalysisResult:
+    """The shared back half: contact masks, both inverse dynamics, load cell, strides, tables."""
     models, time, q, v, a = P.models, P.time, P.q, P.v, P.a
     side, legs, dom = models.side, P.legs, P.domains
     contact, loads = {}, {}

@@ -22,6 +22,7 @@ def test_math_core_imports_no_io_cli_or_plotting():
             "mocap_id.dynamics.sensitivity", "mocap_id.dynamics.constrained", "mocap_id.dynamics.planar",
             "mocap_id.kinematics", "mocap_id.kinematics.events", "mocap_id.kinematics.plates",
             "mocap_id.kinematics.coordinates", "mocap_id.kinematics.markers", "mocap_id.kinematics.frame",
+            "mocap_id.kinematics.ik",
             "mocap_id.anthropometry"] + list(CORE)
     code = ("import sys, importlib\n"
             f"for m in {mods!r}:\n    importlib.import_module(m)\n"

@@ -31,6 +31,7 @@ from mocap_id.kinematics.events import (
     symmetry_index,
 )
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
+from mocap_id.kinematics.ik import coordinates_from_ik
 from mocap_id.kinematics.markers import MarkerMap, landmarks
 from mocap_id.kinematics.plates import FootLandmarks, FootLoads, PlateSignal, assign_plates
 
@@ -38,7 +39,7 @@ __all__ = [
     "Derivatives", "Smoothed", "central_differences", "differentiate", "smooth_like", "window_average",
     "winter_correction", "zero_lag_butterworth",
     "SagittalFrame", "detect_sagittal_frame", "MarkerMap", "landmarks",
-    "JointCoordinates", "coordinates_from_landmarks", "landmarks_from_coordinates", "segment_lengths_from_static",
+    "JointCoordinates", "coordinates_from_landmarks", "coordinates_from_ik", "landmarks_from_coordinates", "segment_lengths_from_static",
     "FootLandmarks", "FootLoads", "PlateSignal", "assign_plates",
     "GaitEvent", "GaitEvents", "domains", "events_from_kinematics", "events_from_plates", "map_file_events",
     "merge_events", "normalize_strides", "spatiotemporal", "strides", "symmetry_index",
