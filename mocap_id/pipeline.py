@@ -234,10 +234,37 @@ class AnalysisResult:
         out["domains"] = pd.DataFrame({"domain": self.domains.label, "paper_domain": self.domains.domain,
                                        **{f"support_{s}": v for s, v in self.support.items()}}, index=idx)
         out["events"] = self.events.to_frame()
+        out.update(self.gait_cycles())
         if self.spatiotemporal is not None:
             out["spatiotemporal"] = self.spatiotemporal.per_stride
             out["spatiotemporal_summary"] = self.spatiotemporal.summary.reset_index()
             out["symmetry"] = self.spatiotemporal.symmetry.reset_index()
+        return out
+
+    def gait_cycles(self) -> dict[str, pd.DataFrame]:
+        """Per side with complete strides: that leg's joint angles (rad), torques (N·m) and powers (W)
+        normalized to 0–100 % of its gait cycle (foot strike to foot strike), mean and SD over strides.
+        Tables ``cycles_<side>``: index ``percent``, columns ``<joint>_angle_mean``, ``..._sd``,
+        ``<joint>_torque_mean`` …, plus ``n_strides``."""
+        out = {}
+        for s, st in self.strides.items():
+            if not st:
+                continue
+            joints = [j for j in (f"hip_{s}", f"knee_{s}", f"ankle_{s}") if j in self.names]
+            idx = [self.names.index(j) for j in joints]
+            torque = np.column_stack([self.full.torque(j) for j in joints])
+            sig = np.hstack([self.q[:, idx], torque, torque * self.v[:, idx]])
+            ns = ke.normalize_strides(self.time, sig, st)
+            if ns.values.shape[2] == 0:
+                continue
+            mean, sd = ns.mean(), ns.sd()
+            cols = {}
+            for k, (j, kind) in enumerate([(j, kd) for kd in ("angle", "torque", "power") for j in joints]):
+                cols[f"{j}_{kind}_mean"] = mean[:, k]
+                cols[f"{j}_{kind}_sd"] = sd[:, k]
+            df = pd.DataFrame(cols, index=pd.Index(ns.percent, name="percent"))
+            df["n_strides"] = ns.values.shape[2]
+            out[f"cycles_{s}"] = df
         return out
 
     def summary(self) -> dict[str, Any]:
@@ -407,6 +434,9 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     sl = km.usable_frames(trial.markers, mmap, names=needed)
     frame = detect_sagittal_frame(trial.markers, vertical=st.vertical, forward=st.forward,
                                   hints=trial.metadata, rate=rate)
+    if frame.progression_reverses:
+        warnings.warn(f"trial '{src}': the walking direction reverses (frames {list(frame.reversal_frames)}); "
+                      "the sagittal frame fits one direction only: analyze each pass separately", stacklevel=3)
     time = np.asarray(trial.time[sl], float)
     if time.size < 5:
         raise DataQualityError(f"trial '{src}': only {time.size} frame(s) have every marker the model needs "

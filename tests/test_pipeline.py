@@ -214,3 +214,21 @@ def test_missing_markers_are_listed_once_with_the_available_ones():
     msg = str(info.value)
     assert msg.count("hip_l needs mean(RASI, LASI)") == 1  # deduplicated
     assert "Available markers: r asis, l asis" in msg and "--markers" in msg
+
+
+def test_gait_cycles_are_normalized_per_side(gait):
+    t = gait.tables()
+    sides = [s for s, st in gait.strides.items() if st]
+    assert sides, "Gait.c3d has at least one complete stride"
+    for s in sides:
+        df = t[f"cycles_{s}"]
+        assert list(df.index) == list(range(101))  # 0..100 % of the cycle
+        assert df["n_strides"].iloc[0] == len([x for x in gait.strides[s]])  # every stride within the trial
+        # the knee angle over a cycle has its swing peak well above its stance value (walking, not standing)
+        knee = df[f"knee_{s}_angle_mean"].to_numpy()
+        assert np.degrees(knee.max() - knee.min()) > 30
+        # the cycle starts at foot strike: the mean at 0 % equals the stride's own value at its strike
+        st = gait.strides[s][0]
+        k0 = np.interp(st.strike, gait.time, gait.q[:, gait.names.index(f"knee_{s}")])
+        if df["n_strides"].iloc[0] == 1:
+            assert knee[0] == pytest.approx(k0, abs=1e-9)
