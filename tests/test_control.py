@@ -329,8 +329,8 @@ def test_pt_law_depends_on_tau_ddot_through_A(m, gait):
 
 
 def test_row_scaling_conditions_A(m, gait):
-    """cond(A) ~ 1e3–1e4 (m/s² next to rad/s² rows, math notes §8.11); row equilibration brings it to ≤ ~1e3
-    without changing u (same solution: 1e-9 N·m, SPEC §9 row 3)."""
+    """cond(A) ~ 5e3–4e4 (m/s² next to rad/s² rows, math notes §8.11); row equilibration lowers it at least
+    5× (seen ~20–60×) without changing u (same solution within SPEC §9 row 3, 1e-9 N·m)."""
     rng = np.random.default_rng(6)
     for domain in ("pt", "pw"):
         q, v = random_gait_state(m, domain, gait, rng)

@@ -17,9 +17,13 @@ which makes ẏ1 = −ε y1 and ÿ2 = −2ε ẏ2 − ε² y2. The phase enters 
 
 Both give the same u when the measured τ̈ is the one the resulting motion produces.
 
-A mixes a velocity output (m/s²) with angle outputs (rad/s²): cond(A) ~ 1e3–1e4 (separable-control-math §8.11),
-badly scaled, not singular. Every solve equilibrates the rows (each row of [A | r] divided by the row's 2-norm
-of A) before the LU solve; the conditions before and after are reported.
+A mixes a velocity output (m/s²) with angle outputs (rad/s²): cond(A) ≈ 5e3 (pt) to 2e4–4e4 (pw) on states
+near a gait (separable-control-math §8.11), badly scaled, not singular. Every solve equilibrates the rows
+(each row of [A | r] divided by the row's 2-norm of A), which brings cond to ≈ 3e2–8e2; both are reported.
+Measured against an exact rational solve, the scaled and unscaled LU solves of the same A are equally
+accurate here (~5e-12 N·m; partial pivoting is backward stable), so the scaling buys a meaningful condition
+estimate rather than digits. The digits that matter come from forming a₀ and G by one KKT solve instead of the
+Schur route of eq. 17 (:func:`affine_dynamics`).
 
 **Separable subsystem law** ū_s(𝒳) (eqs. 10 and 24) uses the subsystem model alone (``SystemModels.sub``):
 𝒳 = (θ̄_B, θ̄̇_B, x_s, F_f) — socket world pose and velocity, prosthesis joint states, the socket wrench in world
@@ -78,8 +82,8 @@ def _state(rm: RigidModel, q, v) -> tuple[np.ndarray, np.ndarray]:
 def scaled_solve(A: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, float, float]:
     """Solve A x = r after row equilibration (rows of A and r divided by the rows' 2-norms of A).
 
-    Returns (x, cond₂(A), cond₂(S A)). Row scaling does not change the solution, only the rounding: it stops a
-    row measured in m/s² from dominating the pivoting against rows in rad/s².
+    Returns (x, cond₂(A), cond₂(S A)). Row scaling does not change the solution; cond₂(S A) is the relevant
+    error estimate when rows carry different units (m/s² next to rad/s²).
     """
     s = 1.0 / np.linalg.norm(A, axis=1)
     As = A * s[:, None]

@@ -107,8 +107,9 @@ def subsystem_terms(sub: RigidModel, q_bar: np.ndarray, v_bar: np.ndarray, stanc
     else:
         J, Jdv = np.zeros((0, n)), np.zeros(0)
     # One KKT solve with the drift, ū and F_f columns: [D̄ −J̄ᵀ; J̄ 0] [θ̄̈; F̄] = [B̄ū + J̄_fᵀF_f − H̄; −J̄̇θ̄̇].
-    # Same result as the Schur-complement formulas above, but it keeps about two more digits (D̄ and J̄D̄⁻¹J̄ᵀ
-    # are each conditioned ~1e4; the KKT matrix is solved once, without forming D̄⁻¹).
+    # Algebraically the Schur-complement formulas of the module docstring; solved as one KKT system because, on
+    # the full system, that route kept ~100× less rounding than the Schur one (mocap_id.control.feedback.
+    # affine_dynamics: D and J D⁻¹ Jᵀ are each conditioned ~1e4 there).
     c, ms = J.shape[0], B.shape[1]
     K = np.block([[D, -J.T], [J, np.zeros((c, c))]])
     rhs = np.zeros((n + c, 1 + ms + 3))
