@@ -1,0 +1,373 @@
+"""Domains of the hybrid walking model and their constrained continuous dynamics (paper Sec. IV-A).
+
+Each walking domain is single support with a flat stance foot (SPEC §4): the stance sole point's position and
+the stance foot's angle are held at their *anchored* values, and the socket coordinates θ_f at zero
+(paper eq. 12, ``h_{g,v}`` and ``h_s``: 6 holonomic constraints). ``"pt"`` (prosthesis stance) stands on the
+prosthesis foot (``models.side``), ``"pw"`` (prosthesis swing) on the other foot. ``"flight"`` keeps only the
+socket rows: the free-floating body, used to check energy conservation (STYLE habit 9).
+
+Continuous dynamics (eqs. 11, 12, 17; separable-control-math §2): ``D q̈ + H = B u + Jᵀ F`` with
+``J q̈ + J̇ q̇ = −2ω J q̇ − ω² h`` — the exact constraint acceleration plus an optional **Baumgarte** term with
+one state gain ω (rad/s, critically damped: ``ḧ + 2ω ḣ + ω² h = 0``). With ω = 0 the constraint is enforced at
+the acceleration level only and ``h`` drifts with the integration error; the drift is always monitored
+(:attr:`FlowContext.h`), never hidden. The KKT system ``[D −Jᵀ; J 0][q̈; F] = [B u − H; −b]`` is solved once per
+state for the input-free part and for every input column, so ``q̈ = q̈₀ + G u`` and ``F = λ_f + λ_g u`` are
+affine in ``u`` (eq. 17) and a controller may use them without recomputing anything.
+
+The flow is evaluated on the full-system model ``models.full``.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg.lapack as _lapack
+
+from mocap_id.dynamics.constrained import ConstrainedTerms, constraint_jacobian
+from mocap_id.model.build import RigidModel, SystemModels
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+DOMAIN_NAMES = ("pt", "pw", "flight")
+#: Default Baumgarte gain ω (rad/s): a 0.1 s time constant, slow next to the controllers' ε = 10 error dynamics
+#: (SPEC §8) and to a ~0.5 s step, so it corrects drift without stiffening the ODE.
+BAUMGARTE_DEFAULT = 10.0
+
+
+def _other(side: str) -> str:
+    return "l" if side == "r" else "r"
+
+
+def _wrap(angle):
+    """Angle wrapped to [−π, π) (rad)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class Domain:
+    """One continuous domain of the hybrid system.
+
+    Attributes
+    ----------
+    name : str
+        ``"pt"`` (prosthesis stance), ``"pw"`` (prosthesis swing) or ``"flight"`` (socket constraint only).
+    stance_side, swing_side : str or None
+        ``"l"`` / ``"r"``; ``None`` for flight.
+    """
+
+    name: str
+    stance_side: str | None
+    swing_side: str | None
+
+    @property
+    def has_contact(self) -> bool:
+        """True for the walking domains (a flat stance foot)."""
+        return self.stance_side is not None
+
+    @property
+    def n_constraints(self) -> int:
+        """6 (stance foot x, y, angle + socket x, y, rz) or 3 (socket only)."""
+        return 6 if self.has_contact else 3
+
+
+def domain(models: SystemModels, name: str) -> Domain:
+    """The domain called ``name`` for these models (``"pt"`` stands on the ``models.side`` foot)."""
+    if name not in DOMAIN_NAMES:
+        raise ValueError(f"unknown domain {name!r}; expected one of {DOMAIN_NAMES}")
+    if name == "flight":
+        return Domain("flight", None, None)
+    pros = models.side
+    stance = pros if name == "pt" else _other(pros)
+    return Domain(name, stance, _other(stance))
+
+
+def next_domain(models: SystemModels, d: Domain) -> Domain:
+    """The successor in the directed cycle pt → pw → pt (the paper's second edge is pw → pt, math notes §0)."""
+    if not d.has_contact:
+        raise ValueError("the flight domain has no successor in the walking cycle")
+    return domain(models, "pw" if d.name == "pt" else "pt")
+
+
+@dataclass(frozen=True)
+class Anchor:
+    """Pose at which a stance foot is held: sole point ``x``, ``y`` (m, world) and foot ``angle`` (rad, about +z,
+    0 = sole level). Anchored at the landed pose (math notes §8.7: the sole may be a few mrad off level)."""
+
+    x: float
+    y: float
+    angle: float
+
+    def as_array(self) -> np.ndarray:
+        """(3,) array ``(x, y, angle)``."""
+        return np.array([self.x, self.y, self.angle])
+
+
+def sole_pose(rm: RigidModel, q: np.ndarray, side: str, data: pin.Data | None = None) -> np.ndarray:
+    """Sole point position and foot angle of foot ``side`` at ``q``.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        ``(x, y, angle)`` in m, m, rad (world; angle wrapped to [−π, π)).
+    """
+    data = rm.data() if data is None else data
+    pin.forwardKinematics(rm.model, data, q)
+    M = pin.updateFramePlacement(rm.model, data, rm.frame_id[f"foot_{side}_sole"])
+    return np.array([M.translation[0], M.translation[1], np.arctan2(M.rotation[1, 0], M.rotation[0, 0])])
+
+
+def anchor_at(models: SystemModels, d: Domain, q: np.ndarray) -> Anchor | None:
+    """The anchor of domain ``d`` at configuration ``q`` (the current stance-sole pose; ``None`` in flight)."""
+    if not d.has_contact:
+        return None
+    x, y, a = sole_pose(models.full, np.asarray(q, float), d.stance_side)
+    return Anchor(float(x), float(y), float(a))
+
+
+def constraint_residual(models: SystemModels, d: Domain, anchor: Anchor | None, q: np.ndarray,
+                        data: pin.Data | None = None) -> np.ndarray:
+    """Holonomic constraint h(q) (paper eq. 12): stance sole ``(x, y, angle)`` minus the anchor, then θ_f.
+
+    Returns
+    -------
+    ndarray, shape (6,) or (3,) in flight
+        m, m, rad, then the socket coordinates (m, m, rad).
+    """
+    rm = models.full
+    q = np.asarray(q, float)
+    hs = q[rm.group("f")]
+    if not d.has_contact:
+        return hs.copy()
+    p = sole_pose(rm, q, d.stance_side, data)
+    hg = p - anchor.as_array()
+    hg[2] = _wrap(hg[2])
+    return np.concatenate([hg, hs])
+
+
+def domain_jacobian(models: SystemModels, d: Domain, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """J = ∂h/∂q (n_c, 12) and the drift J̇ q̇ (n_c,) of domain ``d`` (reuses
+    :func:`mocap_id.dynamics.constrained.constraint_jacobian`; flight keeps its socket rows)."""
+    rm = models.full
+    side = d.stance_side if d.has_contact else models.side
+    J, Jdv = constraint_jacobian(rm, rm.data(), np.asarray(q, float), np.asarray(v, float), side)
+    if not d.has_contact:
+        return J[3:].copy(), Jdv[3:].copy()
+    return J, Jdv
+
+
+@dataclass(frozen=True, slots=True)
+class FlowContext:
+    """Everything the flow computed at one state before the input is known; handed to a controller that asks
+    for it (a ``context`` parameter), so a feedback-linearizing law need not recompute the dynamics.
+
+    Attributes
+    ----------
+    t : float
+        Time (s).
+    t_start : float
+        Time at which the current domain (step) began (s).
+    q, v : ndarray, shape (12,)
+    domain : Domain
+    anchor : Anchor or None
+    terms : ConstrainedTerms
+        D, H, B, J, and ``Jdot_v`` = the constraint-acceleration bias ``b = J̇q̇ + 2ωJq̇ + ω²h`` actually enforced
+        (equal to J̇q̇ when ω = 0), with ``lambda_f``, ``lambda_g`` of eq. 17 consistent with it:
+        ``F = lambda_f + lambda_g @ u`` is exactly the wrench the flow applies.
+    qdd_0 : ndarray, shape (12,)
+        θ̈ at u = 0 (m/s², rad/s²).
+    qdd_u : ndarray, shape (12, 6)
+        ∂θ̈/∂u: ``θ̈ = qdd_0 + qdd_u @ u`` (eq. 17 substituted in eq. 11).
+    h : ndarray, shape (n_c,)
+        Constraint residual (m, rad).
+    Jv : ndarray, shape (n_c,)
+        Constraint velocity J q̇ (m/s, rad/s).
+    """
+
+    t: float
+    t_start: float
+    q: np.ndarray
+    v: np.ndarray
+    domain: Domain
+    anchor: Anchor | None
+    terms: ConstrainedTerms
+    qdd_0: np.ndarray
+    qdd_u: np.ndarray
+    h: np.ndarray
+    Jv: np.ndarray
+
+    def qdd(self, u: np.ndarray) -> np.ndarray:
+        """θ̈ for input ``u`` (6,)."""
+        return self.qdd_0 + self.qdd_u @ u
+
+    def F(self, u: np.ndarray) -> np.ndarray:
+        """Constraint wrench for input ``u``: stance foot (Fx, Fy, Mz at the sole point, world axes, on the foot
+        by the ground) then the socket rows F_f (generalized forces of the socket joint); flight: F_f only."""
+        return self.terms.lambda_f + self.terms.lambda_g @ u
+
+
+Controller = Callable[..., np.ndarray]
+
+
+def wants_context(controller: Controller) -> bool:
+    """Whether ``controller`` takes a ``context`` argument (then it is called
+    ``controller(t, q, v, domain, context=ctx)``, otherwise ``controller(t, q, v, domain)``)."""
+    try:
+        params = inspect.signature(controller).parameters
+    except (TypeError, ValueError):
+        return False
+    return "context" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+
+
+class DomainFlow:
+    """Continuous dynamics of one domain with a fixed anchor: a scratch workspace (its own ``pin.Data`` and
+    buffers, reused between calls) — build one per domain and step, never share between threads.
+
+    Parameters
+    ----------
+    models : SystemModels
+    d : Domain
+    anchor : Anchor or None
+        The stance-foot anchor (``None`` in flight).
+    baumgarte : float
+        Baumgarte gain ω ≥ 0 (rad/s); 0 disables the stabilisation.
+    t_start : float
+        Start time of the domain (s), passed on to controllers in :class:`FlowContext`.
+    """
+
+    def __init__(self, models: SystemModels, d: Domain, anchor: Anchor | None, *,
+                 baumgarte: float = BAUMGARTE_DEFAULT, t_start: float = 0.0):
+        if d.has_contact and anchor is None:
+            raise ValueError(f"domain {d.name!r} needs an anchor for its stance foot")
+        if not baumgarte >= 0.0:
+            raise ValueError(f"baumgarte gain must be >= 0 rad/s, got {baumgarte}")
+        rm = models.full
+        self.models, self.domain, self.anchor = models, d, anchor
+        self.omega = float(baumgarte)
+        self.t_start = float(t_start)
+        self._rm, self._model, self._data = rm, rm.model, rm.data()
+        self._n = n = rm.nv
+        self._m = m = rm.B.shape[1]
+        self._nc = nc = d.n_constraints
+        self._sock = rm.group("f")
+        self._fid = rm.frame_id[f"foot_{d.stance_side}_sole"] if d.has_contact else -1
+        self._anchor = anchor.as_array() if anchor is not None else None
+        self._Jsock = np.zeros((3, n))
+        self._Jsock[np.arange(3), self._sock] = 1.0
+        self._K = np.zeros((n + nc, n + nc))
+        self._R = np.zeros((n + nc, 1 + m))
+        self._R[:n, 1:] = rm.B
+        self._il = np.tril_indices(n, -1)
+        self.n_evaluations = 0
+
+    # -- pieces ---------------------------------------------------------------------------------------------
+    def context(self, t: float, q: np.ndarray, v: np.ndarray) -> FlowContext:
+        """Dynamics at ``(q, v)`` before the input is chosen (one KKT factorization, 1 + 6 right-hand sides)."""
+        model, data, n, nc = self._model, self._data, self._n, self._nc
+        pin.computeAllTerms(model, data, q, v)  # M, nle, joint Jacobians, and data.a = bias acceleration (θ̈ = 0)
+        D = data.M.copy()
+        D[self._il] = D.T[self._il]  # symmetrize: crba may fill only the upper triangle (math notes §8.1)
+        H = data.nle.copy()
+        if nc == 6:
+            fid = self._fid
+            Jf = pin.getFrameJacobian(model, data, fid, LWA)
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, LWA)
+            Mf = data.oMf[fid]  # updated by getFrameJacobian
+            J = np.vstack([Jf[[0, 1, 5], :], self._Jsock])
+            Jdv = np.array([acc.linear[0], acc.linear[1], acc.angular[2], 0.0, 0.0, 0.0])
+            a = self._anchor
+            h = np.array([Mf.translation[0] - a[0], Mf.translation[1] - a[1],
+                          _wrap(np.arctan2(Mf.rotation[1, 0], Mf.rotation[0, 0]) - a[2]),
+                          q[self._sock[0]], q[self._sock[1]], q[self._sock[2]]])
+        else:
+            J = self._Jsock.copy()
+            Jdv = np.zeros(3)
+            h = q[self._sock].copy()
+        Jv = J @ v
+        w = self.omega
+        bias = Jdv + (2.0 * w) * Jv + (w * w) * h if w > 0.0 else Jdv
+        K, R = self._K, self._R
+        K[:n, :n] = D
+        K[:n, n:] = -J.T
+        K[n:, :n] = J
+        R[:n, 0] = -H
+        R[n:, 0] = -bias
+        _, _, sol, info = _lapack.dgesv(K, R)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"singular KKT matrix in domain {self.domain.name!r} (info={info})")
+        terms = ConstrainedTerms(D=D, H=H, B=self._rm.B, J=J, Jdot_v=bias, lambda_f=sol[n:, 0].copy(),
+                                 lambda_g=sol[n:, 1:].copy())
+        self.n_evaluations += 1
+        return FlowContext(t=float(t), t_start=self.t_start, q=q, v=v, domain=self.domain, anchor=self.anchor,
+                           terms=terms, qdd_0=sol[:n, 0].copy(), qdd_u=sol[:n, 1:].copy(), h=h, Jv=Jv)
+
+    def xdot(self, ctx: FlowContext, u: np.ndarray) -> np.ndarray:
+        """ẋ = (q̇, θ̈) for input ``u`` (6,) at the state of ``ctx``."""
+        return np.concatenate([ctx.v, ctx.qdd_0 + ctx.qdd_u @ u])
+
+    # -- closed loop ----------------------------------------------------------------------------------------
+    def input(self, ctx: FlowContext, controller: Controller, with_context: bool) -> np.ndarray:
+        """u (6,) from ``controller`` at the state of ``ctx``."""
+        if with_context:
+            u = controller(ctx.t, ctx.q, ctx.v, self.domain, context=ctx)
+        else:
+            u = controller(ctx.t, ctx.q, ctx.v, self.domain)
+        return np.asarray(u, dtype=float)
+
+    def rhs(self, t: float, x: np.ndarray, controller: Controller, with_context: bool | None = None) -> np.ndarray:
+        """Closed-loop right-hand side ẋ = f(x) + g(x) u(t, x) (x = (q, v), shape (24,))."""
+        n = self._n
+        ctx = self.context(t, x[:n], x[n:])
+        wc = wants_context(controller) if with_context is None else with_context
+        return self.xdot(ctx, self.input(ctx, controller, wc))
+
+
+def flow(models: SystemModels, d: Domain, anchor: Anchor | None, x: np.ndarray, u: np.ndarray, *,
+         baumgarte: float = BAUMGARTE_DEFAULT) -> np.ndarray:
+    """Continuous dynamics ẋ of domain ``d`` for state ``x = (q, v)`` (24,) and input ``u`` (6,) (N·m).
+
+    Convenience form that builds a workspace per call; integrators should keep a :class:`DomainFlow`.
+
+    Returns
+    -------
+    ndarray, shape (24,)
+        ``(q̇, θ̈)`` in m/s, rad/s, m/s², rad/s².
+    """
+    x = np.asarray(x, float)
+    f = DomainFlow(models, d, anchor, baumgarte=baumgarte)
+    n = models.full.nv
+    return f.xdot(f.context(0.0, x[:n], x[n:]), np.asarray(u, float))
+
+
+def consistent_state(models: SystemModels, d: Domain, anchor: Anchor | None, q: np.ndarray, v: np.ndarray, *,
+                     tol: float = 1e-13, max_iter: int = 20) -> np.ndarray:
+    """A constraint-consistent state near ``(q, v)``: the base coordinates (and θ_f = 0) solved so that
+    h(q) = 0 by Newton's method, then the base velocities (and θ̇_f = 0) so that J q̇ = 0; the actuated joint
+    coordinates and velocities are kept as given.
+
+    Returns
+    -------
+    ndarray, shape (24,)
+    """
+    rm = models.full
+    q = np.array(q, dtype=float)
+    v = np.array(v, dtype=float)
+    sock = rm.group("f")
+    q[sock] = 0.0
+    v[sock] = 0.0
+    if d.has_contact:
+        base = rm.indices(("base_x", "base_y", "base_rz"))
+        for _ in range(max_iter):
+            h = constraint_residual(models, d, anchor, q)[:3]
+            if np.max(np.abs(h)) < tol:
+                break
+            J, _ = domain_jacobian(models, d, q, v)
+            q[base] -= np.linalg.solve(J[:3][:, base], h)
+        else:
+            raise ValueError(f"could not place the stance foot at the anchor (residual {np.max(np.abs(h)):.2e})")
+        J, _ = domain_jacobian(models, d, q, v)
+        rest = np.setdiff1d(np.arange(rm.nv), base)
+        v[base] = np.linalg.solve(J[:3][:, base], -J[:3][:, rest] @ v[rest])
+    return np.concatenate([q, v])
