@@ -149,6 +149,11 @@ def main(argv: list[str] | None = None) -> int:
         typer.echo(f"mocap-id: warning: {message}", err=True)
 
     warnings.showwarning = _show
+    # A terminal or CI log with an ASCII locale must not turn "N·m" or "θ" into a crash: replace what the stream
+    # cannot encode.
+    for stream in (sys.stdout, sys.stderr):
+        if hasattr(stream, "reconfigure") and (stream.encoding or "").lower().replace("-", "") != "utf8":
+            stream.reconfigure(errors="replace")
     try:
         app(args=argv, standalone_mode=True, prog_name="mocap-id")
     except SystemExit as exc:

@@ -18,7 +18,8 @@ EXE = str(_BESIDE) if _BESIDE.exists() else shutil.which("mocap-id")
 
 def run(*args, cwd=None):
     assert EXE is not None, "the mocap-id console script is not installed: run `pip install -e .` first"
-    return subprocess.run([EXE, *args], capture_output=True, text=True, cwd=cwd, timeout=120)
+    return subprocess.run([EXE, *args], capture_output=True, text=True, encoding="utf-8", cwd=cwd,
+                          timeout=120)
 
 
 def test_version_and_help(tmp_path):

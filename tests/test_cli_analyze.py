@@ -14,7 +14,8 @@ _BESIDE = Path(sys.executable).parent / "mocap-id"
 
 def run(*args, cwd):
     assert _BESIDE.exists(), "the mocap-id console script is not installed: run `pip install -e .` first"
-    return subprocess.run([str(_BESIDE), *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+    return subprocess.run([str(_BESIDE), *args], capture_output=True, text=True, encoding="utf-8", cwd=cwd,
+                          timeout=300)
 
 
 def test_analyze_with_no_arguments_uses_the_embedded_sample(tmp_path):
