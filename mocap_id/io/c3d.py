@@ -50,7 +50,6 @@ import tempfile
 import threading
 import time as _time
 import tomllib
-import uuid
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -66,6 +65,7 @@ from mocap_id.errors import (
     MocapIdError,
     ValidationError,
 )
+from mocap_id.io.atomic import atomic_write
 from mocap_id.io.trial import Event, ForcePlate, Trial
 
 __all__ = [
@@ -1666,22 +1666,15 @@ def write_c3d(
     c.add_parameter("MANUFACTURER", "COMPANY", ["mocap_id"])
     c.add_parameter("MANUFACTURER", "SOFTWARE", ["mocap_id.io.c3d"])
 
-    # ---- atomic write: same folder, then replace
+    # ---- atomic write: same folder, then replace (the .c3d suffix: ezc3d appends one otherwise)
     if not dest.parent.exists():
         raise InputFileError(f"cannot write '{dest}': folder '{dest.parent}' does not exist")
-    tmp = dest.parent / f".{dest.stem}.{uuid.uuid4().hex[:12]}.tmp.c3d"  # ezc3d appends .c3d otherwise
     try:
-        c.write(str(tmp))
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, dest)
+        atomic_write(dest, lambda tmp: c.write(tmp), "C3D", suffix=".tmp.c3d")
     except OSError as exc:
         raise InputFileError(f"cannot write '{dest}': {exc}") from exc
     except (RuntimeError, ValueError, TypeError) as exc:
         raise ValidationError(f"ezc3d refused to write trial '{trial.source}' to '{dest}': {exc}") from exc
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     for note in notes:
         warnings.warn(note, C3DWarning, stacklevel=2)
     return dest

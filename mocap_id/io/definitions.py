@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from mocap_id.errors import InputFileError, MissingFileError, ValidationError
+from mocap_id.io.atomic import atomic_write_text
 from mocap_id.io.toml import read_toml
 from mocap_id.model.prosthesis import SHIPPED, Prosthesis, prosthesis_from_mapping
 from mocap_id.model.rigid import PlanarInertia
@@ -48,20 +49,8 @@ def load_prosthesis(spec: str | Path | None = None) -> Prosthesis:
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
-    p = Path(path)
-    if not p.parent.exists():
-        raise InputFileError(f"cannot write '{p}': folder '{p.parent}' does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
-
+    """Write ``text`` to ``path`` atomically (:func:`mocap_id.io.atomic.atomic_write_text`)."""
+    return atomic_write_text(path, text, "file")
 
 def _planar(inertia, where: str) -> PlanarInertia:
     c = np.asarray(inertia.lever)

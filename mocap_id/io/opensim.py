@@ -40,6 +40,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from mocap_id.errors import InputFileError, MissingFieldError, MissingFileError, ValidationError
+from mocap_id.io.atomic import atomic_write_text
 from mocap_id.io.trial import ForcePlate, Trial
 
 __all__ = [
@@ -132,28 +133,6 @@ def _parse_rows(
 def _split_tabs(line: str) -> list[str]:
     """Split a data line on tabs, or on runs of whitespace when it has no tab (hand-edited files)."""
     return line.split("\t") if "\t" in line else line.split()
-
-
-def _atomic_write_text(path: str | os.PathLike, text: str, what: str) -> Path:
-    """Write ``text`` to ``path`` atomically: a temporary file in the same folder, then os.replace."""
-    p = Path(path)
-    folder = p.parent if str(p.parent) else Path(".")
-    if not folder.is_dir():
-        raise MissingFileError(f"cannot write {what} '{p}': folder '{folder}' does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return p
 
 
 def _fmt(x: float) -> str:
@@ -419,7 +398,7 @@ def write_trc(path: str | os.PathLike, trial: Trial) -> Path:
     ]
     for i in range(n):
         out.append(f"{int(frames[i])}\t{_fmt(time[i])}\t" + "\t".join(_fmt(v) for v in data[i].tolist()))
-    return _atomic_write_text(path, "\n".join(out) + "\n", "TRC")
+    return atomic_write_text(path, "\n".join(out) + "\n", "TRC")
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -1091,7 +1070,7 @@ def write_sto(
     ]
     data = np.column_stack([t, *arrays]) if arrays else t[:, None]
     out.extend("\t".join(_fmt(x) for x in row) for row in data.tolist())
-    return _atomic_write_text(path, "\n".join(out) + "\n", "STO/MOT")
+    return atomic_write_text(path, "\n".join(out) + "\n", "STO/MOT")
 
 
 def write_mot(

@@ -52,6 +52,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from mocap_id.errors import InputFileError, MissingFileError, MocapIdError, ValidationError
+from mocap_id.io.atomic import atomic_write, atomic_write_text
 from mocap_id.model.spec import JointSpec, ModelSpec
 
 __all__ = [
@@ -214,30 +215,6 @@ def _load_arrays(loads, n: int, feet: Mapping[str, Any]) -> dict[str, tuple[np.n
                                   f"with n = {n}; got {F.shape}, {P.shape}, {M.shape}")
         out[side] = (np.nan_to_num(F), P, np.nan_to_num(M))
     return out
-
-
-def _atomic_replace(path: str | os.PathLike, write, what: str) -> Path:
-    """Call ``write(tmp)`` for a temporary file in the target folder, then os.replace it onto ``path``."""
-    p = Path(path)
-    folder = p.parent if str(p.parent) else Path(".")
-    if not folder.is_dir():
-        raise MissingFileError(f"cannot write {what} '{p}': folder '{folder}' does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return p
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# OpenSim
 
 
 def to_opensim(spec: ModelSpec, foot_loads: bool = True, combine_planar: bool = True):
@@ -452,7 +429,7 @@ def write_osim(spec: ModelSpec, path: str | os.PathLike) -> Path:
         if not model.printToXML(tmp):
             raise InputFileError(f"OpenSim could not write the model to '{tmp}'")
 
-    return _atomic_replace(path, write, "OpenSim model")
+    return atomic_write(path, write, "OpenSim model")
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -513,7 +490,7 @@ def to_biomod_text(spec: ModelSpec, combine_planar: bool = True) -> str:
 def write_biomod(spec: ModelSpec, path: str | os.PathLike) -> Path:
     """Write :func:`to_biomod_text` to ``path`` atomically."""
     text = to_biomod_text(spec)
-    return _atomic_replace(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"), "bioMod model")
+    return atomic_write_text(path, text, "bioMod model")
 
 
 def _biomod_mapping(text: str, source: str) -> tuple[list[str], list[str], np.ndarray, dict[str, str]]:
