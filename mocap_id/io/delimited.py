@@ -93,6 +93,7 @@ from mocap_id.errors import (
     MissingFileError,
     ValidationError,
 )
+from mocap_id.io._text import check_time_column
 from mocap_id.io.trial import ForcePlate, Trial
 
 __all__ = ["load_spec", "read_delimited", "shipped_specs"]
@@ -737,17 +738,7 @@ def read_delimited(path: str | os.PathLike, spec: Mapping[str, Any] | str | os.P
     if "column" in t_spec:
         time = table.col(t_spec["column"], "[time] column") * _TIME[t_spec.get("unit", "s")]
         metadata["time_unit"] = t_spec.get("unit", "s")
-        bad = np.flatnonzero(~np.isfinite(time))
-        if bad.size:
-            raise InputFileError(
-                f"'{p}' line {table.line_numbers[bad[0]]}: time cell is empty or not a number"
-            )
-        back = np.flatnonzero(np.diff(time) <= 0)
-        if back.size:
-            raise InputFileError(
-                f"'{p}' line {table.line_numbers[back[0] + 1]}: time {float(time[back[0] + 1])!r} s does "
-                f"not increase (previous row {float(time[back[0]])!r} s)"
-            )
+        check_time_column(time, table.line_numbers, f"'{p}'")
         if t_spec.get("uniform", False) and n > 2:
             metadata["time_raw_s"] = time.copy()
             time, metadata["time_fit"] = _uniform_grid(time, p, source)

@@ -40,6 +40,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from mocap_id.errors import InputFileError, MissingFieldError, MissingFileError, ValidationError
+from mocap_id.io._text import check_time_column
 from mocap_id.io.atomic import atomic_write_text
 from mocap_id.io.trial import ForcePlate, Trial
 
@@ -288,17 +289,7 @@ def read_trc(path: str | os.PathLike) -> Trial:
     data = _parse_rows(rows, line_numbers, col_labels, p, "TRC")
     frames_f, time = data[:, 0], data[:, 1]
     if rows:
-        bad = np.flatnonzero(~np.isfinite(time))
-        if bad.size:
-            raise InputFileError(
-                f"TRC '{p}' line {line_numbers[bad[0]]}: the Time cell is empty or not finite"
-            )
-        back = np.flatnonzero(np.diff(time) <= 0)
-        if back.size:
-            raise InputFileError(
-                f"TRC '{p}' line {line_numbers[back[0] + 1]}: time {float(time[back[0] + 1])!r} s does not "
-                f"increase (previous row: {float(time[back[0]])!r} s)"
-            )
+        check_time_column(time, line_numbers, f"TRC '{p}'")
         badf = np.flatnonzero(~np.isfinite(frames_f) | (frames_f != np.round(frames_f)))
         if badf.size:
             raise InputFileError(
@@ -526,17 +517,7 @@ def read_sto(path: str | os.PathLike) -> tuple[dict[str, Any], np.ndarray, dict[
     data = _parse_rows(rows, line_numbers, labels, p, "STO/MOT")
     time = data[:, 0].copy()
     if time.size:
-        bad = np.flatnonzero(~np.isfinite(time))
-        if bad.size:
-            raise InputFileError(
-                f"STO/MOT '{p}' line {line_numbers[bad[0]]}: time cell is empty or not finite"
-            )
-        back = np.flatnonzero(np.diff(time) <= 0)
-        if back.size:
-            raise InputFileError(
-                f"STO/MOT '{p}' line {line_numbers[back[0] + 1]}: time {float(time[back[0] + 1])!r} s "
-                f"does not increase (previous row: {float(time[back[0]])!r} s)"
-            )
+        check_time_column(time, line_numbers, f"STO/MOT '{p}'")
     columns = {lab: data[:, k].copy() for k, lab in enumerate(labels) if k > 0}
     return header, time, columns
 
