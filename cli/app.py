@@ -136,6 +136,54 @@ def model_export_urdf(
     typer.echo(f"wrote {path}", err=True)
 
 
+@app.command("batch")
+def batch_cmd(
+    manifest: Path = typer.Argument(..., help="Manifest, TOML ([[subjects]]: id, height_m, mass_kg, sex, side, "
+                                    "prosthesis, trials = paths or globs relative to it) or CSV (one row per "
+                                    "subject or per trial)."),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Local worker processes (default: the "
+                                          "number of CPUs, at most the number of trials)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (tcp://host:8786) "
+                                            "instead of local processes; needs dask[distributed]."),
+    resume: bool = typer.Option(False, "--resume", help="Skip trials whose file (SHA-256), subject, settings and "
+                                "formats are unchanged and whose result folder is complete."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output root (default ./reports); results go to "
+                                       "<out>/<subject-id>/<trial-stem>/, the batch record to "
+                                       "<out>/batch_summary.json and the cohort table to <out>/cohort.csv."),
+    settings: Optional[Path] = typer.Option(None, "--settings", help="Analysis settings TOML for every trial."),
+    fmt: str = typer.Option("csv,sto", "--format", help="Comma-separated: csv, parquet, sto."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object (the batch summary) on stdout."),
+) -> None:
+    """Analyze every trial of a manifest in parallel; failed trials are recorded, never fatal.
+
+    Exit code 0 when the batch ran, even if some trials failed (they are counted in the output and listed in
+    batch_summary.json); 1 when the manifest, settings or output folder is unusable (nothing runs then).
+    """
+    from mocap_id.batch import run_batch
+
+    bar = None
+    if not quiet and sys.stderr.isatty():
+        bar = typer.progressbar(length=1, label="trials", file=sys.stderr)
+
+    def progress(record, done, total):
+        if bar is not None:
+            bar.length = total
+            bar.update(1)
+
+    try:
+        summary = run_batch(manifest, out if out is not None else Path("reports"), workers=workers,
+                            scheduler=scheduler, resume=resume, settings=settings,
+                            formats=[f for f in fmt.split(",") if f.strip()], progress=progress)
+    finally:
+        if bar is not None:
+            bar.render_finish()
+    if as_json:
+        _emit_json(summary.to_dict())
+    else:
+        typer.echo(summary.to_text())
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console-script entry point: run the app, mapping library errors to exit code 1.
 
