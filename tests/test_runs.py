@@ -1,0 +1,113 @@
+"""Closed-loop runs 1 (full-system law) and 2 (human law + separable ū_s, loop closed exactly) on the gait fitted
+to Gait.c3d (issue 4 item 5): completion, the pointwise theorem bound (SPEC §9 row 3), run 1 vs run 2 states,
+the ε decay of the output errors, and the contact / torque-limit report of a fitted flat-foot gait."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mocap_id.api import load_models
+from mocap_id.control import BOUND_THEOREM_NM, evaluate_outputs, output_map
+from mocap_id.gaitdata import fit_sample_gait
+from mocap_id.simulate.runs import TORQUE_LIMIT_NM, run, state_difference
+
+STEPS = 4
+# Integrator: simulate's defaults, DOP853 with rtol 1e-8, atol 1e-10. The two runs' right-hand sides agree to
+# ~1e-12 relative (the same algebra closed two ways), so their states differ only by how rounding moves the
+# adaptive steps: bounded by the accumulated local error, ~rtol·|x| (|x| ≲ 10 rad/s) per step over a few hundred
+# steps. Measured 7.5e-9; bound 1e-6.
+RTOL = 1e-8
+STATE_BOUND = 1e-6
+# Output decay: y1(t) = y1(0)e^{−εt}, y2(t) = y2(0)(1 + εt)e^{−εt} (ẏ2(0) = 0) hold exactly in closed loop,
+# so the recorded outputs differ from them by integration error only: rtol·|y| ≈ 1e-8 · 0.05 = 5e-10; measured
+# ≤ 1e-12. Bound 1e-9. Using ε − 1 instead changes the curves by > 1e-3.
+DECAY_BOUND = 1e-9
+
+
+@pytest.fixture(scope="module")
+def models():
+    return load_models()
+
+
+@pytest.fixture(scope="module")
+def gait(models):
+    return fit_sample_gait(models.full).gait
+
+
+@pytest.fixture(scope="module")
+def run1(models, gait):
+    return run(models, gait, "full", steps=STEPS, rtol=RTOL)
+
+
+@pytest.fixture(scope="module")
+def run2(models, gait):
+    return run(models, gait, "theorem", steps=STEPS, rtol=RTOL)
+
+
+def test_run1_completes_its_steps(run1):
+    assert run1.sim.status == "completed", run1.sim.message
+    assert run1.steps_completed == STEPS
+    assert [s.domain for s in run1.summaries] == ["pt", "pw", "pt", "pw"]
+    assert all(0.2 < s.duration < 1.0 for s in run1.summaries)
+    assert 0.6 < run1.summaries[0].length < 0.8  # the fitted ~0.7 m step
+    assert run1.sim.max_drift < 1e-8
+
+
+def test_run2_theorem_difference_is_pointwise_tiny(run2):
+    assert run2.sim.status == "completed", run2.sim.message
+    log = run2.theorem_log
+    assert log.shape[0] >= run2.sim.n_evaluations  # every evaluation (integrator and recorder) is logged
+    assert set(run2.theorem_log_domains) == {"pt", "pw"}
+    assert run2.theorem_max_abs_Nm <= BOUND_THEOREM_NM
+    assert _torques_are_large(run2)  # not vacuous: the torques compared are hundreds of N·m
+
+
+def _torques_are_large(r) -> bool:
+    return max(r.max_abs_torque().values()) > 100.0
+
+
+def test_runs_1_and_2_agree_to_the_integrator_tolerance(run1, run2):
+    diff = state_difference(run1.sim, run2.sim)
+    assert set(diff) == {"pt", "pw"}
+    assert max(diff.values()) <= STATE_BOUND, diff
+    for a, b in zip(run1.sim.steps, run2.sim.steps):
+        assert abs(a.t_end - b.t_end) < 1e-6
+
+
+@pytest.mark.parametrize("domain", ["pt", "pw"])
+def test_output_errors_decay_at_rate_eps(models, gait, domain):
+    dy = np.array([0.05, 0.02, -0.03, 0.03, 0.05, -0.04])
+    r = run(models, gait, "full", steps=1, domain0=domain, tau0=0.1, y_offset=dy, rtol=RTOL)
+    s = r.sim.steps[0]
+    assert s.end == "touchdown"
+    om = output_map(models.full, domain)
+    Y = np.array([evaluate_outputs(om, gait.domain(domain), models.full, q, v).y for q, v in zip(s.q, s.v)])
+    t = s.t - s.t[0]
+
+    def law(e):
+        return np.column_stack([dy[0] * np.exp(-e * t)] + [dy[k] * (1 + e * t) * np.exp(-e * t) for k in range(1, 6)])
+
+    assert t[-1] > 0.3
+    assert np.abs(Y - law(gait.eps)).max() <= DECAY_BOUND
+    assert np.abs(Y - law(gait.eps - 1.0)).max() > 1e-3
+
+
+def test_the_fitted_flat_foot_gait_violates_contact_validity_and_says_so(run1):
+    v = run1.contact_violations()
+    # math notes §8.9: a constant hip-velocity target on a flat foot drives the CoP out of the sole
+    assert v["n_cop_outside"] > 0
+    total = sum(s.contact.n_cop_outside for s in run1.sim.steps)
+    assert v["n_cop_outside"] == total
+    over = run1.torque_exceedances()
+    assert set(over) == {"hip_l", "knee_l", "ankle_l", "hip_r", "knee_r", "ankle_r"}
+    assert over["ankle_r"] == sum(int(np.count_nonzero(np.abs(s.u[:, -1]) > TORQUE_LIMIT_NM))
+                                  for s in run1.sim.steps)
+
+
+def test_impact_jumps_are_reported(run1):
+    s0 = run1.summaries[0]
+    # q⁺ = q⁻ and the fit's start values equal the previous touchdown: y2 continuous at the first impact
+    assert np.abs(s0.y2_jump).max() < 1e-9
+    # not impact invariant: the plastic impact changes the velocities (|ẏ2| jumps of rad/s)
+    assert np.abs(s0.y2_dot_jump).max() > 0.5
