@@ -693,9 +693,12 @@ class ProsthesisResult:
     sub : SubsystemID
         ū and F_f (from a measured foot GRF), or ū and F̄ (from a load cell).
     source : str
-        "force plate GRF" or "load cell".
+        Which sensor gave the foot load, with frame counts ("plate: 58 frames, swing: 74 frames, ...").
     events : GaitEvents
     metadata : Mapping[str, Any]
+    frame_source : ndarray of str, shape (n,)
+        Per frame: "plate", "load cell", "swing" (no load on the foot) or "no sensor" (stance without either:
+        torques NaN).
     """
 
     trial: str
@@ -708,6 +711,7 @@ class ProsthesisResult:
     source: str
     events: Any
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    frame_source: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
 
     def torque(self, name: str) -> np.ndarray:
         return self.sub.u_bar[:, list(self.sub.names).index(name)]
@@ -751,24 +755,57 @@ def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None
 
     sock = SocketKinematics(q[:, :3], v[:, :3], a[:, :3])
     lc = _load_cell(trial, P.sl, P.time, P.deriv_settings)
-    if P.foot_loads is not None and P.foot_loads.loaded(side).any():
-        sub = subsystem_id(models.sub, sock, q[:, 3:], v[:, 3:], a[:, 3:], grf=P.grf[side],
-                           F_f_world=None if lc is None else _socket_to_world(lc[0], q[:, 2]))
-        source = "force plate GRF" + (" + load cell (residual reported)" if lc is not None else "")
-    elif lc is not None:
-        stance = np.asarray(ke.domains(P.time, P.events, side).state[side]) == "stance" if len(P.legs) == 2 \
-            else foot_near_floor(P.feet[side])
-        sub = subsystem_id(models.sub, sock, q[:, 3:], v[:, 3:], a[:, 3:],
-                           F_f_world=_socket_to_world(lc[0], q[:, 2]), stance=stance)
-        source = "load cell"
-    else:
+    n = P.time.size
+    plate_on = (P.foot_loads.loaded(side) & ~P.foot_loads.shared) if P.foot_loads is not None else np.zeros(n, bool)
+    if not plate_on.any() and lc is None:
         raise MissingFieldError(f"trial '{trial.source}': the prosthesis-only analysis needs the prosthesis foot's "
                                 "ground reaction (a force plate under it) or a socket load cell "
                                 f"({', '.join(LOAD_CELL_CHANNELS)}); neither was found")
+    if P.domains is not None:
+        stance = np.asarray(P.domains.state[side]) == "stance"
+    else:  # single leg: no second foot to find events with, so stance is what the sensors say
+        stance = plate_on | (foot_near_floor(P.feet[side]) if lc is not None else False)
+    stance = stance | plate_on
+    # per frame: the plate where the foot is on one; the load cell elsewhere; in swing nothing acts on the foot
+    zero = PlanarWrench(np.zeros((n, 2)), np.full((n, 2), np.nan), np.zeros(n))
+    # the plate's filtered wrench is kept whole (also the filter's spill just before a strike and after a foot-off:
+    # cutting it would undo the consistent filtering); ``plate_on`` only decides which sensor a frame uses
+    grf = P.grf[side] if side in P.grf else zero
+    by_grf = subsystem_id(models.sub, sock, q[:, 3:], v[:, 3:], a[:, 3:], grf=grf)
+    source = np.where(plate_on, "plate", np.where(stance, "no sensor", "swing"))
+    sub = by_grf
+    if lc is not None:
+        F_w = _socket_to_world(lc[0], q[:, 2])
+        by_lc = subsystem_id(models.sub, sock, q[:, 3:], v[:, 3:], a[:, 3:], F_f_world=F_w,
+                             stance=stance & ~plate_on)
+        use_lc = ~plate_on
+        source = np.where(use_lc, "load cell", source)
+        sub = _merge_subsystem(use_lc, by_lc, by_grf)
+    unknown = source == "no sensor"
+    if unknown.any():  # a stance with neither a plate nor a load cell: the foot load is unknown — say so
+        sub = replace(sub, u_bar=np.where(unknown[:, None], np.nan, sub.u_bar),
+                      F_f_world=np.where(unknown[:, None], np.nan, sub.F_f_world),
+                      F_f_socket=np.where(unknown[:, None], np.nan, sub.F_f_socket))
+        warnings.warn(f"trial '{trial.source}': {int(unknown.sum())} stance frame(s) of the prosthesis foot have "
+                      "neither a plate nor a load cell; their torques are NaN", stacklevel=2)
+    counts = {k: int((source == k).sum()) for k in ("plate", "load cell", "swing", "no sensor")}
+    source_text = ", ".join(f"{k}: {v} frames" for k, v in counts.items() if v)
     md = _metadata(trial, P, analysis="prosthesis only (equivalent subsystem, no human model)",
-                   subsystem_source=source, load_cell=None if lc is None else lc[1])
+                   subsystem_source=counts, load_cell=None if lc is None else lc[1])
     return ProsthesisResult(trial=trial.source, time=P.time, names=sub_names, q=q, v=v, a=a, sub=sub,
-                            source=source, events=P.events, metadata=md)
+                            source=source_text, events=P.events, metadata=md, frame_source=source)
+
+
+def _merge_subsystem(mask: np.ndarray, a: SubsystemID, b: SubsystemID) -> SubsystemID:
+    """Per frame: ``a`` where ``mask``, else ``b``."""
+    m2 = mask[:, None]
+    return SubsystemID(names=a.names, u_bar=np.where(m2, a.u_bar, b.u_bar),
+                       F_f_world=np.where(m2, a.F_f_world, b.F_f_world),
+                       F_f_socket=np.where(m2, a.F_f_socket, b.F_f_socket),
+                       foot=PlanarWrench(np.where(m2, a.foot.force, b.foot.force),
+                                         np.where(m2, a.foot.point, b.foot.point),
+                                         np.where(mask, a.foot.moment, b.foot.moment)),
+                       residual=np.where(m2, a.residual, b.residual), mode=np.where(mask, a.mode, b.mode))
 
 
 def _socket_to_world(F_socket: np.ndarray, phi: np.ndarray) -> np.ndarray:
@@ -785,15 +822,17 @@ def _load_cell(trial: Trial, sl: slice, time: np.ndarray, deriv_settings: Mappin
         return None
     ta = np.asarray(trial.analog_time, float)
     raw = np.column_stack([np.asarray(ch[c], float) for c in LOAD_CELL_CHANNELS])
-    edges = kp.block_edges(time)
-    idx = np.searchsorted(ta, edges, side="left")
-    out = np.empty((time.size, 3))
-    for k in range(time.size):
-        seg = raw[idx[k]:idx[k + 1]]
-        if seg.shape[0] == 0:
-            raise DataQualityError(f"trial '{trial.source}': no load-cell sample near t = {time[k]:.4f} s "
-                                   "(analog and marker time bases do not overlap)")
-        out[k] = seg.mean(axis=0)
+    # the plates' bins (centred on the marker frames, half-open, edge samples to the upper bin): both analog
+    # signals are resampled alike
+    k_of = kp.bin_index(ta, kp.block_edges(time))
+    inside = (k_of >= 0) & (k_of < time.size)
+    count = np.bincount(k_of[inside], minlength=time.size)
+    if (count == 0).any():
+        k = int(np.argmax(count == 0))
+        raise DataQualityError(f"trial '{trial.source}': no load-cell sample near t = {time[k]:.4f} s "
+                               "(analog and marker time bases do not overlap)")
+    out = np.column_stack([np.bincount(k_of[inside], weights=raw[inside, c], minlength=time.size) / count
+                           for c in range(3)])
     out = smooth_like(time, out, deriv_settings).values
     units = {c: trial.analog_units.get(c, "") for c in LOAD_CELL_CHANNELS}
     return out, {"channels": list(LOAD_CELL_CHANNELS), "units_in_file": units,

@@ -84,7 +84,7 @@ def test_prosthesis_only_analysis_agrees_with_the_full_system_on_plate_frames(ga
     on = gait.support["r"] == "plate"
     # the subsystem's own segments (distal thigh, shank, foot) scale with body mass, so compare on the plate
     # frames where the measured GRF dominates: the difference is inertia only, a few N·m, not the ~100 N·m load
-    assert a.source.startswith("force plate")
+    assert "plate" in set(a.frame_source) and "swing" in set(a.frame_source)
     assert np.abs(a.torque("ankle_r")[on] - gait.torque("ankle_r")[on]).max() < 2.0  # N·m: socket pose from
     # markers vs the rigid model's forward kinematics (different differentiation paths)
     assert np.abs(b.torque("ankle_r")[on] - a.torque("ankle_r")[on]).max() < 5.0

@@ -457,7 +457,7 @@ def test_prosthesis_only_analysis(amp, source, tmp_path):
     else:
         path = write_c3d(tmp_path / "no_plates.c3d", replace(st.trial, force_plates=()))
     pres = _quiet(analyze_prosthesis, read_trial(path), None, None, amp.settings)
-    assert pres.source.startswith("force plate GRF" if source == "plate" else "load cell")
+    assert ("plate" if source == "plate" else "load cell") in set(pres.frame_source)
     res = amp.res
     meta = res.metadata["derivatives"]
     h, n_avg = 1.0 / meta["sample_rate_hz"], meta["window_samples"]
@@ -488,7 +488,11 @@ def test_prosthesis_only_analysis(amp, source, tmp_path):
     if source == "load cell":  # the load cell's bin-edge samples (see the load-cell test)
         dF = _bin_edge_ambiguity(st, st.analog_F_f_socket, n_avg) + 2.0 ** -24 * np.abs(st.analog_F_f_socket).max()
         bound += _affine_bound(lambda F: path_fn(x, xv, xa, F), F_meas, dF)
-    assert np.all(np.abs(pres.sub.u_bar - pred)[i] <= bound[i])
+    sel = np.zeros(st.time.size, bool)
+    sel[i] = True
+    if source == "plate":  # the prediction uses the plate; off-plate stance frames take the load cell instead
+        sel &= np.asarray(pres.frame_source) != "load cell"
+    assert np.all(np.abs(pres.sub.u_bar - pred)[sel] <= bound[sel])
     true_s = st.tau[:, idx]
     if source == "plate":
         # where the plate measures the prosthesis foot, ū = the full system's (same GRF) up to the socket
@@ -503,19 +507,28 @@ def test_prosthesis_only_analysis(amp, source, tmp_path):
         assert np.abs(pres.sub.u_bar - true_s)[i].max() <= 1.1 * full_err
 
 
-@pytest.mark.xfail(strict=True, reason="analyze_prosthesis bug: with a plate under *some* prosthesis footfalls it "
-                   "uses the plate GRF in every frame, so in an off-plate stance the foot counts as unloaded and ū "
-                   "is silently wrong (the load cell, when present, only feeds the residual)")
 def test_prosthesis_only_grf_path_is_not_silently_wrong_off_plate(amp):
+    """With a plate under only some prosthesis footfalls, an off-plate stance takes the load cell when there is
+    one (as close to the truth as the full analysis' own load-cell result there), and is NaN — flagged, counted
+    and warned about — when there is none; it is never treated as an unloaded foot."""
     st = amp.st
-    pres = _quiet(analyze_prosthesis, read_trial(amp.path), None, None, amp.settings)
     side = st.models.side
     idx = st.models.full.indices(st.subsystem_joints)
     off_plate_stance = st.stance[side] & (amp.res.support[side] == "contact constraint")
-    u, true_s = pres.sub.u_bar[off_plate_stance], st.tau[off_plate_stance][:, idx]
-    full_err = np.abs(amp.res.full.tau[off_plate_stance][:, idx] - true_s)
-    # acceptable: flagged (NaN), or as close to the truth as the full analysis there (+1 N·m)
-    assert np.all(np.isnan(u) | (np.abs(u - true_s) <= full_err + 1.0))
+    assert off_plate_stance.sum() > 20
+    true_s = st.tau[off_plate_stance][:, idx]
+    pres = _quiet(analyze_prosthesis, read_trial(amp.path), None, None, amp.settings)
+    assert set(np.asarray(pres.frame_source)[off_plate_stance]) == {"load cell"}
+    lc_err = np.abs(amp.res.sub_load_cell.u_bar[off_plate_stance] - true_s)
+    # + 2 N·m: the socket kinematics here come from the socket markers, there from the model's chain
+    assert np.all(np.abs(pres.sub.u_bar[off_plate_stance] - true_s) <= lc_err + 2.0)
+    no_cell = replace(read_trial(amp.path), analogs={k: v for k, v in read_trial(amp.path).analogs.items()
+                                                     if not k.startswith("SOCKET_")})
+    with pytest.warns(UserWarning, match="neither a plate nor a load cell"):
+        bare = analyze_prosthesis(no_cell, None, None, amp.settings)
+    flagged = np.asarray(bare.frame_source) == "no sensor"
+    assert flagged[off_plate_stance].mean() > 0.8 and np.isnan(bare.sub.u_bar[flagged]).all()
+    assert bare.metadata["subsystem_source"]["no sensor"] == int(flagged.sum())
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -597,10 +610,6 @@ def test_analog_rate_not_a_multiple_but_layout_consistent_is_analyzed(amp, tmp_p
     np.testing.assert_array_equal(res.full.u, amp.res.full.u)
 
 
-@pytest.mark.xfail(strict=True, reason="c3d reader bug: ezc3d takes the analog samples per frame from "
-                   "floor(ANALOG:RATE / POINT:RATE) (9 for 999 Hz) instead of the header (10), reads every frame "
-                   "after the first misaligned, and read_c3d accepts it ('9 samples per frame; 900 Hz used (the "
-                   "data layout)'); the analysis then fails far downstream (frame detection on garbage markers)")
 def test_analog_rate_contradicting_the_layout_is_refused_clearly(amp, tmp_path):
     path = tmp_path / "rate999.c3d"
     shutil.copy(amp.path, path)
@@ -651,10 +660,6 @@ def test_synthetic_trial_refuses_what_c3d_cannot_hold():
     assert math.isclose(synthetic_trial(load_cell=False, plates=0).trial.analog_time.size, 0)
 
 
-@pytest.mark.xfail(strict=True, reason="pipeline._load_cell bins the analog samples with searchsorted on the "
-                   "floating-point edge times, so a sample lying on a bin edge goes to either bin by rounding (53 of "
-                   "400 edges here); the plates' bins (kinematics.plates._bin_index) put it in the upper bin, as "
-                   "documented, so load cell and plates are not resampled alike")
 def test_load_cell_and_plates_share_their_bins(amp):
     from mocap_id.pipeline import _load_cell
 

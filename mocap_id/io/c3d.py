@@ -344,6 +344,21 @@ def _prepass(path: Path, allow_truncated: bool = False) -> _Layout:
             raise InputFileError(f"'{path}': the header announces {analog_per_frame} analog samples per "
                                  f"frame but the parameter section has no {', '.join(absent)}")
 
+    # ezc3d 1.7 lays the analog data out by floor(ANALOG:RATE / POINT:RATE) samples per channel and frame, not by
+    # the header: where the two disagree it reads every frame after the first misaligned (seen: ANALOG:RATE 999
+    # with 10 samples per 100 Hz frame gives 9 per frame and garbage markers, silently). Refuse such a file here.
+    a_used = _first(params.get("ANALOG", {}).get("USED", []))
+    a_rate = _first(params.get("ANALOG", {}).get("RATE", []))
+    p_rate = _first(params.get("POINT", {}).get("RATE", [])) or rate
+    if complete and analog_per_frame and a_used and a_rate and p_rate and a_rate > 0 and p_rate > 0:
+        per_channel = analog_per_frame / a_used
+        if per_channel == int(per_channel) and math.floor(a_rate / p_rate + 1e-9) != int(per_channel):
+            raise InputFileError(
+                f"'{path}': ANALOG:RATE {a_rate:g} Hz contradicts the data layout: the header stores "
+                f"{int(per_channel)} analog samples per channel and {p_rate:g} Hz frame "
+                f"({int(per_channel) * p_rate:g} Hz), and a reader following ANALOG:RATE would take "
+                f"{math.floor(a_rate / p_rate + 1e-9)} per frame and misalign every frame after the first")
+
     if data_start < pblock + 1 or (data_start - 1) * 512 > size:
         raise InputFileError(
             f"'{path}': the header puts the data at block {data_start} "

@@ -488,6 +488,12 @@ def block_edges(time: np.ndarray) -> np.ndarray:
     return np.concatenate([[t[0] - (mid[0] - t[0])], mid, [t[-1] + (t[-1] - mid[-1])]])
 
 
+def bin_index(t_analog: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Public form of the marker-frame binning of analog samples (see :func:`_bin_index`); every analog signal
+    resampled to the marker rate (plates, load cell, IMU) uses it, so they are binned alike."""
+    return _bin_index(np.asarray(t_analog, dtype=float), np.asarray(edges, dtype=float))
+
+
 def _bin_index(t_analog: np.ndarray, edges: np.ndarray) -> np.ndarray:
     """Marker-frame index of each analog sample (−1 or n where outside the bins). Bins are half-open
     ``[e_k, e_k+1)``; samples within a millionth of an analog step below an edge go to the upper bin, so that
