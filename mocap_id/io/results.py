@@ -9,6 +9,8 @@ holds no ``summary.json`` until the very end). Folder layout (schema ``SCHEMA_VE
     <out>/tables/<name>.csv              one row per frame (index time_s) unless said otherwise
     <out>/torques.sto                    full-system net joint moments, OpenSim Storage (N·m, SPEC §6 signs)
     <out>/subsystem_torques.sto          the subsystem's ū
+    <out>/report.html                    self-contained offline report (format "html")
+    <out>/report.pdf                     the same as PDF pages (format "pdf")
 """
 
 from __future__ import annotations
@@ -17,25 +19,26 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from mocap_id.errors import InputFileError, ValidationError
 
-FORMATS = ("csv", "parquet", "sto")
+FORMATS = ("csv", "parquet", "sto", "html", "pdf")
 
 
 def write_results(result: Any, out_dir: str | Path, formats: Iterable[str] = ("csv", "sto")) -> Path:
     """Write ``result`` (an ``AnalysisResult`` or ``ProsthesisResult``) to ``out_dir``; returns the folder."""
     fmts = [f.strip().lower() for f in formats]
-    bad = sorted(set(fmts) - set(FORMATS) - {"html", "pdf", "c3d"})
+    bad = sorted(set(fmts) - set(FORMATS) - {"c3d"})
     if bad:
         raise ValidationError(f"unknown output format(s) {', '.join(bad)}; expected some of "
                               f"{', '.join(FORMATS)}")
-    unsupported = sorted(set(fmts) & {"html", "pdf", "c3d"})
+    unsupported = sorted(set(fmts) & {"c3d"})
     if unsupported:
-        raise ValidationError(f"output format(s) {', '.join(unsupported)} are not available yet (reports and C3D "
-                              "export come with the reporting work); use csv, parquet or sto")
+        raise ValidationError(f"output format(s) {', '.join(unsupported)} are not available yet (C3D export comes "
+                              "with the reporting work); use csv, parquet, sto, html or pdf")
     out = Path(out_dir)
     parent = out.parent
     try:
@@ -64,6 +67,10 @@ def write_results(result: Any, out_dir: str | Path, formats: Iterable[str] = ("c
                     df = tables[name]
                     write_sto(tmp / f"{name}.sto", df.index.to_numpy(),
                               {f"{c}_moment": df[c].to_numpy() for c in df.columns}, name=name)
+        if "html" in fmts or "pdf" in fmts:  # rendered into the temporary folder, before the final rename
+            from mocap_id.report import render_reports
+
+            render_reports(result, tmp, [f for f in fmts if f in ("html", "pdf")])
         with open(tmp / "summary.json", "w", encoding="utf-8") as fh:
             json.dump(result.summary(), fh, indent=2, allow_nan=False)
         _replace_dir(tmp, out)

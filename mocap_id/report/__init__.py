@@ -1,1 +1,67 @@
+"""Reports of an analysis result: a self-contained offline HTML page and a PDF (matplotlib ``PdfPages``).
 
+Reads result types only (``tables()``, ``summary()`` and the result's arrays) and never recomputes dynamics
+(STYLE: ``report`` reads result types only). Figures are drawn on an explicit Agg canvas without ``pyplot``, so
+no display is needed and no global matplotlib backend is switched.
+
+Public API
+----------
+render_html(result, path)
+    ``report.html``: inline CSS, figures as base64 PNG, no script, no external URL.
+render_pdf(result, path)
+    ``report.pdf``: the pages :func:`pdf_pages` lists.
+render_reports(result, folder, formats=("html", "pdf"))
+    Both from one set of figures (what ``write_results`` calls); returns the written paths.
+pdf_pages(result)
+    Titles of the PDF's pages, in order.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from mocap_id.report.html_report import html_string, render_html, write_text_atomic
+from mocap_id.report.pdf_report import build_pages, pdf_pages, render_pdf, write_pdf
+
+__all__ = ["REPORT_FILES", "pdf_pages", "render_html", "render_pdf", "render_reports"]
+
+#: The file each report format writes inside a results folder.
+REPORT_FILES = {"html": "report.html", "pdf": "report.pdf"}
+
+
+def render_reports(result: Any, folder: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"),
+                   *, dpi: int = 80) -> dict[str, Path]:
+    """Write ``report.html`` and/or ``report.pdf`` of ``result`` into ``folder``, drawing each figure once
+    (its constrained layout is computed for the PNG and then frozen for the PDF page)."""
+    from mocap_id.report.figures import figure_list, png_bytes
+
+    fmts = [f for f in formats if f in REPORT_FILES]
+    out: dict[str, Path] = {}
+    if not fmts:
+        return out
+    folder = Path(folder)
+    T, summary = result.tables(), result.summary()
+    figs = [fn(result, T) for _, _, fn in figure_list(result)]
+    if "html" in fmts:
+        images = [png_bytes(f, dpi=dpi) for f in figs]
+        for f in figs:  # keep the layout just computed: the PDF page need not solve it again
+            f.set_layout_engine("none")
+        out["html"] = write_text_atomic(html_string(result, dpi=dpi, tables=T, summary=summary, images=images),
+                                        folder / REPORT_FILES["html"])
+    if "pdf" in fmts:
+        p = folder / REPORT_FILES["pdf"]
+        tmp = p.with_name(p.name + ".partial")
+        try:
+            n = write_pdf(build_pages(result, T, summary, figs), tmp,
+                          f"mocap_id report: {Path(str(result.trial)).name}")
+            if n != len(pdf_pages(result)):
+                raise RuntimeError(f"PDF has {n} pages, page list says {len(pdf_pages(result))}")
+            os.replace(tmp, p)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        out["pdf"] = p
+    return out

@@ -1,0 +1,180 @@
+"""The report's text content, read from a result's ``summary()`` and ``tables()``: the title block (what was
+analyzed, with which settings, what was detected), the notes, and the spatiotemporal/symmetry table. Shared by
+the HTML and the PDF so both say the same thing."""
+
+from __future__ import annotations
+
+import datetime as _dt
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from mocap_id.report.figures import side_label
+
+#: Spatiotemporal rows every clinical gait report shows, in order: (parameter, label, unit).
+SPATIOTEMPORAL_ROWS = (
+    ("speed_m_s", "Walking speed", "m/s"),
+    ("cadence_steps_min", "Cadence", "steps/min"),
+    ("step_length_m", "Step length", "m"),
+    ("stride_length_m", "Stride length", "m"),
+    ("step_time_s", "Step time", "s"),
+    ("stride_time_s", "Stride time", "s"),
+    ("stance_pct", "Stance", "% cycle"),
+    ("swing_pct", "Swing", "% cycle"),
+    ("double_support_pct", "Double support", "% cycle"),
+)
+
+
+def _fmt(x: Any, digits: int = 3) -> str:
+    if x is None:
+        return "–"
+    if isinstance(x, (float, np.floating)):
+        if not np.isfinite(x):
+            return "–"
+        return f"{x:.{digits}g}"
+    return str(x)
+
+
+def title_block(result: Any, summary: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """(label, value) rows of the title block."""
+    sw = summary.get("software", {})
+    subj = summary.get("subject") or {}
+    pros = summary.get("prosthesis")
+    f = summary.get("file") or {}
+    fr = summary.get("sagittal_frame") or {}
+    der = summary.get("derivatives") or {}
+    gr = summary.get("ground_reactions") or {}
+    af = summary.get("analyzed_frames") or {}
+    rows: list[tuple[str, str]] = []
+    trial = str(summary.get("trial", getattr(result, "trial", "?")))
+    rows.append(("Trial", f"{Path(trial).name}  ({trial})"))
+    if af:
+        rows.append(("Analyzed frames", (f"{af.get('count')} of {af.get('of')} (from frame {af.get('first')}), "
+                                         f"t = {_fmt(af.get('t0_s'), 4)} – {_fmt(af.get('t1_s'), 4)} s")))
+    rows.append(("Report date (UTC)", _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M")))
+    rows.append(("Software", (f"{sw.get('name', 'mocap_id')} {sw.get('version', '?')}, results schema "
+                              f"{summary.get('schema_version', '?')}")))
+    if subj:
+        sid = subj.get("id", "")
+        side = subj.get("side")
+        rows.append(("Subject", (f"{sid}  height {_fmt(subj.get('height_m'))} m, mass {_fmt(subj.get('mass_kg'))} kg, "
+                                 f"sex {subj.get('sex', '?')}, amputated side: {side or 'none (able-bodied)'}")))
+        if subj.get("virtual_socket"):
+            vs = subj["virtual_socket"]
+            rows.append(("Virtual socket", f"{vs.get('side')} {vs.get('segment')} at {vs.get('fraction')}"))
+    if pros is not None or "prosthesis" in summary:
+        rows.append(("Prosthesis", "none" if pros is None else _short(pros)))
+    if summary.get("model"):
+        rows.append(("Model", str(summary["model"])))
+    if "subsystem_joints" in summary:
+        rows.append(("Subsystem joints", ", ".join(summary["subsystem_joints"])))
+    if "source" in summary or hasattr(result, "source"):
+        rows.append(("F_f source", str(getattr(result, "source", summary.get("source")))))
+    rows.append(("Analysis", "SAGITTAL PLANE ONLY (planar model, x forward, y up; out-of-plane motion ignored)"))
+    # what was detected
+    if fr:
+        rows.append(("Lab axes (detected)", f"vertical {fr.get('vertical_axis')}, forward {fr.get('forward_axis')}"
+                     + ("; progression reverses" if fr.get("progression_reverses") else "")))
+        for k, v in (fr.get("method") or {}).items():
+            rows.append((f"  how ({k})", str(v)))
+    if f:
+        units = f.get("point_units")
+        rows.append(("File", (f"{f.get('format', '?')}, points {f.get('point_rate_Hz', '?')} Hz in "
+                              f"{units if units else '?'} ({f.get('point_units_status', '')}), analogs "
+                              f"{f.get('analog_rate_Hz', '–')} Hz")))
+        if f.get("manufacturer"):
+            m = f["manufacturer"]
+            rows.append(("Recorded with", " ".join(str(m.get(k, "")) for k in ("company", "software", "version"))))
+    if gr:
+        types = (f.get("plate_types") or [])
+        plates = ", ".join(f"{p}" + (f" (type {types[i]})" if i < len(types) else "")
+                           for i, p in enumerate(gr.get("plates", []))) or "none"
+        rows.append(("Force plates", plates + f"; threshold {_fmt(gr.get('threshold_N'))} N"))
+        for a in gr.get("assignment", []) or []:
+            rows.append((f"  {a.get('plate')} →", (f"foot {a.get('side')}, {_fmt(a.get('start_s'), 4)} – "
+                                                   f"{_fmt(a.get('end_s'), 4)} s, peak {_fmt(a.get('peak_N'), 4)} N "
+                                                   f"({a.get('reason', '')})")))
+        if not gr.get("assignment"):
+            rows.append(("  assignment", "no plate assigned to a foot"))
+    if der:
+        extra = {k: der[k] for k in ("window_s", "cutoff_hz", "window_samples", "order") if k in der}
+        rows.append(("Derivatives", f"method {der.get('method')}" + "".join(f", {k} = {v}" for k, v in extra.items())))
+    ev = summary.get("events")
+    if isinstance(ev, Mapping):
+        rows.append(("Gait events", f"{ev.get('count')} from {', '.join(ev.get('sources', [])) or '–'}"))
+    cc = summary.get("contact_constraints")
+    if cc:
+        rows.append(("Contact-constraint frames", ", ".join(f"{side_label(result, s)}: {n}" for s, n in cc.items())))
+    if summary.get("segment_lengths_source"):
+        rows.append(("Segment lengths from", str(summary["segment_lengths_source"])))
+    st = summary.get("settings")
+    if st:
+        rows.append(("Settings", "; ".join(f"{k} = {v}" for k, v in st.items())))
+    return rows
+
+
+def _short(d: Mapping[str, Any]) -> str:
+    keys = [k for k in ("name", "id", "kind", "joints", "mass_kg") if k in d]
+    return ", ".join(f"{k} {d[k]}" for k in keys) or ", ".join(list(d)[:5])
+
+
+def notes(summary: Mapping[str, Any]) -> list[str]:
+    """The segment-table notes, kinematics notes and file warnings, as written by the pipeline."""
+    out = [str(n) for n in summary.get("notes", []) or []]
+    out += [str(n) for n in (summary.get("kinematics") or {}).get("notes", []) or []]
+    out += [f"file: {w}" for w in (summary.get("file") or {}).get("warnings", []) or []]
+    return out
+
+
+def key_numbers(summary: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """Equivalence, load-cell difference, residuals: the numbers a reader checks first."""
+    rows = []
+    for j, v in (summary.get("equivalence_max_abs_Nm") or {}).items():
+        rows.append((f"equivalence max |u_s − ū|, {j}", f"{v:.3e} N·m"))
+    for j, v in (summary.get("load_cell_torque_diff_max_abs_Nm") or {}).items():
+        rows.append((f"load cell vs full system, max |Δu|, {j}", f"{v:.3e} N·m"))
+    for k, v in (summary.get("residuals_max_abs") or {}).items():
+        rows.append((f"base residual max |{k.split('_')[0]}|", f"{v:.4g} {k.split('_')[1].replace('Nm', 'N·m')}"))
+    return rows
+
+
+def peak_rows(summary: Mapping[str, Any]) -> list[tuple[str, str, str, str, str]]:
+    out = []
+    for j, p in (summary.get("peak_torques") or {}).items():
+        out.append((j, f"{p['max_Nm']:.4g}", f"{p['min_Nm']:.4g}", f"{p['max_Nm_per_kg']:.3g}",
+                    f"{p['min_Nm_per_kg']:.3g}"))
+    return out
+
+
+def spatiotemporal_rows(result: Any, T: Mapping[str, pd.DataFrame]) -> tuple[list[str], list[list[str]]] | None:
+    """Header and rows: parameter, unit, left mean ± SD (n), right mean ± SD (n), symmetry index %."""
+    S = T.get("spatiotemporal_summary")
+    if S is None or S.empty:
+        return None
+    Y = T.get("symmetry")
+    header = ["Parameter", "Unit"] + [side_label(result, s) for s in ("l", "r")] + \
+             ["Symmetry index SI % (intact − prosthetic)/mean", "Ratio prosthetic/intact"]
+    rows = []
+    for key, label, unit in SPATIOTEMPORAL_ROWS:
+        r = [label, unit]
+        for s in ("l", "r"):
+            m = S[(S["parameter"] == key) & (S["side"] == s)]
+            if m.empty:
+                r.append("–")
+                continue
+            mean, sd, n = float(m["mean"].iloc[0]), float(m["sd"].iloc[0]), int(m["n"].iloc[0])
+            r.append(f"{mean:.3g} ± {sd:.2g} (n={n})" if np.isfinite(sd) else f"{mean:.3g} (n={n}, no SD)")
+        if Y is not None and not Y.empty and key in set(Y["parameter"]):
+            y = Y[Y["parameter"] == key].iloc[0]
+            r += [_fmt(float(y["si_pct"]), 3), _fmt(float(y["ratio"]), 3)]
+        else:
+            r += ["–", "–"]
+        rows.append(r)
+    return header, rows
+
+
+SI_NOTE = ("Symmetry index SI = 100 · (intact − prosthetic) / mean(intact, prosthetic); 0 % is symmetric. For an "
+           "able-bodied trial 'prosthetic' is the virtual-socket side. A side with one stride has no SD.")

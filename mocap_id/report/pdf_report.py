@@ -1,0 +1,166 @@
+"""PDF report through matplotlib's ``PdfPages``, one A4-landscape page per item of :func:`pdf_pages`.
+
+The page list is fixed by the result's type (text pages shrink their font to fit rather than spill over), so
+a reader, and the tests, know how many pages to expect."""
+
+from __future__ import annotations
+
+import os
+import textwrap
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from matplotlib.figure import Figure
+
+from mocap_id.report import content
+from mocap_id.report.figures import figure_list, new_figure
+
+TEXT_PAGES_ANALYSIS = (("title", "Trial, settings and what was detected"), ("notes", "Notes"),
+                       ("spatiotemporal", "Spatiotemporal parameters, symmetry and peak torques"))
+TEXT_PAGES_PROSTHESIS = (("title", "Trial, settings and what was detected"), ("notes", "Notes"))
+
+
+def pdf_pages(result: Any) -> list[str]:
+    """Titles of the PDF's pages, in order (one entry per page)."""
+    text = TEXT_PAGES_ANALYSIS if hasattr(result, "full") else TEXT_PAGES_PROSTHESIS
+    return [t for _, t in text] + [t for _, t, _ in figure_list(result)]
+
+
+_W_PT, _H_PT = 11.69 * 72, 8.27 * 72
+_MARGIN_PT = 36.0
+
+
+def _rows_page(title: str, sections: Sequence[tuple[str | None, Sequence[tuple[str, str]]]],
+               footer: str = "", label_w: float = 190.0) -> Figure:
+    """A page of (label, value) rows in two columns, values wrapped; the font shrinks until everything fits."""
+    fig = new_figure()
+    fig.set_layout_engine(None)
+    usable_h = _H_PT - 2 * _MARGIN_PT - 40
+    value_w = _W_PT - 2 * _MARGIN_PT - label_w
+    for fs in (9.0, 8.5, 8.0, 7.5, 7.0, 6.5, 6.0, 5.5, 5.0, 4.5):
+        width = max(20, int(value_w / (0.56 * fs)))
+        lines: list[tuple[str, str, bool]] = []
+        for head, rows in sections:
+            if head:
+                lines.append((head, "", True))
+            for k, v in rows:
+                wrapped = textwrap.wrap(str(v), width) or [""]
+                lines.append((str(k), wrapped[0], False))
+                lines += [("", w, False) for w in wrapped[1:]]
+        if len(lines) * fs * 1.4 <= usable_h:
+            break
+    fig.text(0.5, 1 - _MARGIN_PT / _H_PT, title, ha="center", va="top", fontsize=14, weight="bold")
+    y = _H_PT - _MARGIN_PT - 34
+    for k, v, is_head in lines:
+        if is_head:
+            fig.text(_MARGIN_PT / _W_PT, y / _H_PT, k, fontsize=fs + 1.5, weight="bold", va="top")
+        else:
+            fig.text(_MARGIN_PT / _W_PT, y / _H_PT, k, fontsize=fs, weight="bold", va="top")
+            fig.text((_MARGIN_PT + label_w) / _W_PT, y / _H_PT, v, fontsize=fs, va="top")
+        y -= fs * 1.4
+    if footer:
+        fig.text(0.5, _MARGIN_PT / 2 / _H_PT, footer, ha="center", va="bottom", fontsize=7, color="0.35")
+    return fig
+
+
+def _notes_page(summary: Mapping[str, Any]) -> Figure:
+    notes = content.notes(summary) or ["No notes."]
+    return _rows_page("Notes", [(None, [(f"{i + 1}.", n) for i, n in enumerate(notes)])], label_w=24.0)
+
+
+def _title_page(result: Any, summary: Mapping[str, Any]) -> Figure:
+    secs = [("Trial, settings and what was detected", content.title_block(result, summary))]
+    kn = content.key_numbers(summary)
+    if kn:
+        secs.append(("Key numbers", kn))
+    name = Path(str(summary.get("trial", getattr(result, "trial", "trial")))).name
+    return _rows_page(f"mocap_id report: {name}  (sagittal plane only)", secs,
+                      footer="Signs (SPEC §6): hip/knee + flexion, ankle + dorsiflexion; torques are internal net "
+                             "joint moments, + flexor / + dorsiflexor; power = torque × angular velocity.")
+
+
+def _table(ax, header, rows, fontsize: float = 8.5, col_widths=None) -> None:
+    ax.set_axis_off()
+    tb = ax.table(cellText=rows, colLabels=header, loc="upper center", cellLoc="center", colLoc="center",
+                  colWidths=col_widths)
+    tb.auto_set_font_size(False)
+    tb.set_fontsize(fontsize)
+    tb.scale(1.0, 1.35)
+    for (r, c), cell in tb.get_celld().items():
+        if r == 0:
+            cell.set_facecolor("#eeeeee")
+            cell.set_text_props(weight="bold")
+        if c == 0 and r > 0:
+            cell.set_text_props(ha="left")
+            cell._loc = "left"
+
+
+def _spatiotemporal_page(result: Any, summary: Mapping[str, Any], T: Mapping[str, pd.DataFrame]) -> Figure:
+    fig = new_figure()
+    fig.set_layout_engine(None)
+    fig.text(0.5, 1 - _MARGIN_PT / _H_PT, "Spatiotemporal parameters and symmetry", ha="center", va="top",
+             fontsize=14, weight="bold")
+    st = content.spatiotemporal_rows(result, T)
+    ax = fig.add_axes((0.04, 0.42, 0.92, 0.48))
+    if st:
+        header, rows = st
+        header = header[:4] + ["symmetry index SI %", "ratio prosthetic/intact"]
+        _table(ax, header, rows, col_widths=[0.15, 0.1, 0.2, 0.2, 0.17, 0.18])
+        fig.text(0.04, 0.595, content.SI_NOTE, fontsize=8, va="top", color="0.3")
+    else:
+        ax.set_axis_off()
+        ax.text(0.5, 0.8, "No complete stride: no spatiotemporal parameters.", ha="center", fontsize=11)
+    fig.text(0.5, 0.52, "Peak torques (full system)", ha="center", va="top", fontsize=12, weight="bold")
+    pk = content.peak_rows(summary)
+    ax2 = fig.add_axes((0.2, 0.12, 0.6, 0.37))
+    if pk:
+        _table(ax2, ["joint", "max N·m", "min N·m", "max N·m/kg", "min N·m/kg"], pk, fontsize=8.5)
+    else:
+        ax2.set_axis_off()
+    return fig
+
+
+def build_pages(result: Any, T: Mapping[str, pd.DataFrame] | None = None,
+                summary: Mapping[str, Any] | None = None, figures: Sequence[Figure] | None = None):
+    """Yield the PDF's page figures in :func:`pdf_pages` order (``figures``: already built report figures)."""
+    summary = result.summary() if summary is None else summary
+    T = result.tables() if T is None else T
+    yield _title_page(result, summary)
+    yield _notes_page(summary)
+    if hasattr(result, "full"):
+        yield _spatiotemporal_page(result, summary, T)
+    if figures is None:
+        for _, _, fn in figure_list(result):
+            yield fn(result, T)
+    else:
+        yield from figures
+
+
+def write_pdf(pages, path: Path, title: str) -> int:
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    n = 0
+    with PdfPages(path, metadata={"Title": title, "Creator": "mocap_id"}) as pdf:
+        for fig in pages:
+            pdf.savefig(fig)
+            n += 1
+    return n
+
+
+def render_pdf(result: Any, path: str | os.PathLike) -> Path:
+    """Write the PDF report of ``result`` (``AnalysisResult`` or ``ProsthesisResult``) to ``path``: the pages
+    :func:`pdf_pages` lists. Written to ``<path>.partial`` and renamed; returns the path."""
+    p = Path(path)
+    tmp = p.with_name(p.name + ".partial")
+    try:
+        n = write_pdf(build_pages(result), tmp, f"mocap_id report: {Path(str(result.trial)).name}")
+        expected = len(pdf_pages(result))
+        if n != expected:  # a programming error, not bad input
+            raise RuntimeError(f"PDF has {n} pages, page list says {expected}")
+        os.replace(tmp, p)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return p

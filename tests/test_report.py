@@ -1,0 +1,209 @@
+"""Reports: the HTML is self-contained (parses, every src/href is a data: URI or an in-page anchor, nothing
+external), says what it must (sections, the summary's numbers, the notes, "sagittal plane only"); the PDF has the
+pages its page list promises; write_results renders both inside its atomic temporary folder. Where poppler /
+Chromium are installed, the PDF is rasterized and the HTML screenshotted (and checked to be not blank)."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import shutil
+import subprocess
+import sys
+import warnings
+from html.parser import HTMLParser
+from pathlib import Path
+
+import mocap_id.sample as S
+import numpy as np
+import pytest
+
+from mocap_id.io.results import write_results
+from mocap_id.pipeline import analyze_file, analyze_prosthesis, read_trial
+from mocap_id.report import pdf_pages, render_html, render_pdf, render_reports
+from mocap_id.report.figures import figure_list
+
+REQUIRED_SECTIONS = ("title-block", "key-numbers", "notes", "spatiotemporal", "peaks", "angles", "torques",
+                     "cycles", "grf", "fig1", "equivalence", "socket", "residuals", "powers", "support")
+
+
+@pytest.fixture(scope="module")
+def result():
+    with warnings.catch_warnings():  # Gait.c3d's known FP2 baseline warning (it is in the report's notes)
+        warnings.simplefilter("ignore")
+        return analyze_file(S.path("Gait.c3d"), S.path("gait_subject.toml"))
+
+
+@pytest.fixture(scope="module")
+def reports(result, tmp_path_factory):
+    """The two public renderers, each alone (write_results' combined path is tested below)."""
+    folder = tmp_path_factory.mktemp("report")
+    paths = {"html": render_html(result, folder / "report.html"), "pdf": render_pdf(result, folder / "report.pdf")}
+    assert sorted(x.name for x in folder.iterdir()) == ["report.html", "report.pdf"]  # no partial file left
+    return paths
+
+
+class _Collect(HTMLParser):
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.refs: list[tuple[str, str, str]] = []
+        self.ids: set[str] = set()
+        self.tags: list[str] = []
+        self.text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.append(tag)
+        for k, v in attrs:
+            if k == "id":
+                self.ids.add(v)
+            if k in ("src", "href", "srcset", "poster", "data", "action", "formaction", "xlink:href"):
+                self.refs.append((tag, k, v or ""))
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def _parse(path: Path) -> _Collect:
+    p = _Collect()
+    p.feed(path.read_text(encoding="utf-8"))
+    p.close()
+    return p
+
+
+def test_html_is_self_contained(reports):
+    text = reports["html"].read_text(encoding="utf-8")
+    p = _parse(reports["html"])
+    assert p.refs, "the report has images and links"
+    for tag, attr, v in p.refs:
+        if v.startswith("#"):
+            assert v[1:] in p.ids, f"<{tag} {attr}> points to a missing anchor {v}"
+        else:
+            assert v.startswith("data:"), f"<{tag} {attr}={v[:60]!r}> is not inline"
+    # nothing that a browser would fetch: no script, no stylesheet link, no url() in CSS, no http(s) anywhere
+    # outside the base64 payloads
+    assert "script" not in p.tags and "link" not in p.tags and "iframe" not in p.tags
+    no_payload = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", text)
+    assert not re.search(r"https?://|url\(|@import", no_payload)
+
+
+def test_html_images_are_pngs(reports, result):
+    p = _parse(reports["html"])
+    imgs = [v for tag, k, v in p.refs if tag == "img"]
+    assert len(imgs) == len(figure_list(result))
+    for v in imgs:
+        head, b64 = v.split(",", 1)
+        assert head == "data:image/png;base64"
+        assert base64.b64decode(b64)[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_html_says_what_it_must(reports, result):
+    p = _parse(reports["html"])
+    text = " ".join(p.text)
+    for sec in REQUIRED_SECTIONS:
+        assert sec in p.ids, f"section #{sec} missing"
+    s = result.summary()
+    for j, v in s["equivalence_max_abs_Nm"].items():  # the numbers of summary.json, as printed
+        assert f"{v:.3e} N·m" in text and j in text
+    for j, pk in s["peak_torques"].items():
+        assert f"{pk['max_Nm']:.4g}" in text
+    assert "Sagittal plane only" in text and "SAGITTAL PLANE ONLY" in text
+    assert "Erdmann" in text and "winter2009 instead" in text  # Winter radii stand in for Erdmann's
+    fr = s["sagittal_frame"]
+    assert f"vertical {fr['vertical_axis']}, forward {fr['forward_axis']}" in text
+    assert "FP1" in text and "FP2" in text and "foot r" in text and "foot l" in text  # plates and assignment
+    assert f"method {s['derivatives']['method']}" in text
+    assert "mocap_id 0" in text or s["software"]["version"] in text
+    # the spatiotemporal table with the symmetry index of every clinical parameter
+    T = result.tables()
+    speed = T["spatiotemporal_summary"].query("parameter == 'speed_m_s'")
+    for m in speed["mean"]:
+        assert f"{m:.3g}" in text
+    for row in ("Walking speed", "Cadence", "Step length", "Stride length", "Stance", "Swing", "Double support"):
+        assert row in text
+    for si in T["symmetry"].query("parameter in ['speed_m_s', 'double_support_pct']")["si_pct"]:
+        assert f"{si:.3g}" in text
+    assert "+ flexion" in text and "+ dorsiflexion" in text and "+ flexor" in text
+
+
+def _pdf_page_count(path: Path) -> int:
+    return len(re.findall(rb"/Type\s*/Page(?![a-zA-Z])", path.read_bytes()))
+
+
+def test_pdf_has_the_page_list(reports, result):
+    pdf = reports["pdf"]
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+    pages = pdf_pages(result)
+    assert len(pages) == 13 and pages[0].startswith("Trial") and "Fig. 1" in " ".join(pages)
+    assert _pdf_page_count(pdf) == len(pages)
+    assert not list(pdf.parent.glob("*.partial"))
+
+
+def test_prosthesis_only_report(tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pr = analyze_prosthesis(read_trial(S.path("Gait.c3d")), S.path("gait_subject.toml"))
+    paths = render_reports(pr, tmp_path)
+    assert _pdf_page_count(paths["pdf"]) == len(pdf_pages(pr)) == 4
+    p = _parse(paths["html"])
+    assert all(v.startswith(("data:", "#")) for _, _, v in p.refs)
+    assert "Sagittal plane only" in " ".join(p.text)
+
+
+def test_write_results_renders_reports_atomically(result, tmp_path, monkeypatch):
+    out = write_results(result, tmp_path / "trial", formats=("csv", "html", "pdf"))
+    names = {x.name for x in out.iterdir()}
+    assert {"report.html", "report.pdf", "summary.json", "tables"} <= names
+    assert json.loads((out / "summary.json").read_text())["equivalence_max_abs_Nm"]
+    assert _pdf_page_count(out / "report.pdf") == len(pdf_pages(result))
+    # a renderer that fails leaves the previous complete folder and no partial one behind
+    import mocap_id.report as rep
+
+    def boom(*a, **k):
+        raise RuntimeError("renderer crashed")
+
+    monkeypatch.setattr(rep, "render_reports", boom)
+    before = (out / "report.html").read_bytes()
+    with pytest.raises(RuntimeError, match="renderer crashed"):
+        write_results(result, tmp_path / "trial", formats=("csv", "html"))
+    assert (out / "report.html").read_bytes() == before
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["trial"]
+
+
+def test_report_import_leaves_matplotlib_alone():
+    """No pyplot, no backend switch: a notebook's backend survives importing and using the report package."""
+    code = ("import sys, mocap_id.report, mocap_id.report.figures as f; fig = f.new_figure(); f.png_bytes(fig); "
+            "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def _not_blank(png: Path) -> float:
+    """Fraction of pixels that are not near-white."""
+    from PIL import Image
+
+    a = np.asarray(Image.open(png).convert("L"), float)
+    return float(np.mean(a < 200))
+
+
+@pytest.mark.skipif(shutil.which("pdftoppm") is None, reason="pdftoppm (poppler-utils) is not installed")
+def test_pdf_rasterizes(reports, result, tmp_path):
+    subprocess.run(["pdftoppm", "-r", "40", "-png", str(reports["pdf"]), str(tmp_path / "pg")], check=True,
+                   timeout=120, capture_output=True)
+    pngs = sorted(tmp_path.glob("pg-*.png"))
+    assert len(pngs) == len(pdf_pages(result))
+    for png in pngs:  # every page has ink: text pages > 0.5 %, figure pages more (5 % at 40 dpi)
+        assert _not_blank(png) > 0.005, png.name
+
+
+@pytest.mark.skipif(not any(shutil.which(c) for c in ("chromium", "chromium-browser", "google-chrome")),
+                    reason="no headless Chromium installed (chromium / chromium-browser / google-chrome)")
+def test_html_screenshot(reports, tmp_path):
+    exe = next(shutil.which(c) for c in ("chromium", "chromium-browser", "google-chrome") if shutil.which(c))
+    shot = tmp_path / "shot.png"
+    cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+           "--disable-component-update", "--no-first-run", f"--user-data-dir={tmp_path / 'profile'}",
+           "--host-resolver-rules=MAP * ~NOTFOUND",  # any external fetch would fail, not hang
+           "--window-size=1200,3000", "--hide-scrollbars", f"--screenshot={shot}", reports["html"].as_uri()]
+    subprocess.run(cmd, check=True, timeout=120, capture_output=True)
+    assert shot.exists() and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert _not_blank(shot) > 0.02
