@@ -179,6 +179,17 @@ def run_trial(job: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _worker_init() -> None:
+    """One BLAS thread per worker process (unless the user set otherwise): the pool is the parallelism, and
+    worker processes each running a multi-threaded BLAS would fight over the same cores. Runs before the
+    worker imports numpy (this module imports none at the top)."""
+    for k in _THREAD_VARS:
+        os.environ.setdefault(k, "1")
+
+
 def _died(exc: BaseException, how: str) -> dict[str, Any]:
     return {"status": "failed", "error_type": "WorkerProcessDied",
             "error_message": f"the worker process analyzing this trial died ({how}: {exc})"}
@@ -201,7 +212,7 @@ def _run_local(jobs: Sequence[tuple[int, dict]], workers: int, task: Task, on_do
     queue = deque(jobs)
     while queue:
         suspects: list[tuple[int, dict]] = []
-        ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
         inflight: dict = {}
         try:
             while queue or inflight:
@@ -238,7 +249,7 @@ def _run_alone(suspects: list[tuple[int, dict]], ctx, task: Task, on_done: OnDon
 
     pending = deque(suspects)
     while pending:
-        ex = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+        ex = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init)
         try:
             while pending:
                 i, job = pending.popleft()
