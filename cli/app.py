@@ -151,7 +151,7 @@ def batch_cmd(
                                        "<out>/<subject-id>/<trial-stem>/, the batch record to "
                                        "<out>/batch_summary.json and the cohort table to <out>/cohort.csv."),
     settings: Optional[Path] = typer.Option(None, "--settings", help="Analysis settings TOML for every trial."),
-    fmt: str = typer.Option("csv,sto", "--format", help="Comma-separated: csv, parquet, sto."),
+    fmt: str = typer.Option("csv,sto", "--format", help="Comma-separated: csv, parquet, sto, html, pdf."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (the batch summary) on stdout."),
 ) -> None:

@@ -9,6 +9,8 @@ Output, under ``out``::
     <out>/batch_summary.csv            the same entries as a table
     <out>/cohort.csv                   one row per successful trial: peak torques (N·m, N·m/kg), equivalence
                                        max, spatiotemporal means per side, symmetry indices (%)
+    <out>/cohort_cycles.csv            the trials' gait-cycle curves (mean and SD over strides, 0-100 %), one
+                                       block per trial and side: subject_id, trial, side, percent, ...
 
 Failure isolation. A trial that raises (a bad file, bad data, a bug) is recorded with its error type and message
 and the batch goes on. A worker *process* that dies (segfault, ``os._exit``, out-of-memory kill) breaks a
@@ -41,6 +43,7 @@ BATCH_SCHEMA = "mocap_id.batch/1"
 SUMMARY_JSON = "batch_summary.json"
 SUMMARY_CSV = "batch_summary.csv"
 COHORT_CSV = "cohort.csv"
+COHORT_CYCLES_CSV = "cohort_cycles.csv"
 _CSV_FIELDS = ("subject_id", "trial", "status", "reused", "out", "error_type", "error_message")
 
 
@@ -130,6 +133,7 @@ class BatchSummary:
         return {"schema": BATCH_SCHEMA, "software": {"name": "mocap_id", "version": __version__},
                 "manifest": str(self.manifest), "out": str(self.out), "state": self.state,
                 "backend": self.backend, "counts": self.counts, "cohort_csv": COHORT_CSV,
+                "cohort_cycles_csv": COHORT_CYCLES_CSV,
                 "cohort": dict(self.cohort), "trials": [x.to_dict() for x in self.records]}
 
     def to_text(self) -> str:
@@ -139,7 +143,7 @@ class BatchSummary:
         for x in self.failures:
             lines.append(f"  failed: {x.out}: {x.error_type}: {x.error_message}")
         lines.append(f"results: {self.out}/<subject-id>/<trial-stem>/")
-        lines.append(f"cohort table: {self.cohort_path}")
+        lines.append(f"cohort table: {self.cohort_path} (gait cycles: {self.out / COHORT_CYCLES_CSV})")
         lines.append(f"batch summary: {self.summary_path}")
         return "\n".join(lines)
 
@@ -513,14 +517,38 @@ def cohort_table(root: str | Path, records: Sequence[TrialRecord]):
     return pd.DataFrame(rows)
 
 
+def cohort_cycles(root: str | Path, records: Sequence[TrialRecord]):
+    """The per-trial gait-cycle tables (``cycles_<side>``: joint angle, torque and power, mean and SD over
+    strides at 0-100 % of the cycle) stacked, with ``subject_id``, ``trial`` and ``side`` columns first."""
+    import pandas as pd
+
+    from mocap_id.io.manifest import read_result_table
+
+    blocks = []
+    for r in records:
+        for side in ("l", "r"):
+            t = read_result_table(Path(root) / r.out, f"cycles_{side}")
+            if t is None:
+                continue
+            t.insert(0, "side", side)
+            t.insert(0, "trial", r.stem)
+            t.insert(0, "subject_id", r.subject_id)
+            blocks.append(t)
+    if not blocks:
+        return pd.DataFrame(columns=["subject_id", "trial", "side", "percent"])
+    return pd.concat(blocks, ignore_index=True, sort=False)
+
+
 def build_cohort(root: str | Path, records: Sequence[TrialRecord]) -> dict[str, Any]:
-    """Write ``<root>/cohort.csv`` and return the short cohort summary kept in ``batch_summary.json``."""
+    """Write ``<root>/cohort.csv`` and ``<root>/cohort_cycles.csv``; return the short cohort summary kept in
+    ``batch_summary.json``."""
     import math
 
     from mocap_id.io.manifest import write_table_atomic
 
     df = cohort_table(root, records)
     write_table_atomic(Path(root) / COHORT_CSV, df)
+    write_table_atomic(Path(root) / COHORT_CYCLES_CSV, cohort_cycles(root, records))
 
     def num(x) -> float | None:
         x = float(x)

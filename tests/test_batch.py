@@ -70,7 +70,8 @@ CORRUPT = ("S03/broken",)
 
 def numeric_files(out: Path) -> dict[str, bytes]:
     """Every numeric table of a batch: the result CSV and .sto files and the cohort table."""
-    files = sorted(out.glob("*/*/tables/*.csv")) + sorted(out.glob("*/*/*.sto")) + [out / "cohort.csv"]
+    files = sorted(out.glob("*/*/tables/*.csv")) + sorted(out.glob("*/*/*.sto"))
+    files += [out / "cohort.csv", out / "cohort_cycles.csv"]
     return {p.relative_to(out).as_posix(): p.read_bytes() for p in files}
 
 
@@ -105,6 +106,9 @@ def test_a_corrupted_file_is_one_recorded_failure_and_the_rest_finish(uninterrup
     # different body masses: the same torques in N·m, scaled per kg by each subject's mass
     s1, s2 = cohort.iloc[0], cohort.iloc[3]
     assert s1["body_mass_kg"] == 64.0 and s2["body_mass_kg"] == 72.5
+    cycles = pd.read_csv(out / "cohort_cycles.csv")
+    assert set(cycles["side"]) == {"l", "r"} and cycles.groupby(["subject_id", "trial"]).ngroups == 7
+    assert {"percent", "knee_r_torque_mean", "knee_r_torque_sd", "n_strides"} <= set(cycles.columns)
     assert b.cohort["n_subjects"] == 3 and b.cohort["trials_per_subject"] == {"S01": 3, "S02": 3, "S03": 1}
 
 
