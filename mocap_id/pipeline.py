@@ -626,6 +626,38 @@ def analyze_trial(trial: Trial, subject: Subject | str | Path | None = None,
     return _analyze_prepared(trial, _prepare(trial, subject, prosthesis, settings, static))
 
 
+def transition_share(time: np.ndarray, events: Any, domains: Any, legs: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Per-foot load share over double support, after the smooth transition assumption (Ren, Jones & Howard 2008,
+    J Biomech 41:2750-2759, doi:10.1016/j.jbiomech.2008.06.001): across each double-support interval the
+    trailing foot's share of the load falls from 1 to 0 along a cosine ramp, 0.5 (1 + cos(π r)) with r the
+    fraction of the interval elapsed, and the leading foot takes the rest. Outside double support (and where the
+    trailing foot cannot be told from the events) both shares are 0.5, which single support does not use."""
+    n = time.size
+    share = {s: np.full(n, 0.5) for s in legs}
+    ds = np.asarray(domains.label) == "double support"
+    if len(legs) != 2 or not ds.any():
+        return share
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ds.astype(int), [0]])))
+    dt = float(np.median(np.diff(time))) if n > 1 else 0.0
+    for k0, k1 in zip(edges[::2], edges[1::2] - 1):
+        ta, tb = time[k0] - 0.5 * dt, time[k1] + 0.5 * dt
+        offs = {s: [e.time for e in events.of(s, "off") if ta - 2 * dt <= e.time <= tb + 2 * dt] for s in legs}
+        trailing = [s for s in legs if offs[s]]
+        if len(trailing) != 1:
+            continue
+        tr = trailing[0]
+        ld = legs[0] if tr == legs[1] else legs[1]
+        t_off = offs[tr][0]
+        strikes = [e.time for e in events.of(ld, "strike") if ta - 2 * dt <= e.time <= tb + 2 * dt]
+        t_on = strikes[0] if strikes else ta
+        span = max(t_off - t_on, dt)
+        r = np.clip((time[k0:k1 + 1] - t_on) / span, 0.0, 1.0)
+        s_tr = 0.5 * (1.0 + np.cos(np.pi * r))
+        share[tr][k0:k1 + 1] = np.clip(s_tr, 1e-6, 1.0)
+        share[ld][k0:k1 + 1] = np.clip(1.0 - s_tr, 1e-6, 1.0)
+    return share
+
+
 def _analyze_prepared(trial: Trial, P: _Prepared) -> AnalysisResult:
     """The shared back half: contact masks, both inverse dynamics, load cell, strides, tables."""
     models, time, q, v, a = P.models, P.time, P.q, P.v, P.a
@@ -642,7 +674,9 @@ def _analyze_prepared(trial: Trial, P: _Prepared) -> AnalysisResult:
         contact[s] = stance & ~on_plate
         if s in P.grf:  # in contact-constrained frames the solved wrench is the whole load
             loads[s] = _without(P.grf[s], contact[s])
-    full, sub = equivalence(models, q, v, a, loads=loads, contact={s: c for s, c in contact.items() if c.any()})
+    share = transition_share(time, P.events, dom, legs)
+    full, sub = equivalence(models, q, v, a, loads=loads, contact={s: c for s, c in contact.items() if c.any()},
+                            share=share)
     s_names = models.sub.names[3:]
     s_idx = models.full.indices(s_names)
     eq = {n: float(np.abs(full.tau[:, s_idx[i]] - sub.u_bar[:, i]).max()) for i, n in enumerate(s_names)}

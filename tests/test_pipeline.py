@@ -232,3 +232,26 @@ def test_gait_cycles_are_normalized_per_side(gait):
         k0 = np.interp(st.strike, gait.time, gait.q[:, gait.names.index(f"knee_{s}")])
         if df["n_strides"].iloc[0] == 1:
             assert knee[0] == pytest.approx(k0, abs=1e-9)
+
+
+def test_transition_share_hands_the_load_from_the_trailing_to_the_leading_foot():
+    """Smooth transition assumption (Ren et al. 2008): over double support the trailing foot's share falls from
+    1 to 0 along a cosine ramp; shares sum to 1; elsewhere 0.5 (unused in single support)."""
+    from types import SimpleNamespace
+
+    from mocap_id.kinematics.events import GaitEvent, GaitEvents
+    from mocap_id.pipeline import transition_share
+
+    t = np.arange(0, 1.0, 0.01)
+    # right strikes at 0.40, left lifts off at 0.60: double support 0.40-0.60, left trailing
+    ev = GaitEvents(events=(GaitEvent(0.40, "r", "strike", "plate", ""), GaitEvent(0.60, "l", "off", "plate", "")),
+                    unknown=(), dropped=(), precedence=("plate",))
+    label = np.where((t >= 0.40) & (t < 0.60), "double support", "prosthesis swing")
+    sh = transition_share(t, ev, SimpleNamespace(label=label), ("l", "r"))
+    ds = label == "double support"
+    np.testing.assert_allclose(sh["l"][ds] + sh["r"][ds], 1.0, atol=2e-6)
+    assert sh["l"][ds][0] > 0.99 and sh["l"][ds][-1] < 0.03  # the trailing (left) foot lets go
+    assert np.all(np.diff(sh["l"][ds]) <= 0)  # monotone hand-over
+    k = np.argmin(np.abs(t - 0.50))
+    assert sh["l"][k] == pytest.approx(0.5, abs=1e-9)  # half-way: cos(π/2)
+    assert np.all(sh["l"][~ds] == 0.5) and np.all(sh["r"][~ds] == 0.5)

@@ -51,7 +51,7 @@ from mocap_id.io.maps import load_marker_map
 from mocap_id.kinematics.frame import SagittalFrame
 from mocap_id.kinematics.markers import landmarks as map_landmarks
 from mocap_id.model.subject import VirtualSocket, able_bodied_subject
-from mocap_id.pipeline import AnalysisSettings, analyze_file, analyze_prosthesis, read_trial
+from mocap_id.pipeline import transition_share, AnalysisSettings, analyze_file, analyze_prosthesis, read_trial
 from mocap_id.synthetic import synthetic_trial
 
 MAX_COORD_M = 3.0  # the walk is centred on the lab origin: every marker coordinate is within ±3 m
@@ -180,9 +180,11 @@ def _predict(ctx, plates: bool = True):
         measured = {s: 0.0 * m for s, m in measured.items()}
     loads = {s: _wrench(np.where(res.contact[s][:, None], 0.0, measured[s])) for s in ("l", "r")}
     contact = {s: np.asarray(res.contact[s]) for s in ("l", "r")}
+    # double support without plates: the pipeline's documented split (smooth transition, from its events)
+    share = transition_share(res.time, res.events, res.domains, ("l", "r"))
 
     def torques(q_, v_, a_):
-        return full_system_id(st.models.full, q_, v_, a_, loads=loads, contact=contact).u
+        return full_system_id(st.models.full, q_, v_, a_, loads=loads, contact=contact, share=share).u
 
     return SimpleNamespace(q=q, v=v, a=a, u=torques(q, v, a), torques=torques,
                            inner=slice(edge, st.time.size - edge), smooth=smooth)
@@ -332,7 +334,7 @@ def test_torques_are_the_method_applied_to_the_truth(case, request):
     det = _determined(res)[i]
     assert np.all(np.abs(res.full.u - st.u)[i] <= method_err + bound[i])
     assert bound[i].max() < 1.0 < method_err[det].max()  # N·m: storage <1 N·m; the method: several N·m
-    # in double support without plates the split is the stated minimum norm with equal shares
+    # in double support without plates the split is the stated weighted minimum norm (smooth-transition shares)
     assert res.metadata["inverse_dynamics"]["double_support_distribution"].startswith("weighted minimum norm")
     W = st.models.full.spec.total_mass * st.models.full.spec.gravity
     both = ~_determined(res)
@@ -428,10 +430,23 @@ def test_load_cell_subsystem_is_close_to_the_truth_but_not_exact(amp):
     clean_swing = ~stance & ~spill
     assert clean_swing.sum() > 50
     assert np.abs(lc - full_s)[clean_swing].max() <= EQUIV_TOL
-    # where the full system guessed the double-support split, the load cell knows it: much closer to the truth
+    # Where the full system must assume the double-support split (no plate under either foot), the smooth
+    # transition share (Ren et al. 2008) is much closer to the truth than an equal split, and the load cell —
+    # which measures the split but carries its own filtering error — lands in the same range.
     guessed = ~_determined(res)
     guessed[:pr.inner.start] = guessed[pr.inner.stop:] = False
-    assert np.abs(lc - true_s)[guessed].max() < 0.25 * np.abs(full_s - true_s)[guessed].max()
+    assert guessed.sum() > 5
+    equal = full_system_id(st.models.full, res.q, res.v, res.a, contact={s: res.contact[s] for s in ("l", "r")},
+                           loads={s: _without_frames(res.grf[s], res.contact[s]) for s in ("l", "r")})
+    err_transition = np.abs(full_s - true_s)[guessed].max()
+    err_equal = np.abs(equal.tau[:, idx] - true_s)[guessed].max()
+    assert err_transition < 0.5 * err_equal  # seen: 35 vs 141-170 N·m
+    assert np.abs(lc - true_s)[guessed].max() < 2.0 * err_transition  # seen: 37.5 vs 34.6 N·m
+
+
+def _without_frames(w: PlanarWrench, frames: np.ndarray) -> PlanarWrench:
+    keep = ~np.asarray(frames, bool)
+    return PlanarWrench(w.force * keep[:, None], np.where(keep[:, None], w.point, np.nan), w.moment * keep)
 
 
 def _window_derivatives(x: np.ndarray, h: float, n_avg: int) -> tuple[np.ndarray, np.ndarray]:

@@ -408,12 +408,13 @@ def subsystem_id(sub: RigidModel, socket: SocketKinematics, q_s: np.ndarray, v_s
 
 def equivalence(models: SystemModels, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                 loads: Mapping[str, PlanarWrench] | None = None,
-                contact: Mapping[str, np.ndarray] | None = None) -> tuple[FullSystemID, SubsystemID]:
+                contact: Mapping[str, np.ndarray] | None = None,
+                share: Mapping[str, np.ndarray] | None = None) -> tuple[FullSystemID, SubsystemID]:
     """Full-system ID, then the subsystem fed the full system's socket kinematics and ``F_f`` (the equivalence,
     paper Fig. 1, Theorem 2). The prosthesis foot counts as in stance where it carries a measured load or a
     contact constraint; there F̄ is solved from F_f, elsewhere the base rows give the consistency residual.
     Returns both results; ``max|full.torque(j) − sub.u_bar[:, j]|`` is ~1e-13 N·m (SPEC §9: ≤ 1e-9)."""
-    full = full_system_id(models.full, q, v, a, loads=loads, contact=contact)
+    full = full_system_id(models.full, q, v, a, loads=loads, contact=contact, share=share)
     s_idx = models.full.group("s")
     side = models.side
     n = full.tau.shape[0]
