@@ -34,8 +34,8 @@ REPORT_FILES = {"html": "report.html", "pdf": "report.pdf"}
 
 def render_reports(result: Any, folder: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"),
                    *, dpi: int = 80) -> dict[str, Path]:
-    """Write ``report.html`` and/or ``report.pdf`` of ``result`` into ``folder``, drawing each figure once
-    (its constrained layout is computed for the PNG and then frozen for the PDF page)."""
+    """Write ``report.html`` and/or ``report.pdf`` of ``result`` into ``folder``, building each figure once for
+    both (a PNG for the page, a vector page for the PDF)."""
     from mocap_id.report.figures import figure_list, png_bytes
 
     fmts = [f for f in formats if f in REPORT_FILES]
@@ -47,8 +47,6 @@ def render_reports(result: Any, folder: str | os.PathLike, formats: Iterable[str
     figs = [fn(result, T) for _, _, fn in figure_list(result)]
     if "html" in fmts:
         images = [png_bytes(f, dpi=dpi) for f in figs]
-        for f in figs:  # keep the layout just computed: the PDF page need not solve it again
-            f.set_layout_engine("none")
         out["html"] = write_text_atomic(html_string(result, dpi=dpi, tables=T, summary=summary, images=images),
                                         folder / REPORT_FILES["html"])
     if "pdf" in fmts:

@@ -73,7 +73,9 @@ def title_block(result: Any, summary: Mapping[str, Any]) -> list[tuple[str, str]
         rows.append(("Subsystem joints", ", ".join(summary["subsystem_joints"])))
     if "source" in summary or hasattr(result, "source"):
         rows.append(("F_f source", str(getattr(result, "source", summary.get("source")))))
-    rows.append(("Analysis", "SAGITTAL PLANE ONLY (planar model, x forward, y up; out-of-plane motion ignored)"))
+    kind = summary.get("analysis", "full system and equivalent subsystem")
+    rows.append(("Analysis", (f"{kind}; SAGITTAL PLANE ONLY (planar model, x forward, y up; out-of-plane motion "
+                              "ignored)")))
     # what was detected
     if fr:
         rows.append(("Lab axes (detected)", f"vertical {fr.get('vertical_axis')}, forward {fr.get('forward_axis')}"
@@ -133,9 +135,9 @@ def key_numbers(summary: Mapping[str, Any]) -> list[tuple[str, str]]:
     """Equivalence, load-cell difference, residuals: the numbers a reader checks first."""
     rows = []
     for j, v in (summary.get("equivalence_max_abs_Nm") or {}).items():
-        rows.append((f"equivalence max |u_s − ū|, {j}", f"{v:.3e} N·m"))
+        rows.append((f"equivalence |u_s − ū| max, {j}", f"{v:.3e} N·m"))
     for j, v in (summary.get("load_cell_torque_diff_max_abs_Nm") or {}).items():
-        rows.append((f"load cell vs full system, max |Δu|, {j}", f"{v:.3e} N·m"))
+        rows.append((f"load-cell ū vs u_s, |Δu| max, {j}", f"{v:.3e} N·m"))
     for k, v in (summary.get("residuals_max_abs") or {}).items():
         rows.append((f"base residual max |{k.split('_')[0]}|", f"{v:.4g} {k.split('_')[1].replace('Nm', 'N·m')}"))
     return rows

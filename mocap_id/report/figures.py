@@ -37,9 +37,17 @@ TORQUE_SIGN = {"hip": "+ flexor moment", "knee": "+ flexor moment", "ankle": "+ 
 POWER_SIGN = "+ generation"
 
 
-def new_figure(size: tuple[float, float] = PAGE_SIZE_IN) -> Figure:
-    fig = Figure(figsize=size, layout="constrained")
+#: Fixed margins (figure fractions) of an A4-landscape figure page. Fixed, not constrained layout: solving the
+#: constrained layout cost about as much as drawing the figure (measured: 1.0 s of 2.4 s for the ten figures of
+#: Gait.c3d), and these pages all have the same few shapes.
+MARGINS = {"left": 0.085, "right": 0.985, "top": 0.925, "bottom": 0.12, "hspace": 0.14, "wspace": 0.2}
+
+
+def new_figure(size: tuple[float, float] = PAGE_SIZE_IN, **margins: float) -> Figure:
+    """A figure on its own Agg canvas (no pyplot) with :data:`MARGINS`, updated by ``margins``."""
+    fig = Figure(figsize=size)
     FigureCanvasAgg(fig)
+    fig.subplots_adjust(**{**MARGINS, **margins})
     return fig
 
 
@@ -130,7 +138,7 @@ def fig_over_time(result: Any, T: Mapping[str, pd.DataFrame], what: str) -> Figu
 
 def fig_cycles(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     """Per gait cycle (0–100 %, foot strike to foot strike): mean ± SD over strides per side."""
-    fig = new_figure()
+    fig = new_figure(wspace=0.3, hspace=0.12, top=0.91)
     sides = [s for s in ("l", "r") if f"cycles_{s}" in T]
     if not sides:
         return _no_data(fig, "Per gait cycle", "No complete stride (foot strike to foot strike of the same foot) "
@@ -168,14 +176,14 @@ def fig_cycles(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
             if r == 2:
                 ax.set_xlabel("gait cycle [%]")
             ax.set_xlim(0, 100)
-    axes[0, 0].legend(fontsize=7, loc="best")
+    _outside_legend(fig, [axes[0, 0]])
     fig.suptitle("Per gait cycle: mean ± SD band over strides (0 % = foot strike)")
     return fig
 
 
 def fig_ground_reactions(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     """Per foot: Fx and Fy on the foot by the ground; measured (plate) solid, contact-solved dashed."""
-    fig = new_figure()
+    fig = new_figure(wspace=0.18, hspace=0.1, top=0.91, left=0.09)
     G = T["ground_reactions"]
     D = T["domains"]
     t = G.index.to_numpy()
@@ -224,7 +232,8 @@ def _outside_legend(fig: Figure, axes, events: bool = False, fontsize: int = 8) 
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)
-    fig.legend(handles, labels, loc="outside lower center", fontsize=fontsize, ncols=min(len(labels), 4))
+    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0), fontsize=fontsize,
+               ncols=min(len(labels), 4))
 
 
 def _runs(labels: np.ndarray):
@@ -268,7 +277,7 @@ def fig_fig1(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
 
 def fig_equivalence(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     """|u_s − ū| per subsystem joint on a log axis, with the 1e-9 N·m bound."""
-    fig = new_figure()
+    fig = new_figure(bottom=0.08, top=0.9)
     ax = fig.add_subplot()
     E = T["equivalence"]
     t = E.index.to_numpy()
@@ -292,7 +301,7 @@ def fig_equivalence(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
 
 def fig_socket_wrench(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     """F_f, the wrench by the residual limb on the prosthesis at the socket origin, world and socket axes."""
-    fig = new_figure()
+    fig = new_figure(hspace=0.2, top=0.91, left=0.075, wspace=0.14)
     W = T["socket_wrench"]
     t = W.index.to_numpy()
     axes = fig.subplots(2, 2, sharex=True)
@@ -325,7 +334,7 @@ def fig_socket_wrench(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
 
 def fig_residuals(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     """Base residuals: the generalized force the floating base would need (ideally zero)."""
-    fig = new_figure()
+    fig = new_figure(top=0.89)
     R = T["residuals"]
     t = R.index.to_numpy()
     axes = fig.subplots(3, 1, sharex=True)
@@ -353,7 +362,7 @@ def fig_residuals(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
 
 def fig_support(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     """Timeline: per foot, frames loaded from a plate, solved with contact constraints, or in swing; domains."""
-    fig = new_figure((PAGE_SIZE_IN[0], 4.2))
+    fig = new_figure((PAGE_SIZE_IN[0], 4.2), left=0.17, right=0.98, top=0.88, bottom=0.25)
     ax = fig.add_subplot()
     D = T["domains"]
     t = D.index.to_numpy()
@@ -378,7 +387,7 @@ def fig_support(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     ax.invert_yaxis()
     ax.grid(alpha=0.3, axis="x")
     ax.set_xlim(t[0] - dt, t[-1] + dt)
-    fig.legend(loc="outside lower center", ncols=len(seen), fontsize=8)
+    fig.legend(loc="lower center", bbox_to_anchor=(0.5, 0.0), ncols=len(seen), fontsize=8)
     fig.suptitle("Where each foot's load came from: force plate, contact constraint (no plate) or swing; "
                  "and the hybrid-system domain")
     return fig

@@ -41,14 +41,18 @@ def _rows_page(title: str, sections: Sequence[tuple[str | None, Sequence[tuple[s
     value_w = _W_PT - 2 * _MARGIN_PT - label_w
     for fs in (9.0, 8.5, 8.0, 7.5, 7.0, 6.5, 6.0, 5.5, 5.0, 4.5):
         width = max(20, int(value_w / (0.56 * fs)))
+        lwidth = max(3, int((label_w - 8) / (0.62 * fs)))  # bold labels are wider
         lines: list[tuple[str, str, bool]] = []
         for head, rows in sections:
             if head:
                 lines.append((head, "", True))
             for k, v in rows:
                 wrapped = textwrap.wrap(str(v), width) or [""]
-                lines.append((str(k), wrapped[0], False))
-                lines += [("", w, False) for w in wrapped[1:]]
+                kw = textwrap.wrap(str(k), lwidth) or [""]
+                n = max(len(wrapped), len(kw))
+                wrapped += [""] * (n - len(wrapped))
+                kw += [""] * (n - len(kw))
+                lines += [(kk, w, False) for kk, w in zip(kw, wrapped)]
         if len(lines) * fs * 1.4 <= usable_h:
             break
     fig.text(0.5, 1 - _MARGIN_PT / _H_PT, title, ha="center", va="top", fontsize=14, weight="bold")
