@@ -234,6 +234,10 @@ def test_csv_manifest_one_row_per_trial_or_per_subject(tmp_path):
     assert [(s.id, [t.relative_to(tmp_path).as_posix() for t in s.trials]) for s in man.subjects] == [
         ("S01", ["S01/walk1.c3d", "S01/walk2.c3d"]), ("S02", ["S02/walk1.c3d", "S01/walk2.c3d"])]
     assert man.subjects[0].definition["virtual_socket"] == {"side": "left"}
+    # a subject's own table files are relative to the manifest, like its trials
+    t = write(tmp_path / "m.toml", SUBJECTS.split('[[subjects]]\nid = "S02"')[0]
+              + '[subjects.tables]\nuser_table = "tables/lab.csv"\n')
+    assert load_manifest(t).subjects[0].definition["tables"]["user_table"] == str(tmp_path / "tables" / "lab.csv")
     # two trials with the same stem would share an output folder
     bad = write(tmp_path / "dup.csv", "id,height_m,mass_kg,sex,side,trial\n"
                 "S02,1.8,80,male,none,S02/walk1.c3d;S01/walk1.c3d\n")

@@ -234,8 +234,16 @@ def _subject(p: Path, where: str, sid: str, d: dict, prosthesis: str | None, pat
     from mocap_id.model.prosthesis import SHIPPED
     from mocap_id.model.subject import subject_from_mapping
 
-    subject_from_mapping(d, source=where)  # raises naming `where` and the field
     base = p.parent
+    tables = d.get("tables")
+    if isinstance(tables, Mapping):  # table files are relative to the manifest (to a subject file's folder there)
+        tables = dict(tables)
+        for k, v in tables.items():
+            if (k.endswith("_table") and isinstance(v, str) and (v.endswith(".csv") or "/" in v)
+                    and not Path(v).is_absolute()):
+                tables[k] = str((base / v).resolve())
+        d = {**d, "tables": tables}
+    subject_from_mapping(d, source=where)  # raises naming `where` and the field
     pros = None
     if prosthesis is not None:
         if prosthesis.lower() in SHIPPED:
