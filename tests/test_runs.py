@@ -111,3 +111,48 @@ def test_impact_jumps_are_reported(run1):
     assert np.abs(s0.y2_jump).max() < 1e-9
     # not impact invariant: the plastic impact changes the velocities (|ẏ2| jumps of rad/s)
     assert np.abs(s0.y2_dot_jump).max() > 0.5
+
+
+# Model 2 (SPEC §4; paper Fig. 6): the human 24.9 kg heavier, the human law on Model 2's true dynamics, ū_s from
+# the unchanged subsystem model. Inside every domain the prosthesis outputs follow the closed-loop ε law from
+# their post-impact values to integration error (same bound as the decay test, measured ≤ 2e-10 in both models,
+# the 4th step's larger values included); their RMS over the run stays at Model 1's level (measured within
+# 25 % per output, the difference coming from the human-dependent impact transients, not from ū_s).
+def test_model2_prosthesis_tracking_stays_at_model1_level(models, gait, run2):
+    from mocap_id.simulate.runs import human_mass, model2, separable_tracking
+
+    m2, factor = model2(models)
+    assert factor == pytest.approx((human_mass(models) + 24.9) / human_mass(models))
+    assert human_mass(m2) == pytest.approx(human_mass(models) + 24.9)
+    assert m2.sub is models.sub  # ū_s sees the same subsystem model
+    r2 = run(m2, gait, "theorem", steps=STEPS, rtol=RTOL)
+    assert r2.sim.status == "completed", r2.sim.message
+    assert r2.theorem_max_abs_Nm <= BOUND_THEOREM_NM
+    t1 = separable_tracking(models, gait, run2.sim)
+    t2 = separable_tracking(m2, gait, r2.sim)
+    assert t1.max_law_deviation <= 1e-9 and t2.max_law_deviation <= 1e-9
+    for d in ("pt", "pw"):
+        a, b = t1.rms_by_domain()[d], t2.rms_by_domain()[d]
+        assert np.all(b <= 1.25 * a + 1e-3), (d, a, b)
+    # not vacuous: Model 2 really is different physics (same initial state, different human torques)
+    np.testing.assert_array_equal(r2.x0, run2.x0)
+    assert np.abs(r2.sim.steps[0].u[0, :4] - run2.sim.steps[0].u[0, :4]).max() > 10.0
+
+
+# Run 3 (paper Fig. 5): the prosthesis subsystem alone, integrated from run 1's state at each step start under
+# ū_s, driven by run 1's recorded socket signals, F_f and 𝒯 (dense output). Both integrations use rtol 1e-8 /
+# atol 1e-10 on the same smooth solution, so the subsystem states agree to the integrators' accumulated error:
+# measured 4.3e-11 (pt) and 7.5e-12 (pw) on states of magnitude ≤ 10; bound 1e-7 (atol · 1e3 steps).
+REPLAY_BOUND = 1e-7
+
+
+def test_subsystem_alone_reproduces_run1(models, gait, run1):
+    from mocap_id.simulate.runs import replay_subsystem
+
+    rr = replay_subsystem(models, gait, run1, steps=2, rtol=RTOL)
+    assert rr.domains == ("pt", "pw")
+    assert set(rr.max_abs_diff) == {"pt", "pw"}
+    assert max(rr.max_abs_diff.values()) <= REPLAY_BOUND, rr.max_abs_diff
+    for xs, xr, s in zip(rr.x_sub, rr.x_ref, run1.sim.steps):
+        assert xs.shape == (s.t.size, 10) and xr.shape == xs.shape
+        assert np.ptp(xr[:, 3]) > 0.1  # the prosthesis knee really moves (rad): not a trivial comparison

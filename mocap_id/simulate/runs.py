@@ -25,12 +25,15 @@ import numpy as np
 
 from mocap_id.control.feedback import full_system_law, theorem_mode_inputs
 from mocap_id.control.gait import Gait
-from mocap_id.control.outputs import evaluate_outputs, output_map
+from mocap_id.control.outputs import SEPARABLE, evaluate_outputs, output_map
 from mocap_id.control.states import gait_state
+from mocap_id.dynamics.sensitivity import with_scaled_human
 from mocap_id.model.build import SystemModels
 from mocap_id.simulate.domains import Domain, domain
 from mocap_id.simulate.hybrid import SimulationResult, StepRecord, simulate
 
+#: Mass added to the human in the paper's Model 2 (Sec. V), kg.
+MODEL2_ADDED_MASS_KG = 24.9
 #: AMPRO3 joint torque limit, N·m (reference/prosthesis-and-controllers.md §1; issue 4 item 3).
 TORQUE_LIMIT_NM = 120.0
 
@@ -258,3 +261,199 @@ def state_difference(a: SimulationResult, b: SimulationResult) -> dict[str, floa
 
 def _dense(s: StepRecord, t: float) -> np.ndarray:
     return s.state(float(t))
+
+
+def human_mass(models: SystemModels) -> float:
+    """m_h: the summed mass of the human bodies (group "l": HAT, intact leg, residual thigh), kg."""
+    return float(sum(j.body.mass for j in models.full.spec.joints if j.group == "l"))
+
+
+def model2(models: SystemModels, added_mass: float = MODEL2_ADDED_MASS_KG) -> tuple[SystemModels, float]:
+    """The paper's Model 2 (SPEC §4): every human segment mass and inertia × (m_h + added)/m_h, the prosthesis
+    and the subsystem model unchanged. Returns (models, factor).
+
+    Running :func:`run` with ``controller="theorem"`` on it is the paper's experiment: the human part of the
+    law uses Model 2's true dynamics, ū_s still uses ``models.sub`` (unchanged) fed by Model 2's F_f.
+    """
+    m_h = human_mass(models)
+    factor = (m_h + float(added_mass)) / m_h
+    return with_scaled_human(models, factor), factor
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """Separable (prosthesis) output tracking of a run, per step (rows of :data:`~mocap_id.control.outputs.
+    SEPARABLE`: pt hip velocity (m/s) and stance calf (rad); pw swing knee and ankle (rad)).
+
+    Attributes
+    ----------
+    rms : tuple of ndarray, shape (2,)
+        Per step, RMS of each separable output error over the step's samples.
+    law_deviation : tuple of float
+        Per step, max |y(t) − y_ε(t)| over the samples, with y_ε the closed-loop law from the step's
+        post-impact values: y1(0)e^{−εt} (relative degree 1), (y(0) + (ẏ(0) + εy(0))t)e^{−εt} (degree 2).
+        Zero up to integration error when ū_s linearizes the prosthesis outputs exactly.
+    domains : tuple of str
+    """
+
+    rms: tuple
+    law_deviation: tuple
+    domains: tuple
+
+    def rms_by_domain(self) -> dict[str, np.ndarray]:
+        """RMS over all samples of each domain's two separable outputs (from the per-step RMS, equal weights)."""
+        out = {}
+        for d in ("pt", "pw"):
+            r = [x for x, n in zip(self.rms, self.domains) if n == d]
+            if r:
+                out[d] = np.sqrt(np.mean(np.square(r), axis=0))
+        return out
+
+    @property
+    def max_law_deviation(self) -> float:
+        return max(self.law_deviation, default=float("nan"))
+
+
+def separable_tracking(models: SystemModels, gait: Gait, sim: SimulationResult) -> Tracking:
+    """Tracking of the prosthesis outputs along a run (see :class:`Tracking`); phase from the state."""
+    full = models.full
+    eps = gait.eps
+    rms, dev, doms = [], [], []
+    for s in sim.steps:
+        name = s.domain.name
+        om = output_map(full, name)
+        g = gait.domain(name)
+        vals = [evaluate_outputs(om, g, full, q, v) for q, v in zip(s.q, s.v)]
+        idx = list(SEPARABLE[name])
+        Y = np.array([ov.y[idx] for ov in vals])
+        Yd = np.array([ov.y_dot[idx] for ov in vals])
+        t = s.t - s.t[0]
+        pred = np.empty_like(Y)
+        for k, i in enumerate(idx):
+            if i == 0:
+                pred[:, k] = Y[0, k] * np.exp(-eps * t)
+            else:
+                pred[:, k] = (Y[0, k] + (Yd[0, k] + eps * Y[0, k]) * t) * np.exp(-eps * t)
+        rms.append(np.sqrt(np.mean(Y ** 2, axis=0)))
+        dev.append(float(np.max(np.abs(Y - pred))))
+        doms.append(name)
+    return Tracking(rms=tuple(rms), law_deviation=tuple(dev), domains=tuple(doms))
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """Run 3: the prosthesis subsystem alone, replayed on a run's recorded signals.
+
+    Attributes
+    ----------
+    t : tuple of ndarray
+        Per step, the comparison times (the recorded run's samples), s.
+    x_sub : tuple of ndarray, shape (n, 10)
+        Subsystem states (θ̄ = socket x, y, angle, knee, ankle; then θ̄̇) at those times.
+    x_ref : tuple of ndarray, shape (n, 10)
+        The same quantities from the recorded run (socket kinematics and prosthesis joints).
+    max_abs_diff : dict of str to float
+        Per domain, max |x_sub − x_ref| (m, rad, m/s, rad/s).
+    domains : tuple of str
+    """
+
+    t: tuple
+    x_sub: tuple
+    x_ref: tuple
+    max_abs_diff: dict
+    domains: tuple
+
+
+def _recorded_signals(models: SystemModels, controller, step: StepRecord, anchor_flow, t: float):
+    """What the prosthesis sensors read at time t of a recorded step (dense output): 𝒳 with the applied F_f,
+    the phase 𝒯 with τ̈ of the applied motion, and the reference subsystem state."""
+    from mocap_id.control.feedback import subsystem_inputs_from_full
+    from mocap_id.control.outputs import PhaseSignal, phase_from_state
+
+    full = models.full
+    n = full.nv
+    x = step.state(t)
+    q, v = x[:n], x[n:]
+    ctx = anchor_flow.context(t, q, v)
+    u = controller(t, q, v, step.domain)
+    F = ctx.F(u)
+    X0 = subsystem_inputs_from_full(full, q, v, np.zeros(3))
+    c, s = np.cos(X0.socket_pose[2]), np.sin(X0.socket_pose[2])
+    F_f = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ F[3:6]
+    name = step.domain.name
+    phase = None
+    if name == "pw":
+        om = output_map(full, name)
+        tau, td, tdd = phase_from_state(om, controller.gait.domain(name), full, q, v, ctx.qdd(u))
+        phase = PhaseSignal(float(tau), float(td), float(tdd))
+    return X0, F_f, phase
+
+
+def replay_subsystem(models: SystemModels, gait: Gait, recorded: RunResult, *, steps: int | None = None,
+                     rtol: float = 1e-8, atol: float = 1e-10) -> ReplayResult:
+    """Run 3 (paper Fig. 5): integrate the prosthesis subsystem alone (``models.sub``: free socket base,
+    knee, ankle; in pt its flat foot, eq. 19) under ū_s(𝒳) (eqs. 10, 24), driven by what run 1 recorded —
+    the socket pose and velocity (the thigh IMU, into 𝒳), the socket wrench F_f (the load cell: into 𝒳 and into
+    the subsystem dynamics) and, in pw, 𝒯 from the human stance leg — all from the run's dense output. The
+    subsystem's own base and joints are integrated from the run's state at each step start and compared with
+    the run at its samples.
+
+    Parameters
+    ----------
+    models : SystemModels
+    gait : Gait
+    recorded : RunResult
+        A run 1 (``label="full"``) result.
+    steps : int, optional
+        Replay the first ``steps`` steps (default all).
+    rtol, atol : float
+        ``solve_ivp`` (DOP853) tolerances.
+    """
+    from scipy.integrate import solve_ivp
+
+    from mocap_id.control.feedback import SubsystemInputs, subsystem_inputs_from_full, subsystem_law
+    from mocap_id.dynamics.subsystem_constrained import subsystem_terms
+    from mocap_id.simulate.domains import DomainFlow
+
+    if recorded.label != "full":
+        raise ValueError("replay_subsystem needs a run 1 (full-system law) result")
+    full, sub = models.full, models.sub
+    n = full.nv
+    ctrl = FullSystemController(models, gait)
+    ts_all, xs_all, xr_all, doms = [], [], [], []
+    diff: dict[str, float] = {}
+    for step in recorded.sim.steps[: steps if steps is not None else len(recorded.sim.steps)]:
+        name = step.domain.name
+        om = output_map(full, name)
+        flow = DomainFlow(models, step.domain, step.anchor, baumgarte=recorded.sim.settings.baumgarte,
+                          t_start=step.t_start)
+        stance = name == "pt"
+
+        def rhs(t, xb, step=step, flow=flow, om=om, stance=stance):
+            X0, F_f, phase = _recorded_signals(models, ctrl, step, flow, t)
+            k = sub.nv
+            qb, vb = xb[:k], xb[k:]
+            # pt: the socket pose follows from the prosthesis joints and the flat foot (the paper's remark,
+            # math notes §4), i.e. the subsystem's own base state; pw: the thigh IMU (recorded socket signals)
+            pose, vel = (qb[:3], vb[:3]) if stance else (X0.socket_pose, X0.socket_velocity)
+            X = SubsystemInputs(socket_pose=pose, socket_velocity=vel, q_s=qb[3:], v_s=vb[3:], F_f=F_f)
+            u_bar = subsystem_law(sub, om, gait, X, phase=phase).u_bar
+            terms = subsystem_terms(sub, qb, vb, stance)
+            return np.concatenate([vb, terms.qdd(u_bar, F_f)])
+
+        def ref(x):
+            X = subsystem_inputs_from_full(full, x[:n], x[n:], np.zeros(3))
+            return np.concatenate([X.q_bar, X.v_bar])
+
+        x0 = ref(step.state(step.t_start))
+        sol = solve_ivp(rhs, (step.t_start, step.t_end), x0, method="DOP853", rtol=rtol, atol=atol,
+                        t_eval=step.t, max_step=recorded.sim.settings.max_dt)
+        xs = sol.y.T
+        xr = np.array([ref(np.concatenate([q, v])) for q, v in zip(step.q, step.v)])[: xs.shape[0]]
+        ts_all.append(sol.t)
+        xs_all.append(xs)
+        xr_all.append(xr)
+        doms.append(name)
+        diff[name] = max(diff.get(name, 0.0), float(np.max(np.abs(xs - xr))))
+    return ReplayResult(t=tuple(ts_all), x_sub=tuple(xs_all), x_ref=tuple(xr_all), max_abs_diff=diff,
+                        domains=tuple(doms))
