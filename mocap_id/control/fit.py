@@ -10,12 +10,14 @@ Per domain (separable-control-math §6 and §8 lessons 4–7):
 1. **Flat stance foot.** The model's stance foot is flat, a real one is not (heel strike, heel off). Each
    sample's stance ankle is changed by the stance foot's world pitch so that the foot is level and every other
    segment keeps its world orientation: the stance calf output is then the stance shank's lean.
-2. **End configurations** q⁻ (τ = 1, both feet flat on the ground): the stance calf, stance hip and δp⁻ are the
-   data's last sample; the swing foot is level (pitch 0), its sole point on the ground at the step length of
-   the data's last sample, the swing hip and knee solved by a damped Newton (Levenberg–Marquardt) 2-link
-   inverse kinematics, since the knee is near straight there (lesson 5). The start configuration q⁺ of a
-   domain is the other domain's q⁻ with the legs' roles swapped (q⁺ = q⁻ at a plastic impact), and δp⁺ is its
-   δp_hip, so τ⁺ = 0 exactly (the data's own start value is reported).
+2. **End configurations** q⁻ (τ = 1, both feet flat on the ground): the configuration nearest to the data's
+   last sample (least joint-angle change of stance ankle, stance knee, swing hip and swing knee; damped
+   minimum-norm Gauss–Newton, since the knees are near straight there, lesson 5) with the swing foot level and
+   its sole point on the ground at the step length of the data's last sample; the stance hip is the data's.
+   A real touchdown has the trailing heel up, so the data's own last sample does not close with flat feet
+   (lesson 4); δp⁻ is δp_hip of this configuration. The start configuration q⁺ of a domain is the other
+   domain's q⁻ with the legs' roles swapped (q⁺ = q⁻ at a plastic impact), and δp⁺ is its δp_hip, so τ⁺ = 0
+   exactly (the data's own start value is reported as ``p_plus_data``).
 3. **Swing foot angle, not ankle** (lesson 6). The swing-foot pitch φ is a fixed linear combination of the
    six joint angles (planar chain, stance foot level); with θ_sk = ((L_s + L_t)θ_sa − δp)/L_t and δp linear in
    τ, φ(τ) is a degree-M Bézier whenever the outputs are. So the fit fits (calf, stance hip, swing hip, swing

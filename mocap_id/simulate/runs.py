@@ -1,4 +1,4 @@
-"""Closed-loop walking runs (issue 4 item 5, runs 1 and 2) and their per-step summaries.
+"""Closed-loop walking runs (issue 4 item 5: runs 1–4) and their per-step summaries.
 
 * **Run 1**: the full-system law u(x) (paper eqs. 2, 23; phase from the state in both domains) on every joint.
 * **Run 2**: its human part u_r plus the separable subsystem law ū_s(𝒳) (eqs. 10, 24) on the prosthesis, with
@@ -15,6 +15,11 @@ Per step: duration, step length (anchor to anchor), the output jumps at the impa
 just after it minus those of the old domain just before), contact-validity counts (tension, slip, CoP outside
 the sole, swing-foot penetration) and samples above the torque limit (AMPRO3: 120 N·m). A fitted flat-foot gait
 *does* violate contact validity (math notes §8.9); the counts say by how much — nothing is clipped.
+
+* **Run 3** (:func:`replay_subsystem`, paper Fig. 5): the prosthesis subsystem alone, integrated under ū_s and
+  driven by run 1's recorded socket pose/velocity, F_f and 𝒯 (dense output), compared with run 1.
+* **Run 4** (:func:`model2`, paper Fig. 6): the human 24.9 kg heavier; run 2 on it keeps ū_s on the unchanged
+  subsystem model; :func:`separable_tracking` measures the prosthesis outputs against the closed-loop ε law.
 """
 
 from __future__ import annotations
