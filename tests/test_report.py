@@ -207,3 +207,24 @@ def test_html_screenshot(reports, tmp_path):
     subprocess.run(cmd, check=True, timeout=120, capture_output=True)
     assert shot.exists() and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert _not_blank(shot) > 0.02
+
+
+def test_rerender_from_a_results_folder(result, tmp_path):
+    """`mocap-id report RESULTS_DIR`: the CSV tables + summary.json give the same report text as the result."""
+    from mocap_id.errors import InputFileError
+    from mocap_id.report import html_string, load_results
+
+    out = write_results(result, tmp_path / "trial", formats=("csv",))
+    saved = load_results(out)
+    assert pdf_pages(saved) == pdf_pages(result)
+
+    def text(h: str) -> list[str]:
+        p = _Collect()
+        p.feed(h)
+        return [t for t in p.text if t.strip() and not re.fullmatch(r"\d{4}-\d\d-\d\d \d\d:\d\d", t)]
+
+    assert text(html_string(saved)) == text(html_string(result))
+    paths = render_reports(saved, out)
+    assert _pdf_page_count(paths["pdf"]) == len(pdf_pages(result))
+    with pytest.raises(InputFileError, match="no summary.json"):
+        load_results(tmp_path)

@@ -71,8 +71,8 @@ def title_block(result: Any, summary: Mapping[str, Any]) -> list[tuple[str, str]
         rows.append(("Model", str(summary["model"])))
     if "subsystem_joints" in summary:
         rows.append(("Subsystem joints", ", ".join(summary["subsystem_joints"])))
-    if "source" in summary or hasattr(result, "source"):
-        rows.append(("F_f source", str(getattr(result, "source", summary.get("source")))))
+    if summary.get("subsystem_source"):
+        rows.append(("F_f source", str(summary["subsystem_source"])))
     kind = summary.get("analysis", "full system and equivalent subsystem")
     rows.append(("Analysis", (f"{kind}; SAGITTAL PLANE ONLY (planar model, x forward, y up; out-of-plane motion "
                               "ignored)")))

@@ -1,0 +1,84 @@
+"""Re-render reports from a results folder written by :func:`mocap_id.io.results.write_results` (CSV tables and
+``summary.json``), without recomputing anything: what ``mocap-id report RESULTS_DIR`` needs.
+
+>>> # doctest: +SKIP
+>>> from mocap_id.report import load_results, render_reports
+>>> render_reports(load_results("reports/Gait"), "reports/Gait")
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from mocap_id.errors import InputFileError
+
+
+@dataclass(frozen=True)
+class SavedProsthesis:
+    """A prosthesis-only result read back from its folder: ``tables()`` and ``summary()`` as written."""
+
+    folder: Path
+    _tables: dict = field(repr=False)
+    _summary: dict = field(repr=False)
+
+    def tables(self) -> dict[str, pd.DataFrame]:
+        return dict(self._tables)
+
+    def summary(self) -> dict[str, Any]:
+        return dict(self._summary)
+
+    @property
+    def trial(self) -> str:
+        return str(self._summary.get("trial", self.folder.name))
+
+    @property
+    def metadata(self) -> dict[str, Any]:
+        return self._summary
+
+    @property
+    def subsystem_joints(self) -> tuple[str, ...]:
+        joints = self._summary.get("subsystem_joints")
+        if joints:
+            return tuple(joints)
+        sub = self._tables.get("subsystem_torques")
+        return tuple(sub.columns) if sub is not None else ()
+
+    @property
+    def source(self) -> str:
+        return str(self._summary.get("subsystem_source", "?"))
+
+
+@dataclass(frozen=True)
+class SavedAnalysis(SavedProsthesis):
+    """A full analysis read back from its folder (it has the full system's ``torques`` table)."""
+
+    full: None = None  # marks a full analysis for the report's page list; the dynamics are not reloaded
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        kin = self._tables["kinematics"]
+        return tuple(c for c in kin.columns if not c.endswith(("_vel", "_acc")))
+
+
+def load_results(folder: str | Path) -> SavedProsthesis:
+    """Read ``<folder>/summary.json`` and ``<folder>/tables/*.csv`` (written with the ``csv`` format)."""
+    root = Path(folder)
+    sj = root / "summary.json"
+    if not sj.is_file():
+        raise InputFileError(f"'{root}' is not a results folder: no summary.json (expected the folder that "
+                             "'mocap-id analyze' wrote)")
+    try:
+        summary = json.loads(sj.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputFileError(f"cannot read '{sj}': {exc}") from None
+    csvs = sorted((root / "tables").glob("*.csv"))
+    if not csvs:
+        raise InputFileError(f"results folder '{root}' has no tables/*.csv (re-rendering needs the csv format)")
+    tables = {p.stem: pd.read_csv(p, index_col=0) for p in csvs}
+    cls = SavedAnalysis if "torques" in tables else SavedProsthesis
+    return cls(folder=root, _tables=tables, _summary=summary)
