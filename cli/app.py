@@ -71,7 +71,8 @@ def analyze_cmd(
                                          "prosthesis GRF or load cell, no human model."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output root (default ./reports); results go to "
                                        "<out>/<trial-stem>/."),
-    fmt: str = typer.Option("csv,sto", "--format", help="Comma-separated: csv, parquet, sto."),
+    fmt: str = typer.Option("csv,sto,html,pdf", "--format", help="Comma-separated: csv, parquet, sto, html "
+                            "(self-contained report), pdf."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Joint torques of a trial, full system and equivalent subsystem, written to ./reports/<trial-stem>/."""

@@ -153,7 +153,7 @@ class AnalyzeOutcome:
 
 
 def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static=None, prosthesis_only=False,
-            out=None, formats=("csv", "sto"), marker_map=None, derivative=None) -> AnalyzeOutcome:
+            out=None, formats=("csv", "sto", "html", "pdf"), marker_map=None, derivative=None) -> AnalyzeOutcome:
     """Analyze trial files and write one results folder each (``<out>/<trial-stem>/``, default ``./reports``).
 
     With no trial the embedded sample is analyzed (``Gait.c3d`` with its subject file, an able-bodied trial with a

@@ -28,6 +28,8 @@ def test_analyze_with_no_arguments_uses_the_embedded_sample(tmp_path):
     assert set(s["equivalence_max_abs_Nm"]) == {"knee_r", "ankle_r"}
     assert max(s["equivalence_max_abs_Nm"].values()) <= 1e-9  # SPEC §9 row 1
     assert (out / "tables" / "torques.csv").stat().st_size > 0 and (out / "torques.sto").exists()
+    # the Quick start's first line produces the report (issue 5): self-contained HTML and a PDF
+    assert (out / "report.html").stat().st_size > 10_000 and (out / "report.pdf").read_bytes()[:4] == b"%PDF"
     # warnings are one line each on stderr, never a Python source location
     assert "pipeline.py" not in r.stderr and "mocap-id: warning:" in r.stderr
     # no leftover temporary folders
