@@ -702,7 +702,20 @@ def _analyze_prepared(trial: Trial, P: _Prepared) -> AnalysisResult:
         spt = None
     support = {s: np.where(P.foot_loads.loaded(s) & ~contact[s] if P.foot_loads is not None else False, "plate",
                            np.where(contact[s], "contact constraint", "swing")) for s in legs}
+    # Contact constraints are two-sided: report where the solved wrench is not physical for a foot on the ground
+    # (pulling, i.e. negative normal force, or its COP outside the foot) instead of hiding it.
+    validity = {}
+    for s, w in full.contact.items():
+        on = contact[s]
+        heel_x, toe_x = P.feet[s].heel[:, 0], P.feet[s].toe[:, 0]
+        lo, hi = np.minimum(heel_x, toe_x), np.maximum(heel_x, toe_x)
+        fy = w.force[:, 1]
+        cop = w.point[:, 0]
+        validity[s] = {"frames": int(on.sum()), "negative_normal_force": int((on & (fy < 0)).sum()),
+                       "cop_outside_foot": int((on & np.isfinite(cop) & ((cop < lo) | (cop > hi))).sum()),
+                       "min_normal_force_N": float(np.nanmin(np.where(on, fy, np.nan))) if on.any() else None}
     md = _metadata(trial, P, contact_constraints={s: int(c.sum()) for s, c in contact.items()},
+                   contact_validity=validity,
                    inverse_dynamics=dict(full.method), load_cell=lc_meta, subsystem_joints=list(s_names),
                    support={s: {k: int((support[s] == k).sum()) for k in ("plate", "contact constraint", "swing")}
                             for s in legs})

@@ -255,3 +255,15 @@ def test_transition_share_hands_the_load_from_the_trailing_to_the_leading_foot()
     k = np.argmin(np.abs(t - 0.50))
     assert sh["l"][k] == pytest.approx(0.5, abs=1e-9)  # half-way: cos(π/2)
     assert np.all(sh["l"][~ds] == 0.5) and np.all(sh["r"][~ds] == 0.5)
+
+
+def test_contact_solved_wrenches_are_checked_for_validity(gait):
+    """Two-sided contact constraints can 'pull' on a foot or put its COP outside it: the summary counts such
+    frames per foot instead of hiding them."""
+    v = gait.summary()["contact_validity"]
+    for s in ("l", "r"):
+        assert v[s]["frames"] == int(gait.contact[s].sum()) > 0
+        assert 0 <= v[s]["negative_normal_force"] <= v[s]["frames"]
+        assert 0 <= v[s]["cop_outside_foot"] <= v[s]["frames"]
+        fy = gait.full.contact[s].force[gait.contact[s], 1]
+        assert v[s]["negative_normal_force"] == int((fy < 0).sum())
