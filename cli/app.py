@@ -87,6 +87,32 @@ def analyze_cmd(
         typer.echo(outcome.to_text())
 
 
+@app.command("report")
+def report_cmd(
+    results_dir: Path = typer.Argument(..., help="A results folder written by 'mocap-id analyze' (with its csv "
+                                       "tables and summary.json)."),
+    fmt: str = typer.Option("html,pdf", "--format", help="html and/or pdf."),
+) -> None:
+    """Re-render report.html / report.pdf of a results folder without recomputing."""
+    from mocap_id.api import rerender_report
+
+    paths = rerender_report(results_dir, formats=[f.strip() for f in fmt.split(",") if f.strip()])
+    for kind, path in paths.items():
+        typer.echo(f"wrote {path}")
+
+
+@app.command("sample")
+def sample_cmd(as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout.")) -> None:
+    """List the embedded sample trials and files (installed with the package)."""
+    from mocap_id.api import list_samples
+
+    s = list_samples()
+    if as_json:
+        _emit_json(s.to_dict())
+    else:
+        typer.echo(s.to_text())
+
+
 @model_app.command("show")
 def model_show(
     subject: Optional[Path] = SubjectOpt,

@@ -206,3 +206,38 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
             entry["peak_torques"] = res.peak_torques()
         done.append(_jsonable(entry))
     return AnalyzeOutcome(trials=tuple(done), default_sample=default_sample)
+
+
+def rerender_report(folder, formats=("html", "pdf")) -> dict[str, Path]:
+    """Re-render ``report.html`` / ``report.pdf`` of a results folder from its tables and summary.json, without
+    recomputing anything (``mocap-id report RESULTS_DIR``)."""
+    from mocap_id.report import load_results, render_reports
+
+    bad = sorted(set(formats) - {"html", "pdf"})
+    if bad:
+        raise ValidationError(f"report formats must be html and/or pdf; got {', '.join(bad)}")
+    return render_reports(load_results(folder), folder, formats=formats)
+
+
+@dataclass(frozen=True)
+class SampleList:
+    """The embedded sample files (``mocap-id sample``)."""
+
+    files: tuple[tuple[str, str], ...]
+    readme: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"files": [{"name": n, "path": p} for n, p in self.files], "readme": self.readme}
+
+    def to_text(self) -> str:
+        lines = ["embedded samples (provenance and licences: README.md beside them):"]
+        lines += [f"  {n:<32} {p}" for n, p in self.files]
+        return "\n".join(lines)
+
+
+def list_samples() -> SampleList:
+    """The files of ``mocap_id.sample`` with their installed paths."""
+    import mocap_id.sample as sample
+
+    return SampleList(files=tuple((n, str(sample.path(n))) for n in sample.names()),
+                      readme=str(sample.path("README.md")))

@@ -86,3 +86,19 @@ def test_results_are_written_atomically(tmp_path, monkeypatch):
         R.write_results(Fake(), out, formats=["csv"])
     assert json.loads((out / "summary.json").read_text())["ok"] == 1  # old result untouched
     assert sorted(p.name for p in out.parent.iterdir()) == ["walk"]  # no partial folder left
+
+
+def test_report_rerenders_without_recomputing_and_sample_lists_the_files(tmp_path):
+    r = run("analyze", "--format", "csv", "--out", str(tmp_path / "o"), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    folder = tmp_path / "o" / "Gait"
+    assert not (folder / "report.html").exists()
+    r = run("report", str(folder), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (folder / "report.html").stat().st_size > 10_000 and (folder / "report.pdf").read_bytes()[:4] == b"%PDF"
+    r = run("report", str(tmp_path), cwd=tmp_path)  # not a results folder
+    assert r.returncode == 1 and "not a results folder" in r.stderr
+    r = run("sample", "--json", cwd=tmp_path)
+    assert r.returncode == 0
+    names = [f["name"] for f in json.loads(r.stdout)["files"]]
+    assert "Gait.c3d" in names and "gait_subject.toml" in names
