@@ -102,3 +102,12 @@ def test_report_rerenders_without_recomputing_and_sample_lists_the_files(tmp_pat
     assert r.returncode == 0
     names = [f["name"] for f in json.loads(r.stdout)["files"]]
     assert "Gait.c3d" in names and "gait_subject.toml" in names
+
+
+def test_unwritable_output_folder_is_one_line_and_exit_1(tmp_path):
+    blocker = tmp_path / "afile"
+    blocker.write_text("not a folder")
+    r = run("analyze", "--format", "csv", "--out", str(blocker / "sub"), cwd=tmp_path)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    errs = [l for l in r.stderr.splitlines() if l.startswith("mocap-id: error")]
+    assert len(errs) == 1 and "cannot create output folder" in errs[0]
