@@ -61,3 +61,14 @@ def reject_unknown(table: Mapping[str, Any], allowed: set[str], source: str) -> 
     if unknown:
         raise ValidationError(f"{source}: unknown field(s) {', '.join(unknown)}; "
                               f"expected some of {', '.join(sorted(allowed))}")
+
+
+def positive_number(value: Any, name: str, unit: str) -> float:
+    """``value`` as a positive finite float, else :class:`ValidationError` naming ``name`` and its ``unit``."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} must be a number in {unit}, got {value!r}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise ValidationError(f"{name} must be a positive finite number in {unit}, got {value!r}")
+    return x

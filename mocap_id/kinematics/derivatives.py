@@ -33,6 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 from scipy import signal
 
+from mocap_id._validate import positive_number
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
 
 __all__ = [
@@ -179,14 +180,7 @@ def _check_samples(t: np.ndarray, x: Any, *, name: str = "x") -> np.ndarray:
     return xx
 
 
-def _positive(value: Any, name: str, unit: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValidationError(f"{name} must be a number in {unit}, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValidationError(f"{name} must be a positive finite number in {unit}, got {value!r}")
-    return v
+_positive = positive_number  # the shared check (mocap_id._validate)
 
 
 def _int_at_least(value: Any, name: str, minimum: int) -> int:

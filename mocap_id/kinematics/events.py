@@ -47,6 +47,7 @@ import numpy as np
 import pandas as pd
 from scipy.signal import find_peaks
 
+from mocap_id._validate import positive_number
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
 from mocap_id.kinematics.plates import (
     DEFAULTS as PLATE_DEFAULTS,
@@ -332,14 +333,7 @@ def _side(side: Any, what: str = "side") -> str:
     return side
 
 
-def _positive(value: Any, name: str, unit: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValidationError(f"{name} must be a number in {unit}, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValidationError(f"{name} must be a positive finite number in {unit}, got {value!r}")
-    return v
+_positive = positive_number  # the shared check (mocap_id._validate)
 
 
 def _time(t: Any, what: str = "time") -> np.ndarray:
