@@ -199,3 +199,57 @@ def test_rerender_from_a_results_folder(result, tmp_path):
     assert _pdf_page_count(paths["pdf"]) == len(pdf_pages(result))
     with pytest.raises(InputFileError, match="no summary.json"):
         load_results(tmp_path)
+
+
+# --------------------------------------------------------------------------------------------- standard fonts
+
+
+def _page_fonts(pdf) -> list[set[str]]:
+    """The fonts each page's content selects (``/Fk size Tf``; matplotlib shares one font dictionary between
+    all pages, so the page resources cannot tell)."""
+    import re as _re
+
+    from pypdf import PdfReader
+
+    out = []
+    for page in PdfReader(pdf).pages:
+        fonts = page["/Resources"].get_object()["/Font"].get_object()
+        used = set(_re.findall(rb"/(\w+) [\d.]+ Tf", page.get_contents().get_data()))
+        out.append({str(fonts["/" + u.decode()].get_object()["/BaseFont"]).lstrip("/") for u in used})
+    return out
+
+
+def test_write_pdf_draws_encodable_pages_in_the_standard_fonts(tmp_path, caplog):
+    """core_fonts: a page whose text is cp1252 once U+2212 and ≤ are spelled '-' and '<=' uses Helvetica and
+    Courier, nothing embedded, and says '-' (not '?'); a page with ū keeps the embedded DejaVu fonts and its
+    text; matplotlib's weight-name warning about the standard fonts is not shown."""
+    import logging
+
+    from pypdf import PdfReader
+
+    from mocap_id.report.figures import new_figure
+    from mocap_id.report.pdf_report import write_pdf
+
+    def page(*texts):
+        fig = new_figure()
+        for k, t in enumerate(texts):
+            fig.text(0.1, 0.8 - 0.1 * k, t, family="monospace" if k else "sans-serif")
+        ax = fig.add_axes((0.1, 0.1, 0.5, 0.4))
+        ax.plot([-2.0, 1.0], [-1.0, 3.0])  # negative tick labels: drawn with an ASCII '-' on a standard-font page
+        return fig
+
+    pdf = tmp_path / "p.pdf"
+    with caplog.at_level(logging.INFO, logger="matplotlib.font_manager"):
+        n = write_pdf([page("SI = 100 · (a − b) / mean", "x ≤ 1e-09 N·m, ± 5 %"), page("|u_s − ū| N·m")], pdf,
+                      "t", core_fonts=True)
+    assert n == 2
+    fonts = _page_fonts(pdf)
+    assert fonts[0] and fonts[0] <= {"Helvetica", "Helvetica-Bold", "Courier", "Courier-Bold"}, fonts[0]
+    assert any("DejaVu" in f for f in fonts[1]), fonts[1]
+    text = [p.extract_text() for p in PdfReader(pdf).pages]
+    assert "SI = 100 · (a - b) / mean" in text[0] and "x <= 1e-09 N·m, ± 5 %" in text[0]
+    assert "?" not in text[0] and "−" not in text[0] and "-2" in text[0]
+    assert not [r for r in caplog.records if "findfont" in r.getMessage()]
+    # without core_fonts every page embeds its fonts (the trial and simulation reports)
+    write_pdf([page("a − b")], tmp_path / "q.pdf", "t")
+    assert all("DejaVu" in f for f in _page_fonts(tmp_path / "q.pdf")[0])

@@ -145,14 +145,79 @@ def build_pages(result: Any, T: Mapping[str, pd.DataFrame] | None = None,
         yield from figures
 
 
-def write_pdf(pages, path: Path, title: str) -> int:
+#: rcParams of a page drawn in the PDF standard fonts (Helvetica, Courier: every PDF reader has them, nothing
+#: is embedded). ASCII '-' for negative tick labels: U+2212 is not in their encoding.
+CORE_FONTS_RC = {"pdf.use14corefonts": True, "axes.unicode_minus": False}
+#: The standard fonts' text encoding (matplotlib's Type-1 path writes cp1252, any other character as '?').
+CORE_FONTS_ENCODING = "cp1252"
+
+
+#: Typographic characters outside that encoding with an exact plain spelling, used on standard-font pages.
+CORE_FONTS_SPELLING = str.maketrans({"\u2212": "-", "\u2264": "<=", "\u2265": ">=", "\u2192": "->"})
+
+
+def core_fonts_can_draw(fig: Figure) -> bool:
+    """Whether every text of ``fig``, spelled with :data:`CORE_FONTS_SPELLING`, is in
+    :data:`CORE_FONTS_ENCODING` (tick labels are formatted at draw time: numbers, or mathtext, which is drawn
+    with embedded fonts either way)."""
+    from matplotlib.text import Text
+
+    try:
+        for t in fig.findobj(Text):
+            t.get_text().translate(CORE_FONTS_SPELLING).encode(CORE_FONTS_ENCODING)
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+def _spell_for_core_fonts(fig: Figure) -> None:
+    from matplotlib.text import Text
+
+    for t in fig.findobj(Text):
+        s = t.get_text()
+        if s.translate(CORE_FONTS_SPELLING) != s:
+            t.set_text(s.translate(CORE_FONTS_SPELLING))
+
+
+class _WeightNameFilter:
+    """Drops matplotlib's "Failed to find font weight normal for Helvetica, now using medium" (the standard
+    fonts' AFM files call their regular weight "Medium"; the regular face is the one used, as intended)."""
+
+    @staticmethod
+    def filter(record) -> bool:
+        return not str(record.msg).startswith("findfont: Failed to find font weight")
+
+
+def write_pdf(pages, path: Path, title: str, *, core_fonts: bool = False) -> int:
+    """Write the page figures ``pages`` (an iterable, consumed one at a time) to the PDF ``path``; returns the
+    number of pages.
+
+    ``core_fonts``: draw each page whose text :func:`core_fonts_can_draw` in the PDF standard fonts instead of
+    embedding DejaVu glyph subsets — for text-heavy pages (the cohort report's tables) ~3x faster to write and
+    half the file. Such a page spells U+2212 minus, ≤, ≥ and → as ``-``, ``<=``, ``>=``, ``->`` (the figure's
+    texts are changed); a page with any other character outside the encoding (ū, Greek, CJK, ...) keeps the
+    embedded fonts, so nothing is ever drawn as '?'."""
+    import logging
+
+    import matplotlib as mpl
     from matplotlib.backends.backend_pdf import PdfPages
 
     n = 0
-    with PdfPages(path, metadata={"Title": title, "Creator": "mocap_id"}) as pdf:
-        for fig in pages:
-            pdf.savefig(fig)
-            n += 1
+    log = logging.getLogger("matplotlib.font_manager")
+    if core_fonts:  # for the whole file: the fonts are looked up again when it is closed
+        log.addFilter(_WeightNameFilter)
+    try:
+        with PdfPages(path, metadata={"Title": title, "Creator": "mocap_id"}) as pdf:
+            for fig in pages:
+                if core_fonts and core_fonts_can_draw(fig):
+                    _spell_for_core_fonts(fig)
+                    with mpl.rc_context(CORE_FONTS_RC):
+                        pdf.savefig(fig)
+                else:
+                    pdf.savefig(fig)
+                n += 1
+    finally:
+        log.removeFilter(_WeightNameFilter)
     return n
 
 
