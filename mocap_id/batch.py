@@ -212,9 +212,14 @@ Task = Callable[[Mapping[str, Any]], Mapping[str, Any]]
 OnDone = Callable[[int, Mapping[str, Any]], None]
 
 
-def _run_local(jobs: Sequence[tuple[int, dict]], workers: int, task: Task, on_done: OnDone) -> None:
+def _run_local(jobs: Sequence[tuple[int, dict]], workers: int, task: Task, on_done: OnDone,
+               then: Callable[[Any], None] | None = None) -> bool:
     """A ``spawn`` process pool; a pool broken by a dying worker is replaced and its in-flight trials rerun
-    one at a time, so only the trial that kills its process is recorded as failed."""
+    one at a time, so only the trial that kills its process is recorded as failed.
+
+    ``then(executor)``, if given, is called once every trial is settled, with the pool still up and its workers
+    warm (they have imported what the trials needed), unless the last pool was broken. Returns whether it was
+    called."""
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
@@ -245,12 +250,17 @@ def _run_local(jobs: Sequence[tuple[int, dict]], workers: int, task: Task, on_do
                     suspects += list(inflight.values())
                     inflight.clear()
                     break
+            if not suspects and not queue and then is not None:
+                then(ex)
+                ex.shutdown(wait=True)
+                return True
         except BaseException:
             ex.shutdown(wait=True, cancel_futures=True)
             raise
         ex.shutdown(wait=True)
         if suspects:
             _run_alone(sorted(suspects, key=lambda s: s[0]), ctx, task, on_done)
+    return False
 
 
 def _run_alone(suspects: list[tuple[int, dict]], ctx, task: Task, on_done: OnDone) -> None:
@@ -445,6 +455,19 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
         if progress is not None:
             progress(records[i], state["finished"], total)
 
+    formats_report = [f for f in cohort_report if f]
+    finished: dict[str, Any] = {}
+
+    def finish(executor=None, parts: int = 1) -> None:
+        """The cohort tables, then its report: in the pool's warm workers when there is one (``executor``)."""
+        cohort = build_cohort(root, [r for r in records if r.status == "ok"])
+        if formats_report:
+            done = BatchSummary(manifest=man.path, out=root, records=tuple(records), state="finished",
+                                cohort=cohort, backend=backend)
+            cohort = {**cohort, **write_cohort_report(root, done.to_dict(), formats_report, executor=executor,
+                                                      parts=parts)}
+        finished["cohort"] = cohort
+
     save("running")
     try:
         for r in records:
@@ -459,29 +482,28 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
             if scheduler:
                 _run_dask(scheduler, jobs, task, on_done)
             else:
-                n = workers or (os.cpu_count() or 1)
-                _run_local(jobs, max(1, min(n, len(jobs))), task, on_done)
+                n = max(1, min(workers or (os.cpu_count() or 1), len(jobs)))
+                # with 2+ workers the cohort report's PDF pages are drawn in the same (warm) pool
+                _run_local(jobs, n, task, on_done, then=(lambda ex: finish(ex, n)) if n > 1 else None)
+        if "cohort" not in finished:
+            finish()
     except BaseException:
         save("interrupted")
         raise
-    cohort = build_cohort(root, [r for r in records if r.status == "ok"])
-    formats_report = [f for f in cohort_report if f]
-    if formats_report:
-        done = BatchSummary(manifest=man.path, out=root, records=tuple(records), state="finished", cohort=cohort,
-                            backend=backend)
-        cohort = {**cohort, **write_cohort_report(root, done.to_dict(), formats_report)}
-    return save("finished", cohort)
+    return save("finished", finished["cohort"])
 
 
-def write_cohort_report(root: Path, batch: Mapping[str, Any], formats: Iterable[str]) -> dict[str, Any]:
-    """Render the cohort report; returns ``{"report": {format: file name}}``, or ``{"report_error": ...}`` (and
-    a warning) when rendering fails — the trials' results and the cohort tables are already on disk then."""
+def write_cohort_report(root: Path, batch: Mapping[str, Any], formats: Iterable[str], *, executor: Any = None,
+                        parts: int = 1) -> dict[str, Any]:
+    """Render the cohort report (``executor``, ``parts``: see :func:`~mocap_id.report.cohort.render_cohort_reports`);
+    returns ``{"report": {format: file name}}``, or ``{"report_error": ...}`` (and a warning) when rendering
+    fails — the trials' results and the cohort tables are already on disk then."""
     import warnings
 
     from mocap_id.report.cohort import render_cohort_reports
 
     try:
-        paths = render_cohort_reports(root, formats, batch=batch)
+        paths = render_cohort_reports(root, formats, batch=batch, executor=executor, parts=parts)
     except Exception as exc:  # a report bug or a full disk must not lose a finished batch
         msg = f"{type(exc).__name__}: {exc}"
         warnings.warn(f"the cohort report of '{root}' was not written: {msg}", stacklevel=3)

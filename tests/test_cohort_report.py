@@ -260,3 +260,92 @@ def test_cohort_html_screenshot(batch, tmp_path):
     subprocess.run(cmd, check=True, timeout=120, capture_output=True)
     assert shot.exists() and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert _not_blank(shot) > 0.02
+
+
+# --------------------------------------------------------------------------------------------- PDF in the pool
+
+
+def _pdf_text(pdf: Path) -> list[str]:
+    """Each page's text, the report date (minutes) blanked."""
+    from pypdf import PdfReader
+
+    return [re.sub(r"\d{4}-\d\d-\d\d \d\d:\d\d", "DATE", p.extract_text()) for p in PdfReader(pdf).pages]
+
+
+def test_pdf_drawn_in_a_pool_equals_the_pdf_drawn_alone(batch, tmp_path):
+    """Page ranges drawn by worker processes and concatenated: the same pages, in the same order, with the same
+    text as the PDF drawn in one process; nothing left beside it. Three ranges over two workers, so that one
+    worker draws two and the order of completion differs from the page order."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from mocap_id.report.cohort import pdf_page_ranges, render_cohort_reports
+
+    out, b = batch
+    alone, pooled = tmp_path / "alone", tmp_path / "pooled"
+    for d in (alone, pooled):
+        shutil.copytree(out, d)
+    render_cohort_reports(alone, ["pdf"], batch=b.to_dict())
+    assert len(pdf_page_ranges(load_cohort(pooled), 3)) == 3
+    with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn")) as ex:
+        got = render_cohort_reports(pooled, ["html", "pdf"], batch=b.to_dict(), executor=ex, parts=3)
+    assert got == {"html": pooled / "cohort.html", "pdf": pooled / "cohort.pdf"}
+    a, p = _pdf_text(alone / "cohort.pdf"), _pdf_text(pooled / "cohort.pdf")
+    assert len(p) == len(cohort_pdf_pages(load_cohort(pooled))) == 12
+    assert p == a
+    assert "Per gait cycle, intact" in p[-1] and "Per gait cycle, prosthetic" in p[-2] and "Trials" in p[1]
+    assert sorted(x.name for x in pooled.iterdir() if x.name.startswith(".")) == []
+    from pypdf import PdfReader
+
+    assert PdfReader(pooled / "cohort.pdf").metadata["/Title"] == "mocap_id cohort report: manifest.toml"
+
+
+def test_pdf_page_ranges_cover_the_pages_in_order_and_balance_the_cost(batch):
+    from mocap_id.report.cohort import _FIGURE_PAGE_COST, pdf_page_ranges
+
+    data = load_cohort(batch[0])
+    titles = cohort_pdf_pages(data)
+    figs = {t for _, t, _ in COHORT_FIGURES}
+    cost = [_FIGURE_PAGE_COST if t in figs else 1.0 for t in titles]
+    for parts in (1, 2, 3, 5, len(titles), len(titles) + 4):
+        r = pdf_page_ranges(data, parts)
+        assert len(r) == min(parts, len(titles))
+        assert r[0][0] == 0 and r[-1][1] == len(titles) and all(a < b for a, b in r)
+        assert all(r[k][1] == r[k + 1][0] for k in range(len(r) - 1))  # contiguous, in page order
+        # greedy cuts: no range exceeds its fair share by more than one page's cost
+        assert max(sum(cost[a:b]) for a, b in r) <= sum(cost) / len(r) + max(cost) + 1e-12
+
+
+class _FailingPool:
+    """An executor whose second page range fails after the first is written."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        self.calls += 1
+        f = Future()
+        if self.calls == 2:
+            f.set_exception(MemoryError("worker ran out of memory"))
+        else:
+            f.set_result(fn(*args))
+        return f
+
+
+def test_a_failing_page_range_leaves_the_earlier_pdf_and_no_part_files(batch, tmp_path):
+    from mocap_id.report.cohort import render_cohort_reports
+
+    out, b = batch
+    d = tmp_path / "out"
+    shutil.copytree(out, d)
+    before = (d / "cohort.pdf").read_bytes()
+    with pytest.raises(MemoryError, match="out of memory"):
+        render_cohort_reports(d, ["pdf"], batch=b.to_dict(), executor=_FailingPool(), parts=2)
+    assert (d / "cohort.pdf").read_bytes() == before
+    assert [x.name for x in d.iterdir() if x.name.startswith(".")] == []
+    # in a batch the failure is recorded, never raised
+    with pytest.warns(UserWarning, match="was not written: MemoryError: worker ran out of memory"):
+        got = write_cohort_report(d, b.to_dict(), ["pdf"], executor=_FailingPool(), parts=2)
+    assert got == {"report_error": "MemoryError: worker ran out of memory"}

@@ -22,6 +22,7 @@ Symmetry follows the per-trial report: SI = 100 · (intact − prosthetic) / mea
 from __future__ import annotations
 
 import datetime as _dt
+import itertools
 import json
 import math
 import os
@@ -627,9 +628,13 @@ def _short_failures(rows: list[list[str]]) -> list[list[str]]:
     return out
 
 
-def _plan(data: CohortData) -> list[tuple[str, Callable[[], Figure]]]:
-    """(page title, builder) of every PDF page, in order."""
+def _plan(data: CohortData, figures: Mapping[str, Figure] | None = None) -> list[tuple[str, Callable[[], Figure]]]:
+    """(page title, builder) of every PDF page, in order (``figures``: :data:`COHORT_FIGURES` already built, by
+    anchor)."""
     from mocap_id.report.pdf_report import _rows_page
+
+    def fig(anchor: str, fn: CohortFigureFn) -> Callable[[], Figure]:
+        return (lambda: figures[anchor]) if figures and anchor in figures else (lambda: fn(data))
 
     name = Path(str(data.batch.get("manifest", "batch"))).name
     plan: list[tuple[str, Callable[[], Figure]]] = [
@@ -646,9 +651,9 @@ def _plan(data: CohortData) -> list[tuple[str, Callable[[], Figure]]]:
             empty = "No failed trial." if anchor == "failed" else "No successful trial: nothing to tabulate."
             plan.append((t, lambda t=t, h=header, c=chunk, n=note, e=empty: _table_page(t, h, c, n, e)))
         if anchor == "equivalence-table":
-            plan.append((COHORT_FIGURES[0][1], lambda: fig_equivalence_trials(data)))
-    for _, title, fn in COHORT_FIGURES[1:]:
-        plan.append((title, lambda fn=fn: fn(data)))
+            plan.append((COHORT_FIGURES[0][1], fig(*COHORT_FIGURES[0][::2])))
+    for a, title, fn in COHORT_FIGURES[1:]:
+        plan.append((title, fig(a, fn)))
     return plan
 
 
@@ -661,8 +666,65 @@ def cohort_pdf_pages(data: CohortData) -> list[str]:
 # ------------------------------------------------------------------------------------------------- files
 
 
+#: Drawing cost of a figure page in table pages, for splitting the PDF between processes (a 40-trial cohort:
+#: ~0.2 s a figure page, ~0.035 s a table page).
+_FIGURE_PAGE_COST = 6.0
+
+
+def pdf_page_ranges(data: CohortData, parts: int) -> list[tuple[int, int]]:
+    """Split the PDF's pages into at most ``parts`` contiguous ``(start, stop)`` ranges of about equal drawing
+    cost (figure pages weigh :data:`_FIGURE_PAGE_COST` table pages), in page order."""
+    figure_titles = {t for _, t, _ in COHORT_FIGURES}
+    cost = np.array([_FIGURE_PAGE_COST if t in figure_titles else 1.0 for t in cohort_pdf_pages(data)])
+    parts = max(1, min(int(parts), len(cost)))
+    # cut after the page where the running cost passes k/parts of the total; each range keeps at least one page
+    cum = np.cumsum(cost)
+    cuts = [0]
+    for k in range(1, parts):
+        c = int(np.searchsorted(cum, cum[-1] * k / parts)) + 1
+        cuts.append(min(max(c, cuts[-1] + 1), len(cost) - (parts - k)))
+    cuts.append(len(cost))
+    return list(itertools.pairwise(cuts))
+
+
+def _pdf_title(data: CohortData) -> str:
+    return f"mocap_id cohort report: {Path(str(data.batch.get('manifest', 'batch'))).name}"
+
+
+def _write_pages(plan: Sequence[tuple[str, Callable[[], Figure]]], path: Path, title: str) -> None:
+    from mocap_id.report.pdf_report import write_pdf
+
+    # standard fonts: the report is mostly table text, which they draw ~3x faster than embedded glyphs
+    n = write_pdf((build() for _, build in plan), path, title, core_fonts=True)
+    if n != len(plan):  # a programming error, not bad input
+        raise RuntimeError(f"cohort PDF has {n} pages, page list says {len(plan)}")
+
+
+def render_cohort_pdf_part(folder: str, batch: Mapping[str, Any], start: int, stop: int, path: str) -> int:
+    """Draw pages ``start:stop`` of the cohort PDF of ``folder`` into ``path``; returns the page count. A
+    worker-process task of :func:`render_cohort_reports` (top level, so a ``spawn`` worker can import it)."""
+    data = load_cohort(folder, batch)
+    plan = _plan(data)[start:stop]
+    _write_pages(plan, Path(path), _pdf_title(data))
+    return len(plan)
+
+
+def _merge_pdfs(parts: Sequence[str], path: str, title: str) -> int:
+    """Concatenate the PDFs ``parts`` into ``path`` (pypdf); returns the page count."""
+    from pypdf import PdfWriter
+
+    w = PdfWriter()
+    for part in parts:
+        w.append(part)
+    w.add_metadata({"/Title": title, "/Creator": "mocap_id"})
+    with open(path, "wb") as fh:
+        w.write(fh)
+    return len(w.pages)
+
+
 def render_cohort_reports(folder: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"), *,
-                          batch: Mapping[str, Any] | None = None, dpi: int = 80) -> dict[str, Path]:
+                          batch: Mapping[str, Any] | None = None, dpi: int = 80, executor: Any = None,
+                          parts: int = 1) -> dict[str, Path]:
     """Write ``cohort.html`` and/or ``cohort.pdf`` into the batch output ``folder``, atomically (a temporary
     file in the folder, then renamed: an earlier report stays intact until the new one is complete).
 
@@ -675,6 +737,13 @@ def render_cohort_reports(folder: str | os.PathLike, formats: Iterable[str] = ("
         The batch record to use instead of reading ``batch_summary.json`` (what ``run_batch`` passes).
     dpi : int
         Resolution of the HTML's PNG figures.
+    executor : concurrent.futures.Executor, optional
+        With ``parts`` > 1, the PDF's pages are drawn in ``parts`` ranges of about equal cost
+        (:func:`pdf_page_ranges`) by this executor's worker processes while this process writes the HTML, and
+        the ranges are concatenated (pypdf). Same pages, same order, same text as drawn here alone. What
+        ``run_batch`` passes with two or more workers: the text drawing is most of a long cohort's report.
+    parts : int
+        How many page ranges to split the PDF into when ``executor`` is given.
 
     Returns
     -------
@@ -682,22 +751,50 @@ def render_cohort_reports(folder: str | os.PathLike, formats: Iterable[str] = ("
         ``{"html": path, "pdf": path}`` of what was written.
     """
     from mocap_id.io.atomic import atomic_write, atomic_write_text
-    from mocap_id.report.pdf_report import write_pdf
 
     fmts = [f for f in COHORT_REPORT_FILES if f in set(formats)]
     data = load_cohort(folder, batch)
     out: dict[str, Path] = {}
+    if not fmts:
+        return out
+    title = _pdf_title(data)
+    ranges = pdf_page_ranges(data, parts) if "pdf" in fmts and executor is not None and parts > 1 else []
+    if len(ranges) > 1:
+        pdf_path = data.folder / COHORT_REPORT_FILES["pdf"]
+        futures: list = []
+
+        def write_parallel(tmp: str) -> None:
+            names = [f"{tmp}.part{k}" for k in range(len(ranges))]
+            try:
+                futures.extend(executor.submit(render_cohort_pdf_part, str(data.folder), dict(data.batch), a, b, nm)
+                               for (a, b), nm in zip(ranges, names))
+                if "html" in fmts:  # meanwhile, here
+                    out["html"] = atomic_write_text(data.folder / COHORT_REPORT_FILES["html"],
+                                                    cohort_html_string(data, dpi=dpi), "cohort report")
+                n = sum(f.result() for f in futures)
+                total = _merge_pdfs(names, tmp, title)
+                if not n == total == ranges[-1][1]:  # a programming error, not bad input
+                    raise RuntimeError(f"cohort PDF has {total} pages from parts of {n}, page list says "
+                                       f"{ranges[-1][1]}")
+            finally:
+                for f in futures:
+                    f.cancel()
+                for f in futures:  # a part still being drawn must finish before its file can be removed
+                    if not f.cancelled():
+                        f.exception()
+                for nm in names:
+                    Path(nm).unlink(missing_ok=True)
+
+        out["pdf"] = atomic_write(pdf_path, write_parallel, "cohort report PDF")
+        return {k: out[k] for k in COHORT_REPORT_FILES if k in out}
+    # each figure built once for both formats: a PNG for the HTML, a vector page for the PDF
+    figs = {a: fn(data) for a, _, fn in COHORT_FIGURES}
     if "html" in fmts:
+        images = [png_bytes(figs[a], dpi=dpi) for a, _, _ in COHORT_FIGURES]
         out["html"] = atomic_write_text(data.folder / COHORT_REPORT_FILES["html"],
-                                        cohort_html_string(data, dpi=dpi), "cohort report")
+                                        cohort_html_string(data, dpi=dpi, images=images), "cohort report")
     if "pdf" in fmts:
-        plan = _plan(data)
-
-        def write(tmp: str) -> None:
-            n = write_pdf((build() for _, build in plan), Path(tmp),
-                          f"mocap_id cohort report: {Path(str(data.batch.get('manifest', 'batch'))).name}")
-            if n != len(plan):  # a programming error, not bad input
-                raise RuntimeError(f"cohort PDF has {n} pages, page list says {len(plan)}")
-
-        out["pdf"] = atomic_write(data.folder / COHORT_REPORT_FILES["pdf"], write, "cohort report PDF")
+        plan = _plan(data, figs)
+        out["pdf"] = atomic_write(data.folder / COHORT_REPORT_FILES["pdf"],
+                                  lambda tmp: _write_pages(plan, Path(tmp), title), "cohort report PDF")
     return out
