@@ -230,21 +230,29 @@ def _run_local(jobs: Sequence[tuple[int, dict]], workers: int, task: Task, on_do
         suspects: list[tuple[int, dict]] = []
         ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
         inflight: dict = {}
+
+        def fill() -> None:
+            while queue and len(inflight) < workers:
+                i, job = queue.popleft()
+                inflight[ex.submit(task, job)] = (i, job)
+
         try:
             while queue or inflight:
-                while queue and len(inflight) < workers:
-                    i, job = queue.popleft()
-                    inflight[ex.submit(task, job)] = (i, job)
+                fill()
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                settled = []
                 for f in sorted(done, key=lambda f: inflight[f][0]):
                     i, job = inflight.pop(f)
                     try:
-                        res = f.result()
+                        settled.append((i, f.result()))
                     except BrokenProcessPool:
                         suspects.append((i, job))
-                        continue
                     except Exception as exc:  # e.g. the job or its answer could not be pickled
-                        res = {"status": "failed", "error_type": type(exc).__name__, "error_message": str(exc)}
+                        settled.append((i, {"status": "failed", "error_type": type(exc).__name__,
+                                            "error_message": str(exc)}))
+                if not suspects:
+                    fill()  # the idle workers get their next trial before the results are recorded (fsync'd)
+                for i, res in settled:
                     on_done(i, res)
                 if suspects:  # the pool is dead: every trial in flight is a suspect
                     suspects += list(inflight.values())
