@@ -6,6 +6,10 @@ wall time of the 1-worker batch / wall time of the 2-worker batch, both measured
 manifest, each including its pool start-up (worker interpreters importing pinocchio and spawning their ezc3d
 reader), which a user pays too. Goal ≥ 1.7 on 2 cores; the script exits 0 whether or not it is met. The two
 batches' numeric tables are compared byte for byte so that a fast but wrong run cannot look good.
+
+stderr shows where the time goes (Amdahl): the pool start-up and the first trial, the trials, and the cohort tables
+and report after the last trial (drawn partly in the pool with 2 workers), and the most 2 workers could give with
+a report that took no time, from the measured start-up and trial work.
 """
 
 from __future__ import annotations
@@ -50,24 +54,31 @@ def main() -> int:
     root = Path(tempfile.mkdtemp(prefix="mocap_id_batch_bench_"))
     try:
         m = make_manifest(root, max(1, args.trials))
-        wall = {}
+        wall, phases = {}, {}
         for w in (1, 2):
+            done: list[float] = []
             t0 = time.perf_counter()
-            b = run_batch(m, root / f"out{w}", workers=w)
-            wall[w] = time.perf_counter() - t0
+            b = run_batch(m, root / f"out{w}", workers=w, progress=lambda r, k, n: done.append(time.perf_counter()))
+            end = time.perf_counter()
+            wall[w] = end - t0
+            work = sum(r.seconds or 0.0 for r in b.records)  # each trial's own time in its worker
+            phases[w] = {"first": done[0] - t0, "last": done[-1] - t0, "tail": end - done[-1], "work": work}
             c = b.counts
-            print(f"workers={w}: {c['ok']} ok, {c['failed']} failed in {wall[w]:.2f} s "
-                  f"({wall[w] / max(1, c['trials']):.3f} s/trial)", file=sys.stderr)
+            print(f"workers={w}: {c['ok']} ok, {c['failed']} failed in {wall[w]:.2f} s: first trial done at "
+                  f"{done[0] - t0:.2f} s (pool start-up + one trial), last at {done[-1] - t0:.2f} s, then "
+                  f"{end - done[-1]:.2f} s for the cohort tables and report; trials' own time {work:.2f} s",
+                  file=sys.stderr)
         same = tables(root / "out1") == tables(root / "out2")
-        # the cohort report (cohort.html + cohort.pdf) is rendered once, after every trial, in the main process:
-        # the serial part of both runs (Amdahl); re-rendered here to show its share
-        from mocap_id.report.cohort import render_cohort_reports
-
-        t0 = time.perf_counter()
-        render_cohort_reports(root / "out2")
-        serial = time.perf_counter() - t0
-        print(f"cohort report (serial, in both runs): {serial:.2f} s; trials alone: speedup "
-              f"{(wall[1] - serial) / (wall[2] - serial):.3g}", file=sys.stderr)
+        # Amdahl: the pool start-up (worker interpreters importing scipy, pandas, pinocchio) is paid once in
+        # either run; even a free cohort report and perfect scaling of the trials give at most this ratio
+        p1 = phases[1]
+        # the first run also pays this process's own first imports: the smaller first-trial time is the pool's
+        startup = max(0.0, min(phases[1]["first"], phases[2]["first"]) - p1["work"] / max(1, len(b.records)))
+        bound = (startup + p1["work"]) / (startup + p1["work"] / 2)
+        print(f"pool start-up ~{startup:.2f} s against {p1['work']:.2f} s of trial work: at most {bound:.3g} "
+              f"with 2 workers even if the cohort report took no time; trials alone: "
+              f"{(p1['last'] - p1['first']) / max(1e-9, phases[2]['last'] - phases[2]['first']):.3g}x, "
+              f"cohort tables and report: {p1['tail']:.2f} s -> {phases[2]['tail']:.2f} s", file=sys.stderr)
         print(f"cpus={os.cpu_count()} trials={args.trials} identical_tables={same}")
         print(f"speedup_2_workers={wall[1] / wall[2]:.4g}")
     finally:
