@@ -441,10 +441,12 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
         b = BatchSummary(manifest=man.path, out=root, records=tuple(records), state=status, cohort=cohort or {},
                          backend=backend)
         try:
-            mf.write_json_atomic(root / SUMMARY_JSON, b.to_dict())
+            # rewritten after every trial: not fsync'd (a power cut costs at most a recomputation on --resume)
+            sync = status != "running"
+            mf.write_json_atomic(root / SUMMARY_JSON, b.to_dict(), fsync=sync)
             mf.write_csv_atomic(root / SUMMARY_CSV, list(_CSV_FIELDS),
                                 [[getattr(r, k) if getattr(r, k) is not None else "" for k in _CSV_FIELDS]
-                                 for r in records])
+                                 for r in records], fsync=sync)
         except OSError as exc:
             raise InputFileError(f"cannot write the batch summary in '{root}': {exc}") from None
         return b

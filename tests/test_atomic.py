@@ -37,3 +37,32 @@ def test_atomic_write_text_keeps_the_old_file_on_failure(tmp_path, monkeypatch):
     with pytest.raises(Boom):
         atomic_write_text(p, "new")
     assert p.read_text() == "old" and sorted(x.name for x in tmp_path.iterdir()) == ["f.txt"]
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_written_files_and_folders_get_the_umask_permissions(tmp_path, umask):
+    """tempfile makes its files 0600 and folders 0700; what is written must get the mode a plainly created file
+    or folder would (0666 / 0777 less the umask), or a lab's shared results folder turns private."""
+    import os
+    import stat
+
+    from mocap_id.io.atomic import atomic_write
+    from mocap_id.io.manifest import write_json_atomic
+
+    old = os.umask(umask)
+    try:
+        f = atomic_write_text(tmp_path / "f.txt", "x")
+        g = atomic_write(tmp_path / "g.bin", lambda t: open(t, "wb").close(), "file", fsync=False)
+        j = write_json_atomic(tmp_path / "j.json", {"a": 1}, fsync=False)
+        with atomic_folder(tmp_path / "results") as tmp:
+            (tmp / "inside.txt").write_text("y")
+        plain = tmp_path / "plain.txt"
+        plain.write_text("z")
+    finally:
+        os.umask(old)
+
+    def mode(p):
+        return stat.S_IMODE(os.stat(p).st_mode)
+
+    assert mode(f) == mode(g) == mode(j) == mode(plain) == 0o666 & ~umask
+    assert mode(tmp_path / "results") == 0o777 & ~umask

@@ -1,13 +1,17 @@
 """Atomic file writes: write to a temporary file in the target folder, flush it to disk, then ``os.replace``
 it onto the target — so a crash or Ctrl-C never leaves a half-written file under the final name, and an earlier
 file of that name stays intact until the new one is complete. :func:`atomic_folder` does the same for a whole
-results folder."""
+results folder.
+
+``tempfile`` creates its files 0600 and folders 0700 (private to the user); the results get the permissions any
+new file would have (0666 / 0777 less the umask), so that a lab's shared folder stays readable."""
 
 from __future__ import annotations
 
 import os
 import shutil
 import tempfile
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -16,11 +20,29 @@ from typing import Callable
 from mocap_id.errors import InputFileError, MissingFileError
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[str], None], what: str, suffix: str = ".tmp") -> Path:
+_UMASK_LOCK = threading.Lock()
+
+
+def _umask() -> int:
+    with _UMASK_LOCK:  # reading it means setting it: no other thread of ours creates files meanwhile
+        m = os.umask(0o022)
+        os.umask(m)
+    return m
+
+
+def _as_new(path: str | os.PathLike, folder: bool = False) -> None:
+    """Give ``path`` the mode a plainly created file (folder) would have."""
+    os.chmod(path, (0o777 if folder else 0o666) & ~_umask())
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[str], None], what: str, suffix: str = ".tmp", *,
+                 fsync: bool = True) -> Path:
     """Call ``write(tmp)`` with a temporary path in ``path``'s folder, fsync it, then replace ``path``.
 
     ``suffix`` lets writers that insist on an extension (ezc3d appends ``.c3d`` otherwise) have it. The folder must
     exist (:class:`MissingFileError` naming it otherwise); the temporary file is removed on any failure.
+    ``fsync=False`` for a record rewritten often whose loss in a power cut costs only a recomputation (the batch
+    summary): the rename still makes it whole or absent after a crash of the program.
     """
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
@@ -30,8 +52,10 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None], what: st
     os.close(fd)
     try:
         write(tmp)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
+        if fsync:
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
+        _as_new(tmp)
         os.replace(tmp, p)
     except BaseException:
         try:
@@ -42,14 +66,14 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None], what: st
     return p
 
 
-def atomic_write_text(path: str | os.PathLike, text: str, what: str = "file") -> Path:
+def atomic_write_text(path: str | os.PathLike, text: str, what: str = "file", *, fsync: bool = True) -> Path:
     """Write ``text`` (UTF-8, ``\\n`` line ends) atomically; see :func:`atomic_write`."""
 
     def write(tmp: str) -> None:
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(text)
 
-    return atomic_write(path, write, what)
+    return atomic_write(path, write, what, fsync=fsync)
 
 
 @contextmanager
@@ -65,6 +89,7 @@ def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
         raise InputFileError(f"cannot create output folder '{dst.parent}': {exc}") from None
     tmp = Path(tempfile.mkdtemp(prefix=f".{dst.name}.partial-", dir=dst.parent))
     try:
+        _as_new(tmp, folder=True)
         yield tmp
         if dst.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{dst.name}.old-", dir=dst.parent))

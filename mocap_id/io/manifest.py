@@ -41,9 +41,7 @@ import csv
 import glob
 import hashlib
 import json
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -301,32 +299,25 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def write_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` through a temporary file in the same folder and one ``os.replace``."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
+def write_atomic(path: str | Path, text: str, *, fsync: bool = True) -> Path:
+    """Write ``text`` atomically (:func:`mocap_id.io.atomic.atomic_write_text`)."""
+    from mocap_id.io.atomic import atomic_write_text
+
+    return atomic_write_text(path, text, "file", fsync=fsync)
 
 
-def write_json_atomic(path: str | Path, obj: Any) -> Path:
-    return write_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+def write_json_atomic(path: str | Path, obj: Any, *, fsync: bool = True) -> Path:
+    return write_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n", fsync=fsync)
 
 
-def write_csv_atomic(path: str | Path, header: list[str], rows: Iterable[list[Any]]) -> Path:
+def write_csv_atomic(path: str | Path, header: list[str], rows: Iterable[list[Any]], *, fsync: bool = True) -> Path:
     import io
 
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     w.writerows(rows)
-    return write_atomic(path, buf.getvalue())
+    return write_atomic(path, buf.getvalue(), fsync=fsync)
 
 
 def read_json(path: str | Path) -> Any:

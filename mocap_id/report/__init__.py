@@ -27,8 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from mocap_id.report.folder import load_results
-from mocap_id.report.html_report import html_string, render_html, write_text_atomic
-from mocap_id.report.pdf_report import build_pages, pdf_pages, render_pdf, write_pdf
+from mocap_id.report.html_report import html_string, render_html
+from mocap_id.report.pdf_report import pdf_pages, render_pdf
 
 __all__ = ["REPORT_FILES", "load_results", "pdf_pages", "render_html", "render_pdf", "render_reports"]
 
@@ -40,6 +40,7 @@ def render_reports(result: Any, folder: str | os.PathLike, formats: Iterable[str
                    *, dpi: int = 80) -> dict[str, Path]:
     """Write ``report.html`` and/or ``report.pdf`` of ``result`` into ``folder``, building each figure once for
     both (a PNG for the page, a vector page for the PDF)."""
+    from mocap_id.io.atomic import atomic_write_text
     from mocap_id.report.figures import figure_list, png_bytes
 
     fmts = [f for f in formats if f in REPORT_FILES]
@@ -51,19 +52,9 @@ def render_reports(result: Any, folder: str | os.PathLike, formats: Iterable[str
     figs = [fn(result, T) for _, _, fn in figure_list(result)]
     if "html" in fmts:
         images = [png_bytes(f, dpi=dpi) for f in figs]
-        out["html"] = write_text_atomic(html_string(result, dpi=dpi, tables=T, summary=summary, images=images),
-                                        folder / REPORT_FILES["html"])
+        out["html"] = atomic_write_text(folder / REPORT_FILES["html"],
+                                        html_string(result, dpi=dpi, tables=T, summary=summary, images=images),
+                                        "HTML report")
     if "pdf" in fmts:
-        p = folder / REPORT_FILES["pdf"]
-        tmp = p.with_name(p.name + ".partial")
-        try:
-            n = write_pdf(build_pages(result, T, summary, figs), tmp,
-                          f"mocap_id report: {Path(str(result.trial)).name}")
-            if n != len(pdf_pages(result)):
-                raise RuntimeError(f"PDF has {n} pages, page list says {len(pdf_pages(result))}")
-            os.replace(tmp, p)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
-        out["pdf"] = p
+        out["pdf"] = render_pdf(result, folder / REPORT_FILES["pdf"], T=T, summary=summary, figures=figs)
     return out

@@ -119,18 +119,8 @@ def page(title: str, sections: Sequence[tuple[str, str, str]], version: str) -> 
 
 def render_html(result: Any, path: str | os.PathLike) -> Path:
     """Write the self-contained offline HTML report of ``result`` (``AnalysisResult`` or ``ProsthesisResult``)
-    to ``path``; returns the path. The file is written to ``<path>.partial`` and renamed, so a crash never
-    leaves a truncated report under the final name."""
-    return write_text_atomic(html_string(result), path)
+    to ``path``, atomically (:func:`mocap_id.io.atomic.atomic_write_text`: a crash never leaves a truncated
+    report under the final name); returns the path."""
+    from mocap_id.io.atomic import atomic_write_text
 
-
-def write_text_atomic(text: str, path: str | os.PathLike) -> Path:
-    p = Path(path)
-    tmp = p.with_name(p.name + ".partial")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, p)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return p
+    return atomic_write_text(path, html_string(result), "HTML report")

@@ -221,18 +221,18 @@ def write_pdf(pages, path: Path, title: str, *, core_fonts: bool = False) -> int
     return n
 
 
-def render_pdf(result: Any, path: str | os.PathLike) -> Path:
+def render_pdf(result: Any, path: str | os.PathLike, *, T: Mapping[str, pd.DataFrame] | None = None,
+               summary: Mapping[str, Any] | None = None, figures: Sequence[Figure] | None = None) -> Path:
     """Write the PDF report of ``result`` (``AnalysisResult`` or ``ProsthesisResult``) to ``path``: the pages
-    :func:`pdf_pages` lists. Written to ``<path>.partial`` and renamed; returns the path."""
-    p = Path(path)
-    tmp = p.with_name(p.name + ".partial")
-    try:
-        n = write_pdf(build_pages(result), tmp, f"mocap_id report: {Path(str(result.trial)).name}")
+    :func:`pdf_pages` lists (``T``, ``summary``, ``figures``: already computed, as for :func:`build_pages`).
+    Written atomically (:func:`mocap_id.io.atomic.atomic_write`); returns the path."""
+    from mocap_id.io.atomic import atomic_write
+
+    def write(tmp: str) -> None:
+        n = write_pdf(build_pages(result, T, summary, figures), Path(tmp),
+                      f"mocap_id report: {Path(str(result.trial)).name}")
         expected = len(pdf_pages(result))
         if n != expected:  # a programming error, not bad input
             raise RuntimeError(f"PDF has {n} pages, page list says {expected}")
-        os.replace(tmp, p)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return p
+
+    return atomic_write(path, write, "PDF report", suffix=".pdf")
