@@ -331,8 +331,7 @@ def _canon(x: Any) -> str:
 
 
 def _resolve_settings(settings):
-    from mocap_id.io.settings import load_settings
-    from mocap_id.pipeline import AnalysisSettings
+    from mocap_id.io.settings import AnalysisSettings, load_settings
 
     if settings is None or isinstance(settings, AnalysisSettings):
         return settings or AnalysisSettings()

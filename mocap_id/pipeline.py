@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -37,6 +37,7 @@ import pandas as pd
 from mocap_id._version import __version__
 from mocap_id.dynamics.inverse import FullSystemID, PlanarWrench, SubsystemID, equivalence, subsystem_id
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
+from mocap_id.io.settings import DERIVATIVE_METHODS, AnalysisSettings  # noqa: F401 - re-exported
 from mocap_id.io.trial import Trial
 from mocap_id.kinematics import coordinates as kc
 from mocap_id.kinematics import events as ke
@@ -50,80 +51,7 @@ from mocap_id.model.prosthesis import Prosthesis
 from mocap_id.model.subject import Subject
 
 SCHEMA_VERSION = "1.0"
-DERIVATIVE_METHODS = ("window", "butterworth", "savgol")
 LOAD_CELL_CHANNELS = ("SOCKET_FX", "SOCKET_FY", "SOCKET_MZ")
-
-
-@dataclass(frozen=True)
-class AnalysisSettings:
-    """How a trial is analyzed (every value lands in the result's metadata).
-
-    Attributes
-    ----------
-    derivative : {"window", "butterworth", "savgol"}
-        "window": the paper's central differences with accelerations averaged over ``window_s`` (default);
-        "butterworth": zero-lag 2nd order run both ways, Winter-corrected, ``cutoff_hz``;
-        "savgol": Savitzky–Golay over ``savgol_window_s`` with ``savgol_order``.
-    window_s, cutoff_hz, savgol_window_s, savgol_order : float, float, float, int
-    plate_threshold_N : float
-        Vertical load below which a plate is unloaded (no COP), N.
-    max_gap : int
-        Longest marker gap (frames) that is interpolated; longer gaps are refused.
-    marker_map : str or None
-        Shipped map name ("plugin_gait", "plugin_gait_prosthesis", "leg2d") or a TOML path. None (default):
-        "plugin_gait" for an able-bodied subject, "plugin_gait_prosthesis" (its labels plus socket and
-        prosthesis markers) for an amputee, since "plugin_gait" has no socket landmarks.
-    vertical, forward : str or None
-        Overrides of the detected lab axes, e.g. "+z", "-x".
-    event_precedence : tuple of str
-        Which event sources win: "file", "plate", "kinematics".
-    kinematic_events : {"zeni", "velocity"}
-    lengths_from_markers : bool
-        Take segment lengths from the trial's own landmarks when no static trial is given (SPEC §8).
-    channel_map : str or None
-        TOML file renaming the SPEC §10 sensor channels for this lab.
-    """
-
-    derivative: str = "window"
-    window_s: float = 0.05
-    cutoff_hz: float = 6.0
-    savgol_window_s: float = 0.1
-    savgol_order: int = 3
-    plate_threshold_N: float = 20.0
-    max_gap: int = 10
-    marker_map: str | None = None
-    vertical: str | None = None
-    forward: str | None = None
-    event_precedence: tuple[str, ...] = ("file", "plate", "kinematics")
-    kinematic_events: str = "zeni"
-    lengths_from_markers: bool = True
-    channel_map: str | None = None
-
-    def __post_init__(self) -> None:
-        if self.derivative not in DERIVATIVE_METHODS:
-            raise ValidationError(f"settings: derivative must be one of {', '.join(DERIVATIVE_METHODS)}; "
-                                  f"got {self.derivative!r}")
-        for k in ("window_s", "cutoff_hz", "savgol_window_s", "plate_threshold_N"):
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValidationError(f"settings: {k} must be a positive number, got {v!r}")
-        if not (isinstance(self.max_gap, int) and self.max_gap >= 0):
-            raise ValidationError(f"settings: max_gap must be a non-negative integer, got {self.max_gap!r}")
-        bad = set(self.event_precedence) - {"file", "plate", "kinematics"}
-        if bad:
-            raise ValidationError(f"settings: unknown event source(s) {sorted(bad)} in event_precedence")
-
-    def derivative_options(self) -> dict[str, Any]:
-        if self.derivative == "window":
-            return {"window_s": self.window_s}
-        if self.derivative == "butterworth":
-            return {"cutoff_hz": self.cutoff_hz}
-        return {"window_s": self.savgol_window_s, "polyorder": self.savgol_order}
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["event_precedence"] = list(self.event_precedence)
-        return d
 
 
 @dataclass(frozen=True)

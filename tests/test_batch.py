@@ -295,3 +295,20 @@ def _importable(name: str) -> bool:
     import importlib.util
 
     return importlib.util.find_spec(name) is not None
+
+
+def test_the_main_process_of_a_batch_loads_no_dynamics(tmp_path):
+    """The main process only hands trials to its workers and tabulates what they wrote: loading scipy and
+    pinocchio there (~1 s, serial before the pool starts) was pure overhead. Checked in a fresh interpreter,
+    through a whole batch with its cohort report."""
+    text = SUBJECTS.split('[[subjects]]\nid = "S02"')[0]
+    m = make_batch(tmp_path, {"S01": ["walk1", "walk2"]}, text=text)
+    code = ("import sys\n"
+            "from mocap_id.batch import run_batch\n"
+            f"b = run_batch({str(m)!r}, {str(tmp_path / 'out')!r}, workers=1)\n"
+            "assert b.counts['ok'] == 2 and b.cohort['report']['pdf'] == 'cohort.pdf', b.to_text()\n"
+            "print('LOADED=' + ','.join(k for k in ('scipy', 'pinocchio', 'ezc3d') if k in sys.modules))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path,
+                       encoding="utf-8")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "LOADED=", r.stdout

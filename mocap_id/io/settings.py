@@ -1,16 +1,20 @@
-"""Analysis settings from a TOML file (``mocap-id analyze --settings F``): the fields of
-:class:`mocap_id.pipeline.AnalysisSettings`, e.g.::
+"""Analysis settings: :class:`AnalysisSettings` (re-exported by :mod:`mocap_id.pipeline`), and reading them from
+a TOML file (``mocap-id analyze --settings F``) whose keys are its fields, e.g.::
 
     derivative = "butterworth"   # window | butterworth | savgol
     cutoff_hz = 6.0
     marker_map = "plugin_gait"
     plate_threshold_N = 20.0
     vertical = "+z"              # optional overrides of the detected lab axes
+
+A plain dataclass with no numerical imports, so that a batch's main process (which only hands the settings to
+its workers) does not load scipy and pinocchio.
 """
 
 from __future__ import annotations
 
-from dataclasses import fields
+import math
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -18,10 +22,82 @@ from mocap_id._validate import reject_unknown
 from mocap_id.io.toml import read_toml
 from mocap_id.errors import ValidationError
 
+DERIVATIVE_METHODS = ("window", "butterworth", "savgol")
+
+
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """How a trial is analyzed (every value lands in the result's metadata).
+
+    Attributes
+    ----------
+    derivative : {"window", "butterworth", "savgol"}
+        "window": the paper's central differences with accelerations averaged over ``window_s`` (default);
+        "butterworth": zero-lag 2nd order run both ways, Winter-corrected, ``cutoff_hz``;
+        "savgol": Savitzky–Golay over ``savgol_window_s`` with ``savgol_order``.
+    window_s, cutoff_hz, savgol_window_s, savgol_order : float, float, float, int
+    plate_threshold_N : float
+        Vertical load below which a plate is unloaded (no COP), N.
+    max_gap : int
+        Longest marker gap (frames) that is interpolated; longer gaps are refused.
+    marker_map : str or None
+        Shipped map name ("plugin_gait", "plugin_gait_prosthesis", "leg2d") or a TOML path. None (default):
+        "plugin_gait" for an able-bodied subject, "plugin_gait_prosthesis" (its labels plus socket and
+        prosthesis markers) for an amputee, since "plugin_gait" has no socket landmarks.
+    vertical, forward : str or None
+        Overrides of the detected lab axes, e.g. "+z", "-x".
+    event_precedence : tuple of str
+        Which event sources win: "file", "plate", "kinematics".
+    kinematic_events : {"zeni", "velocity"}
+    lengths_from_markers : bool
+        Take segment lengths from the trial's own landmarks when no static trial is given (SPEC §8).
+    channel_map : str or None
+        TOML file renaming the SPEC §10 sensor channels for this lab.
+    """
+
+    derivative: str = "window"
+    window_s: float = 0.05
+    cutoff_hz: float = 6.0
+    savgol_window_s: float = 0.1
+    savgol_order: int = 3
+    plate_threshold_N: float = 20.0
+    max_gap: int = 10
+    marker_map: str | None = None
+    vertical: str | None = None
+    forward: str | None = None
+    event_precedence: tuple[str, ...] = ("file", "plate", "kinematics")
+    kinematic_events: str = "zeni"
+    lengths_from_markers: bool = True
+    channel_map: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.derivative not in DERIVATIVE_METHODS:
+            raise ValidationError(f"settings: derivative must be one of {', '.join(DERIVATIVE_METHODS)}; "
+                                  f"got {self.derivative!r}")
+        for k in ("window_s", "cutoff_hz", "savgol_window_s", "plate_threshold_N"):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValidationError(f"settings: {k} must be a positive number, got {v!r}")
+        if not (isinstance(self.max_gap, int) and self.max_gap >= 0):
+            raise ValidationError(f"settings: max_gap must be a non-negative integer, got {self.max_gap!r}")
+        bad = set(self.event_precedence) - {"file", "plate", "kinematics"}
+        if bad:
+            raise ValidationError(f"settings: unknown event source(s) {sorted(bad)} in event_precedence")
+
+    def derivative_options(self) -> dict[str, Any]:
+        if self.derivative == "window":
+            return {"window_s": self.window_s}
+        if self.derivative == "butterworth":
+            return {"cutoff_hz": self.cutoff_hz}
+        return {"window_s": self.savgol_window_s, "polyorder": self.savgol_order}
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["event_precedence"] = list(self.event_precedence)
+        return d
+
 
 def settings_from_mapping(d: Mapping[str, Any], source: str = "mapping", base: Any = None):
-    from mocap_id.pipeline import AnalysisSettings
-
     names = {f.name for f in fields(AnalysisSettings)}
     reject_unknown(d, names, source)
     kw = dict(d)
@@ -39,8 +115,6 @@ def settings_from_mapping(d: Mapping[str, Any], source: str = "mapping", base: A
 
 def load_settings(path: str | Path | None, base: Any = None):
     """Read settings from TOML; ``None`` gives the defaults (or ``base``)."""
-    from mocap_id.pipeline import AnalysisSettings
-
     if path is None:
         return base or AnalysisSettings()
     return settings_from_mapping(read_toml(path, "settings"), source=str(path), base=base)
