@@ -4,7 +4,8 @@ Not a test. Run ``python benchmarks/batch.py [--trials N]`` (default 40 copies o
 spread over 4 subjects, in a temporary folder). The last line of stdout is ``speedup_2_workers=<x>`` (``%.4g``):
 wall time of the 1-worker batch / wall time of the 2-worker batch, both measured in this run on the same
 manifest, each including its pool start-up (worker interpreters importing pinocchio and spawning their ezc3d
-reader), which a user pays too. Goal ≥ 1.7 on 2 cores; the script exits 0 whether or not it is met. The two
+reader), which a user pays too, after an untimed warm-up batch (so that neither run pays this process's own first
+imports). Goal ≥ 1.7 on 2 cores; the script exits 0 whether or not it is met. The two
 batches' numeric tables are compared byte for byte so that a fast but wrong run cannot look good.
 
 stderr shows where the time goes (Amdahl): the pool start-up and the first trial, the trials, and the cohort tables
@@ -54,6 +55,10 @@ def main() -> int:
     root = Path(tempfile.mkdtemp(prefix="mocap_id_batch_bench_"))
     try:
         m = make_manifest(root, max(1, args.trials))
+        # untimed: whichever run came first would otherwise also pay this process's first imports (pandas,
+        # matplotlib) and font caches; each timed run still starts its own pool, as a user's batch does
+        (root / "warm").mkdir()
+        run_batch(make_manifest(root / "warm", 4), root / "warm" / "out", workers=1)
         wall, phases = {}, {}
         for w in (1, 2):
             done: list[float] = []
@@ -72,7 +77,6 @@ def main() -> int:
         # Amdahl: the pool start-up (worker interpreters importing scipy, pandas, pinocchio) is paid once in
         # either run; even a free cohort report and perfect scaling of the trials give at most this ratio
         p1 = phases[1]
-        # the first run also pays this process's own first imports: the smaller first-trial time is the pool's
         startup = max(0.0, min(phases[1]["first"], phases[2]["first"]) - p1["work"] / max(1, len(b.records)))
         bound = (startup + p1["work"]) / (startup + p1["work"] / 2)
         print(f"pool start-up ~{startup:.2f} s against {p1['work']:.2f} s of trial work: at most {bound:.3g} "
