@@ -66,3 +66,16 @@ def test_written_files_and_folders_get_the_umask_permissions(tmp_path, umask):
 
     assert mode(f) == mode(g) == mode(j) == mode(plain) == 0o666 & ~umask
     assert mode(tmp_path / "results") == 0o777 & ~umask
+
+
+def test_a_file_system_that_refuses_chmod_still_gets_the_result(tmp_path, monkeypatch):
+    import os
+
+    def refuse(*a, **k):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "chmod", refuse)
+    p = atomic_write_text(tmp_path / "f.txt", "kept")
+    with atomic_folder(tmp_path / "results") as tmp:
+        (tmp / "a.txt").write_text("one")
+    assert p.read_text() == "kept" and (tmp_path / "results" / "a.txt").read_text() == "one"

@@ -31,8 +31,12 @@ def _umask() -> int:
 
 
 def _as_new(path: str | os.PathLike, folder: bool = False) -> None:
-    """Give ``path`` the mode a plainly created file (folder) would have."""
-    os.chmod(path, (0o777 if folder else 0o666) & ~_umask())
+    """Give ``path`` the mode a plainly created file (folder) would have; best effort (a file system that
+    refuses chmod, e.g. some network shares, keeps its own permissions, and the result is still written)."""
+    try:
+        os.chmod(path, (0o777 if folder else 0o666) & ~_umask())
+    except OSError:
+        pass
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[str], None], what: str, suffix: str = ".tmp", *,
