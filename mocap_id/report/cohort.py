@@ -636,10 +636,9 @@ def _plan(data: CohortData, figures: Mapping[str, Figure] | None = None) -> list
     def fig(anchor: str, fn: CohortFigureFn) -> Callable[[], Figure]:
         return (lambda: figures[anchor]) if figures and anchor in figures else (lambda: fn(data))
 
-    name = Path(str(data.batch.get("manifest", "batch"))).name
     plan: list[tuple[str, Callable[[], Figure]]] = [
         ("Batch, settings and trials", lambda: _rows_page(
-            f"mocap_id cohort report: {name}  (sagittal plane only)", [("Batch, settings and trials", title_rows(data))],
+            f"{_pdf_title(data)}  (sagittal plane only)", [("Batch, settings and trials", title_rows(data))],
             footer="Signs (SPEC §6): hip/knee + flexion, ankle + dorsiflexion; torques are internal net joint "
                    "moments, + flexor / + dorsiflexor."))]
     for anchor, title, header, rows, _, note in _sections(data):
@@ -695,9 +694,7 @@ def _write_pages(plan: Sequence[tuple[str, Callable[[], Figure]]], path: Path, t
     from mocap_id.report.pdf_report import write_pdf
 
     # standard fonts: the report is mostly table text, which they draw ~3x faster than embedded glyphs
-    n = write_pdf((build() for _, build in plan), path, title, core_fonts=True)
-    if n != len(plan):  # a programming error, not bad input
-        raise RuntimeError(f"cohort PDF has {n} pages, page list says {len(plan)}")
+    write_pdf((build() for _, build in plan), path, title, core_fonts=True, expected=len(plan))
 
 
 def render_cohort_pdf_part(folder: str, batch: Mapping[str, Any], start: int, stop: int, path: str) -> int:

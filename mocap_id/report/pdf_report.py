@@ -188,9 +188,10 @@ class _WeightNameFilter:
         return not str(record.msg).startswith("findfont: Failed to find font weight")
 
 
-def write_pdf(pages, path: Path, title: str, *, core_fonts: bool = False) -> int:
+def write_pdf(pages, path: Path, title: str, *, core_fonts: bool = False, expected: int | None = None) -> int:
     """Write the page figures ``pages`` (an iterable, consumed one at a time) to the PDF ``path``; returns the
-    number of pages.
+    number of pages. ``expected``: the length of the report's page list; another count is a programming error
+    (``RuntimeError``), never a PDF that silently lacks pages.
 
     ``core_fonts``: draw each page whose text :func:`core_fonts_can_draw` in the PDF standard fonts instead of
     embedding DejaVu glyph subsets — for text-heavy pages (the cohort report's tables) ~3x faster to write and
@@ -218,6 +219,8 @@ def write_pdf(pages, path: Path, title: str, *, core_fonts: bool = False) -> int
                 n += 1
     finally:
         log.removeFilter(_WeightNameFilter)
+    if expected is not None and n != expected:
+        raise RuntimeError(f"PDF '{title}' has {n} pages, its page list says {expected}")
     return n
 
 
@@ -229,10 +232,7 @@ def render_pdf(result: Any, path: str | os.PathLike, *, T: Mapping[str, pd.DataF
     from mocap_id.io.atomic import atomic_write
 
     def write(tmp: str) -> None:
-        n = write_pdf(build_pages(result, T, summary, figures), Path(tmp),
-                      f"mocap_id report: {Path(str(result.trial)).name}")
-        expected = len(pdf_pages(result))
-        if n != expected:  # a programming error, not bad input
-            raise RuntimeError(f"PDF has {n} pages, page list says {expected}")
+        write_pdf(build_pages(result, T, summary, figures), Path(tmp),
+                  f"mocap_id report: {Path(str(result.trial)).name}", expected=len(pdf_pages(result)))
 
     return atomic_write(path, write, "PDF report", suffix=".pdf")

@@ -701,9 +701,7 @@ def render_simulation_report(study, models, gait, folder: str | os.PathLike,
         pages = [build for _, build in plan[:n_text]]
 
         def write(tmp: str) -> None:
-            n = write_pdf([p() for p in pages] + figs, Path(tmp), _title(models))
-            if n != len(plan):  # a programming error, not bad input
-                raise RuntimeError(f"simulation PDF has {n} pages, page list says {len(plan)}")
+            write_pdf([p() for p in pages] + figs, Path(tmp), _title(models), expected=len(plan))
 
         out["pdf"] = atomic_write(folder / SIMULATION_REPORT_FILES["pdf"], write, "simulation report PDF",
                                   suffix=".pdf")
