@@ -273,20 +273,20 @@ def _pdf_text(pdf: Path) -> list[str]:
 
 
 def test_pdf_drawn_in_a_pool_equals_the_pdf_drawn_alone(batch, tmp_path):
-    """Page ranges drawn by worker processes and concatenated: the same pages, in the same order, with the same
-    text as the PDF drawn in one process; nothing left beside it. Three ranges over two workers, so that one
-    worker draws two and the order of completion differs from the page order."""
+    """Table pages drawn by worker processes, figure pages here, put in order: the same pages, in the same order,
+    with the same text as the PDF drawn in one process; nothing left beside it. Three runs of table pages over
+    two workers, so that one worker draws two and the order of completion differs from the page order."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    from mocap_id.report.cohort import pdf_page_ranges, render_cohort_reports
+    from mocap_id.report.cohort import pdf_page_split, render_cohort_reports
 
     out, b = batch
     alone, pooled = tmp_path / "alone", tmp_path / "pooled"
     for d in (alone, pooled):
         shutil.copytree(out, d)
     render_cohort_reports(alone, ["pdf"], batch=b.to_dict())
-    assert len(pdf_page_ranges(load_cohort(pooled), 3)) == 3
+    assert len(pdf_page_split(load_cohort(pooled), 3)[1]) == 3
     with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn")) as ex:
         got = render_cohort_reports(pooled, ["html", "pdf"], batch=b.to_dict(), executor=ex, parts=3)
     assert got == {"html": pooled / "cohort.html", "pdf": pooled / "cohort.pdf"}
@@ -300,20 +300,21 @@ def test_pdf_drawn_in_a_pool_equals_the_pdf_drawn_alone(batch, tmp_path):
     assert PdfReader(pooled / "cohort.pdf").metadata["/Title"] == "mocap_id cohort report: manifest.toml"
 
 
-def test_pdf_page_ranges_cover_the_pages_in_order_and_balance_the_cost(batch):
-    from mocap_id.report.cohort import _FIGURE_PAGE_COST, pdf_page_ranges
+def test_pdf_page_split_puts_each_page_in_one_part(batch):
+    """The figure pages apart (drawn where the HTML's figures are built), the table pages in contiguous runs
+    whose lengths differ by at most one; together every page exactly once."""
+    from mocap_id.report.cohort import pdf_page_split
 
     data = load_cohort(batch[0])
     titles = cohort_pdf_pages(data)
     figs = {t for _, t, _ in COHORT_FIGURES}
-    cost = [_FIGURE_PAGE_COST if t in figs else 1.0 for t in titles]
     for parts in (1, 2, 3, 5, len(titles), len(titles) + 4):
-        r = pdf_page_ranges(data, parts)
-        assert len(r) == min(parts, len(titles))
-        assert r[0][0] == 0 and r[-1][1] == len(titles) and all(a < b for a, b in r)
-        assert all(r[k][1] == r[k + 1][0] for k in range(len(r) - 1))  # contiguous, in page order
-        # greedy cuts: no range exceeds its fair share by more than one page's cost
-        assert max(sum(cost[a:b]) for a, b in r) <= sum(cost) / len(r) + max(cost) + 1e-12
+        fig_pages, runs = pdf_page_split(data, parts)
+        assert [titles[k] for k in fig_pages] == [t for t in titles if t in figs] and len(fig_pages) == 3
+        tables = [k for k in range(len(titles)) if k not in fig_pages]
+        assert len(runs) == min(parts, len(tables)) and all(runs)
+        assert [k for r in runs for k in r] == tables  # in page order, each once
+        assert max(map(len, runs)) - min(map(len, runs)) <= 1
 
 
 class _FailingPool:

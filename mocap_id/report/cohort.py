@@ -665,25 +665,17 @@ def cohort_pdf_pages(data: CohortData) -> list[str]:
 # ------------------------------------------------------------------------------------------------- files
 
 
-#: Drawing cost of a figure page in table pages, for splitting the PDF between processes (a 40-trial cohort:
-#: ~0.2 s a figure page, ~0.035 s a table page).
-_FIGURE_PAGE_COST = 6.0
-
-
-def pdf_page_ranges(data: CohortData, parts: int) -> list[tuple[int, int]]:
-    """Split the PDF's pages into at most ``parts`` contiguous ``(start, stop)`` ranges of about equal drawing
-    cost (figure pages weigh :data:`_FIGURE_PAGE_COST` table pages), in page order."""
+def pdf_page_split(data: CohortData, parts: int) -> tuple[list[int], list[list[int]]]:
+    """Split the PDF's page indices for drawing in several processes: the figure pages (:data:`COHORT_FIGURES`,
+    drawn where their figures are built, once, for the HTML too) and the table pages in at most ``parts``
+    contiguous runs of about equal length (table pages cost about the same), in page order."""
     figure_titles = {t for _, t, _ in COHORT_FIGURES}
-    cost = np.array([_FIGURE_PAGE_COST if t in figure_titles else 1.0 for t in cohort_pdf_pages(data)])
-    parts = max(1, min(int(parts), len(cost)))
-    # cut after the page where the running cost passes k/parts of the total; each range keeps at least one page
-    cum = np.cumsum(cost)
-    cuts = [0]
-    for k in range(1, parts):
-        c = int(np.searchsorted(cum, cum[-1] * k / parts)) + 1
-        cuts.append(min(max(c, cuts[-1] + 1), len(cost) - (parts - k)))
-    cuts.append(len(cost))
-    return list(itertools.pairwise(cuts))
+    titles = cohort_pdf_pages(data)
+    figures = [k for k, t in enumerate(titles) if t in figure_titles]
+    tables = [k for k, t in enumerate(titles) if t not in figure_titles]
+    n = max(1, min(int(parts), len(tables)))
+    cuts = [len(tables) * k // n for k in range(n + 1)]  # floor: no run is empty
+    return figures, [tables[a:b] for a, b in itertools.pairwise(cuts)]
 
 
 def _pdf_title(data: CohortData) -> str:
@@ -697,22 +689,29 @@ def _write_pages(plan: Sequence[tuple[str, Callable[[], Figure]]], path: Path, t
     write_pdf((build() for _, build in plan), path, title, core_fonts=True, expected=len(plan))
 
 
-def render_cohort_pdf_part(folder: str, batch: Mapping[str, Any], start: int, stop: int, path: str) -> int:
-    """Draw pages ``start:stop`` of the cohort PDF of ``folder`` into ``path``; returns the page count. A
-    worker-process task of :func:`render_cohort_reports` (top level, so a ``spawn`` worker can import it)."""
+def render_cohort_pdf_part(folder: str, batch: Mapping[str, Any], pages: Sequence[int], path: str) -> int:
+    """Draw the cohort PDF's pages ``pages`` (indices into :func:`cohort_pdf_pages`, in order) of ``folder`` into
+    ``path``; returns the page count. A worker-process task of :func:`render_cohort_reports` (top level, so a
+    ``spawn`` worker can import it)."""
     data = load_cohort(folder, batch)
-    plan = _plan(data)[start:stop]
-    _write_pages(plan, Path(path), _pdf_title(data))
-    return len(plan)
+    plan = _plan(data)
+    _write_pages([plan[k] for k in pages], Path(path), _pdf_title(data))
+    return len(pages)
 
 
-def _merge_pdfs(parts: Sequence[str], path: str, title: str) -> int:
-    """Concatenate the PDFs ``parts`` into ``path`` (pypdf); returns the page count."""
-    from pypdf import PdfWriter
+def _merge_pdfs(parts: Sequence[tuple[str, Sequence[int]]], path: str, title: str) -> int:
+    """Write ``path`` from the PDFs ``parts`` — (file, the page indices it holds, in order) — taking the pages in
+    index order (pypdf); returns the page count."""
+    from pypdf import PdfReader, PdfWriter
 
+    where = {}
+    for name, pages in parts:
+        reader = PdfReader(name)
+        where.update({k: (reader, pos) for pos, k in enumerate(pages)})
     w = PdfWriter()
-    for part in parts:
-        w.append(part)
+    for k in sorted(where):
+        reader, pos = where[k]
+        w.add_page(reader.pages[pos])
     w.add_metadata({"/Title": title, "/Creator": "mocap_id"})
     with open(path, "wb") as fh:
         w.write(fh)
@@ -735,12 +734,13 @@ def render_cohort_reports(folder: str | os.PathLike, formats: Iterable[str] = ("
     dpi : int
         Resolution of the HTML's PNG figures.
     executor : concurrent.futures.Executor, optional
-        With ``parts`` > 1, the PDF's pages are drawn in ``parts`` ranges of about equal cost
-        (:func:`pdf_page_ranges`) by this executor's worker processes while this process writes the HTML, and
-        the ranges are concatenated (pypdf). Same pages, same order, same text as drawn here alone. What
-        ``run_batch`` passes with two or more workers: the text drawing is most of a long cohort's report.
+        With ``parts`` > 1, the PDF's table pages are drawn in ``parts`` runs (:func:`pdf_page_split`) by this
+        executor's worker processes while this process builds the figures, once, for the HTML's PNGs and the
+        PDF's figure pages; the pages are then put in order (pypdf). Same pages, same order, same text as drawn
+        here alone. What ``run_batch`` passes with two or more workers: the tables are most of a long cohort's
+        report.
     parts : int
-        How many page ranges to split the PDF into when ``executor`` is given.
+        How many runs to split the table pages into when ``executor`` is given.
 
     Returns
     -------
@@ -755,24 +755,31 @@ def render_cohort_reports(folder: str | os.PathLike, formats: Iterable[str] = ("
     if not fmts:
         return out
     title = _pdf_title(data)
-    ranges = pdf_page_ranges(data, parts) if "pdf" in fmts and executor is not None and parts > 1 else []
-    if len(ranges) > 1:
-        pdf_path = data.folder / COHORT_REPORT_FILES["pdf"]
+    fig_pages, runs = pdf_page_split(data, parts) if "pdf" in fmts and executor is not None and parts > 1 else ([], [])
+    if len(runs) > 1:
         futures: list = []
 
         def write_parallel(tmp: str) -> None:
-            names = [f"{tmp}.part{k}" for k in range(len(ranges))]
+            names = [f"{tmp}.part{k}" for k in range(len(runs) + 1)]
             try:
-                futures.extend(executor.submit(render_cohort_pdf_part, str(data.folder), dict(data.batch), a, b, nm)
-                               for (a, b), nm in zip(ranges, names))
-                if "html" in fmts:  # meanwhile, here
+                futures.extend(executor.submit(render_cohort_pdf_part, str(data.folder), dict(data.batch), run, nm)
+                               for run, nm in zip(runs, names))
+                # meanwhile, here: the figures, once, for the HTML and for the PDF's figure pages
+                figs = {a: fn(data) for a, _, fn in COHORT_FIGURES}
+                if "html" in fmts:
+                    images = [png_bytes(figs[a], dpi=dpi) for a, _, _ in COHORT_FIGURES]
                     out["html"] = atomic_write_text(data.folder / COHORT_REPORT_FILES["html"],
-                                                    cohort_html_string(data, dpi=dpi), "cohort report")
-                n = sum(f.result() for f in futures)
-                total = _merge_pdfs(names, tmp, title)
-                if not n == total == ranges[-1][1]:  # a programming error, not bad input
-                    raise RuntimeError(f"cohort PDF has {total} pages from parts of {n}, page list says "
-                                       f"{ranges[-1][1]}")
+                                                    cohort_html_string(data, dpi=dpi, images=images), "cohort report")
+                plan = _plan(data, figs)
+                parts_ = list(zip(names, runs))
+                if fig_pages:
+                    _write_pages([plan[k] for k in fig_pages], Path(names[-1]), title)
+                    parts_.append((names[-1], fig_pages))
+                for f in futures:
+                    f.result()
+                total = _merge_pdfs(parts_, tmp, title)
+                if total != len(plan):  # a programming error, not bad input
+                    raise RuntimeError(f"cohort PDF has {total} pages from its parts, page list says {len(plan)}")
             finally:
                 for f in futures:
                     f.cancel()
@@ -782,7 +789,7 @@ def render_cohort_reports(folder: str | os.PathLike, formats: Iterable[str] = ("
                 for nm in names:
                     Path(nm).unlink(missing_ok=True)
 
-        out["pdf"] = atomic_write(pdf_path, write_parallel, "cohort report PDF")
+        out["pdf"] = atomic_write(data.folder / COHORT_REPORT_FILES["pdf"], write_parallel, "cohort report PDF")
         return {k: out[k] for k in COHORT_REPORT_FILES if k in out}
     # each figure built once for both formats: a PNG for the HTML, a vector page for the PDF
     figs = {a: fn(data) for a, _, fn in COHORT_FIGURES}
