@@ -60,14 +60,8 @@ def torque_limits(models: SystemModels, prosthesis_Nm: float = TORQUE_LIMIT_NM,
     return {full.names[i]: (prosthesis_Nm if full.names[i] in pros else human_Nm) for i in full.actuated}
 
 
-class FullSystemController:
-    """Run 1: ``u(x)`` of :func:`~mocap_id.control.feedback.full_system_law`, phase from the state.
-
-    Parameters
-    ----------
-    models : SystemModels
-    gait : Gait
-    """
+class _WorkspaceController:
+    """What the run controllers share: their models and gait, and one fast-path workspace per domain."""
 
     def __init__(self, models: SystemModels, gait: Gait):
         self.models, self.gait = models, gait
@@ -79,6 +73,16 @@ class FullSystemController:
         if ws is None:
             ws = self._ws[name] = ControlWorkspace(self.models, name, self.gait)
         return ws
+
+
+class FullSystemController(_WorkspaceController):
+    """Run 1: ``u(x)`` of :func:`~mocap_id.control.feedback.full_system_law`, phase from the state.
+
+    Parameters
+    ----------
+    models : SystemModels
+    gait : Gait
+    """
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain, context=None) -> np.ndarray:
         return self.workspace(d.name).full_law(q, v, _usable(context, d))
@@ -95,7 +99,7 @@ def _usable(context, d: Domain):
     return context
 
 
-class TheoremModeController:
+class TheoremModeController(_WorkspaceController):
     """Run 2: (u_r, ū_s) from :func:`~mocap_id.control.feedback.theorem_mode_inputs` (F_f and, in pw, τ̈ closed
     exactly). The returned torque is a pure function of (q, v, domain); as a side record, every call appends
     (t, domain, max|u − u(x)|) to ``log`` (the loop's u against the full law's at the same state).
@@ -108,16 +112,8 @@ class TheoremModeController:
     """
 
     def __init__(self, models: SystemModels, gait: Gait):
-        self.models, self.gait = models, gait
+        super().__init__(models, gait)
         self.log: list[tuple[float, str, float]] = []
-        self._ws: dict[str, ControlWorkspace] = {}
-
-    def workspace(self, name: str) -> ControlWorkspace:
-        """The fast-path workspace of domain ``name`` for this controller's models and gait (built on first use)."""
-        ws = self._ws.get(name)
-        if ws is None:
-            ws = self._ws[name] = ControlWorkspace(self.models, name, self.gait)
-        return ws
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain, context=None) -> np.ndarray:
         u, diff = self.workspace(d.name).theorem_mode(q, v, _usable(context, d))
