@@ -1,4 +1,5 @@
-"""Shared fixtures: the data folder beside the repository (skipped cleanly when absent), model variants."""
+"""Shared fixtures: the data folder beside the repository (skipped cleanly when absent), the default models and
+the gait fitted to the sample data (built once per session: several modules use them and none changes them)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,22 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip(f"reference data folder {SHARED_DATA} is absent (it sits beside the repository in CI)")
     return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def models():
+    """The default human–prosthesis models (:func:`mocap_id.load_models` with no arguments)."""
+    from mocap_id import load_models
+
+    return load_models()
+
+
+@pytest.fixture(scope="session")
+def fitted_gait(models):
+    """The gait fitted to the sample data (:func:`mocap_id.gaitdata.fit_sample_gait`)."""
+    from mocap_id.gaitdata import fit_sample_gait
+
+    return fit_sample_gait(models.full).gait
 
 
 def pytest_addoption(parser):

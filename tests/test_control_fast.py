@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mocap_id.api import load_models
 from mocap_id.control.bezier import BezierDerivatives, bernstein_basis, bezier_derivatives
 from mocap_id.control.feedback import (
     BOUND_THEOREM_NM,
@@ -31,11 +30,6 @@ from mocap_id.simulate.runs import FullSystemController, TheoremModeController, 
 
 REL = 1e-12
 N_STATES = 8
-
-
-@pytest.fixture(scope="module")
-def models():
-    return load_models()
 
 
 @pytest.fixture(scope="module")

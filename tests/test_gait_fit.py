@@ -7,7 +7,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mocap_id.api import load_models
 from mocap_id.control import Gait, gait_state, stance_side
 from mocap_id.control.bezier import bezier
 from mocap_id.control.fit import fit_gait, level_stance_foot
@@ -22,11 +21,6 @@ EXACT = 1e-10
 # ~1.5x the measured values, so a wrong mapping (e.g. a sign, or the legs swapped: > 0.3 rad) fails.
 RMS_JOINTS = 0.02
 RMS_SWING_ANKLE = 0.17
-
-
-@pytest.fixture(scope="module")
-def models():
-    return load_models()
 
 
 @pytest.fixture(scope="module")

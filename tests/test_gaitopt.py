@@ -6,17 +6,11 @@ import numpy as np
 import pytest
 
 from mocap_id import sample
-from mocap_id.api import load_models
 from mocap_id.errors import InputFileError, MocapIdError
 from mocap_id.gaitopt import GaitLimits, GaitRequest, check_simulation, evaluate_design, optimize_gait
 from mocap_id.gaitopt.optimize import FEASIBILITY_TOL
 from mocap_id.io.gait import read_gait, read_gait_document, write_gait
 from mocap_id.simulate.runs import run
-
-
-@pytest.fixture(scope="module")
-def models():
-    return load_models()
 
 
 @pytest.fixture(scope="module")

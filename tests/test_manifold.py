@@ -8,28 +8,16 @@ from mocap_id.control.manifold import manifold_trajectory
 from mocap_id.control.outputs import evaluate_outputs, output_map
 from mocap_id.control.states import gait_state
 from mocap_id.dynamics.constrained import constrained_terms, kkt_forward_dynamics
-from mocap_id.api import load_models
-from mocap_id.gaitdata import fit_sample_gait
-
-
-@pytest.fixture(scope="module")
-def models():
-    return load_models()
-
-
-@pytest.fixture(scope="module")
-def fitted(models):
-    return fit_sample_gait(models.full).gait
 
 
 @pytest.mark.parametrize("domain", ["pt", "pw"])
-def test_manifold_states_match_gait_state_and_forward_dynamics(models, fitted, domain):
+def test_manifold_states_match_gait_state_and_forward_dynamics(models, fitted_gait, domain):
     tau = np.linspace(-0.1, 1.1, 13)  # outside [0, 1] too: τ is never clamped
-    tr = manifold_trajectory(models, fitted, domain, tau)
+    tr = manifold_trajectory(models, fitted_gait, domain, tau)
     full = models.full
     om = output_map(full, domain)
     for k, t in enumerate(tau):
-        q, v = gait_state(models, domain, fitted, t)
+        q, v = gait_state(models, domain, fitted_gait, t)
         # same formulas, different order of operations: rounding of ~1 m lever arms
         np.testing.assert_allclose(tr.q[k], q, atol=1e-12)
         np.testing.assert_allclose(tr.v[k], v, atol=1e-12)
@@ -39,17 +27,17 @@ def test_manifold_states_match_gait_state_and_forward_dynamics(models, fitted, d
         # acceleration; the solved stance wrench is the KKT multiplier (N, rounding of ~1e3 N forces)
         np.testing.assert_allclose(a, tr.a[k], atol=1e-10)
         np.testing.assert_allclose(lam[:3], tr.ground_sole[k], atol=1e-8)
-        ov = evaluate_outputs(om, fitted.domain(domain), full, tr.q[k], tr.v[k])
+        ov = evaluate_outputs(om, fitted_gait.domain(domain), full, tr.q[k], tr.v[k])
         assert np.max(np.abs(ov.y)) < 1e-12 and np.max(np.abs(ov.y_dot[1:])) < 1e-12
     # base rows of the inverse dynamics vanish (the stance wrench is solved from them)
     assert np.max(np.abs(tr.tau_gen[:, :3])) < 1e-9
     # the stance sole stays put, flat, at the origin
     assert np.allclose(tr.heel_x, tr.heel_x[0]) and np.allclose(tr.toe_x, tr.toe_x[0])
-    g = fitted.domain(domain)
+    g = fitted_gait.domain(domain)
     np.testing.assert_allclose(tr.time, tau * g.phase_span / g.v_hip)
 
 
-def test_centre_of_pressure_is_the_sole_moment_over_the_normal_force(models, fitted):
-    tr = manifold_trajectory(models, fitted, "pt", np.linspace(0.2, 0.8, 5))
+def test_centre_of_pressure_is_the_sole_moment_over_the_normal_force(models, fitted_gait):
+    tr = manifold_trajectory(models, fitted_gait, "pt", np.linspace(0.2, 0.8, 5))
     Fx, Fy, M = tr.ground_sole.T
     np.testing.assert_allclose(tr.cop_x, 0.0 + M / Fy, atol=1e-12)

@@ -7,9 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mocap_id.api import load_models
 from mocap_id.control import BOUND_THEOREM_NM, evaluate_outputs, output_map
-from mocap_id.gaitdata import fit_sample_gait
 from mocap_id.simulate.runs import TORQUE_LIMIT_NM, run, state_difference
 
 STEPS = 4
@@ -26,13 +24,8 @@ DECAY_BOUND = 1e-9
 
 
 @pytest.fixture(scope="module")
-def models():
-    return load_models()
-
-
-@pytest.fixture(scope="module")
-def gait(models):
-    return fit_sample_gait(models.full).gait
+def gait(fitted_gait):
+    return fitted_gait
 
 
 @pytest.fixture(scope="module")

@@ -11,10 +11,8 @@ from itertools import pairwise
 import numpy as np
 import pytest
 
-from mocap_id.api import load_models
 from mocap_id.control.feedback import _input_split, full_system_law
 from mocap_id.control.states import gait_state
-from mocap_id.gaitdata import fit_sample_gait
 from mocap_id.simulate.domains import DomainFlow, anchor_at, domain
 from mocap_id.simulate.runs import run
 from mocap_id.simulate.sensors import SampledSensorController, compare_to_theorem, run_sampled
@@ -29,13 +27,8 @@ RATES = (250.0, 500.0, 1000.0, 2000.0)
 
 
 @pytest.fixture(scope="module")
-def models():
-    return load_models()
-
-
-@pytest.fixture(scope="module")
-def gait(models):
-    return fit_sample_gait(models.full).gait
+def gait(fitted_gait):
+    return fitted_gait
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,6 @@ import pinocchio as pin
 import pytest
 from scipy.optimize import brentq
 
-from mocap_id.api import load_models
 from mocap_id.dynamics.constrained import constrained_terms, kkt_forward_dynamics, mass_matrix
 from mocap_id.simulate import (
     UNGATED,
@@ -42,11 +41,6 @@ from mocap_id.simulate import (
 from mocap_id.simulate.domains import wants_context
 from mocap_id.simulate.guard import SwingFoot, touchdown_event
 from mocap_id.simulate.impact import level_anchor
-
-
-@pytest.fixture(scope="module")
-def models():
-    return load_models()
 
 
 # ------------------------------------------------------------------------------------------------ controllers
