@@ -26,6 +26,7 @@ import itertools
 import json
 import math
 import os
+import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -756,49 +757,46 @@ def render_cohort_reports(folder: str | os.PathLike, formats: Iterable[str] = ("
         return out
     title = _pdf_title(data)
     fig_pages, runs = pdf_page_split(data, parts) if "pdf" in fmts and executor is not None and parts > 1 else ([], [])
-    if len(runs) > 1:
-        futures: list = []
+    names: list[str] = []
+    futures: list = []
+    try:
+        if len(runs) > 1:  # the table pages start in the pool now, while the figures are built here
+            for _ in range(len(runs) + 1):  # one file per run, and one for the figure pages
+                fd, name = tempfile.mkstemp(prefix=".cohort.pdf.part-", suffix=".pdf", dir=data.folder)
+                os.close(fd)
+                names.append(name)
+            futures = [executor.submit(render_cohort_pdf_part, str(data.folder), dict(data.batch), run, nm)
+                       for run, nm in zip(runs, names)]
+        # each figure built once for both formats: a PNG for the HTML, a vector page for the PDF
+        figs = {a: fn(data) for a, _, fn in COHORT_FIGURES}
+        if "html" in fmts:
+            images = [png_bytes(figs[a], dpi=dpi) for a, _, _ in COHORT_FIGURES]
+            out["html"] = atomic_write_text(data.folder / COHORT_REPORT_FILES["html"],
+                                            cohort_html_string(data, dpi=dpi, images=images), "cohort report")
+        if "pdf" in fmts:
+            plan = _plan(data, figs)
 
-        def write_parallel(tmp: str) -> None:
-            names = [f"{tmp}.part{k}" for k in range(len(runs) + 1)]
-            try:
-                futures.extend(executor.submit(render_cohort_pdf_part, str(data.folder), dict(data.batch), run, nm)
-                               for run, nm in zip(runs, names))
-                # meanwhile, here: the figures, once, for the HTML and for the PDF's figure pages
-                figs = {a: fn(data) for a, _, fn in COHORT_FIGURES}
-                if "html" in fmts:
-                    images = [png_bytes(figs[a], dpi=dpi) for a, _, _ in COHORT_FIGURES]
-                    out["html"] = atomic_write_text(data.folder / COHORT_REPORT_FILES["html"],
-                                                    cohort_html_string(data, dpi=dpi, images=images), "cohort report")
-                plan = _plan(data, figs)
-                parts_ = list(zip(names, runs))
+            def write(tmp: str) -> None:
+                if not futures:
+                    _write_pages(plan, Path(tmp), title)
+                    return
+                pieces = list(zip(names, runs))
                 if fig_pages:
                     _write_pages([plan[k] for k in fig_pages], Path(names[-1]), title)
-                    parts_.append((names[-1], fig_pages))
+                    pieces.append((names[-1], fig_pages))
                 for f in futures:
                     f.result()
-                total = _merge_pdfs(parts_, tmp, title)
+                total = _merge_pdfs(pieces, tmp, title)
                 if total != len(plan):  # a programming error, not bad input
                     raise RuntimeError(f"cohort PDF has {total} pages from its parts, page list says {len(plan)}")
-            finally:
-                for f in futures:
-                    f.cancel()
-                for f in futures:  # a part still being drawn must finish before its file can be removed
-                    if not f.cancelled():
-                        f.exception()
-                for nm in names:
-                    Path(nm).unlink(missing_ok=True)
 
-        out["pdf"] = atomic_write(data.folder / COHORT_REPORT_FILES["pdf"], write_parallel, "cohort report PDF")
-        return {k: out[k] for k in COHORT_REPORT_FILES if k in out}
-    # each figure built once for both formats: a PNG for the HTML, a vector page for the PDF
-    figs = {a: fn(data) for a, _, fn in COHORT_FIGURES}
-    if "html" in fmts:
-        images = [png_bytes(figs[a], dpi=dpi) for a, _, _ in COHORT_FIGURES]
-        out["html"] = atomic_write_text(data.folder / COHORT_REPORT_FILES["html"],
-                                        cohort_html_string(data, dpi=dpi, images=images), "cohort report")
-    if "pdf" in fmts:
-        plan = _plan(data, figs)
-        out["pdf"] = atomic_write(data.folder / COHORT_REPORT_FILES["pdf"],
-                                  lambda tmp: _write_pages(plan, Path(tmp), title), "cohort report PDF")
+            out["pdf"] = atomic_write(data.folder / COHORT_REPORT_FILES["pdf"], write, "cohort report PDF")
+    finally:
+        for f in futures:
+            f.cancel()
+        for f in futures:  # a part still being drawn must finish before its file can be removed
+            if not f.cancelled():
+                f.exception()
+        for nm in names:
+            Path(nm).unlink(missing_ok=True)
     return out
