@@ -1,4 +1,4 @@
-"""Parallel speed-up of ``mocap_id.batch.run_batch``: the same trials with 1 and with 2 worker processes (SPEC §11).
+"""Parallel speed-up of ``mocap_id.app.batch.run_batch``: the same trials with 1 and with 2 worker processes (SPEC §11).
 
 Not a test. Run ``python benchmarks/batch.py [--trials N]`` (default 40 copies of the embedded sample Gait.c3d,
 spread over 4 subjects, in a temporary folder). The last line of stdout is ``speedup_2_workers=<x>`` (``%.4g``):
@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from mocap_id import sample
-from mocap_id.batch import run_batch
+from mocap_id.app.batch import run_batch
 
 
 def make_manifest(root: Path, n: int, n_subjects: int = 4) -> Path:

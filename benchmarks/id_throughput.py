@@ -42,7 +42,7 @@ import pinocchio as pin
 
 from mocap_id.dynamics.checks import random_states
 from mocap_id.dynamics.inverse import PlanarWrench, equivalence, socket_kinematics
-from mocap_id.api import load_models
+from mocap_id.io.definitions import load_models
 from mocap_id.model.build import build_models
 
 GOAL_VS_RNEA = 4.0

@@ -6,7 +6,7 @@ line of stdout is ``seconds_100_steps=<s> ratio_vs_aba=<x>`` (``%.4g``); the scr
 goal (ratio_vs_aba <= 40) is met.
 
 Gait: the shipped optimized gait (``data/sample/gait_optimized.toml``, :func:`mocap_id.io.gait.read_gait`); if it
-is absent, the gait fitted to the sample stride (:func:`mocap_id.gaitdata.fit_sample_gait`, the optimizer's
+is absent, the gait fitted to the sample stride (:func:`mocap_id.app.sample_gait.fit_sample_gait`, the optimizer's
 starting point), with a printed note. Model: the default (paper subject, right transfemoral, AMPRO3-informed).
 
 seconds_100_steps — wall time of ``runs.run(models, gait, "full", steps=N)`` plus ``run(..., "theorem",
@@ -85,7 +85,7 @@ def _gait(models):
         from mocap_id.io.gait import read_gait
 
         return read_gait(p), f"shipped optimized gait ({p.name})"
-    from mocap_id.gaitdata import fit_sample_gait
+    from mocap_id.app.sample_gait import fit_sample_gait
 
     print(f"note: {p.name} is not shipped yet; using the gait fitted to the sample stride instead")
     return fit_sample_gait(models.full).gait, "fitted sample gait (gait_optimized.toml absent)"
@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import pinocchio as pin
 
-    from mocap_id.api import load_models
+    from mocap_id.io.definitions import load_models
     from mocap_id.control.states import gait_state
     from mocap_id.simulate.domains import DomainFlow, anchor_at, domain, wants_context
     from mocap_id.simulate.runs import TheoremModeController, run

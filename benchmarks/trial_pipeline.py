@@ -3,7 +3,7 @@
 Not a test. Run ``python benchmarks/trial_pipeline.py [--seconds S] [--repeats R] [--profile]``. The last line of
 stdout is ``ratio_vs_read=<x>`` (``%.4g``); the script exits 0 whether or not the goal (ratio_vs_read <= 3) is met.
 
-Trial: :func:`mocap_id.synthetic.synthetic_trial` of the default model (paper subject, right transfemoral,
+Trial: :func:`mocap_id.synthetic.trials.synthetic_trial` of the default model (paper subject, right transfemoral,
 AMPRO3-informed prosthesis), ``S`` = 10 s at 100 Hz, analogs at 1000 Hz, two type-2 force plates under two
 footfalls, the SPEC §10 load-cell channels, Plug-in-Gait-style markers (map ``plugin_gait_prosthesis``: the
 shipped ``plugin_gait`` has no socket or prosthesis markers), written with :func:`mocap_id.io.c3d.write_c3d` to a
@@ -74,10 +74,11 @@ def main(argv: list[str] | None = None) -> int:
 
     import ezc3d
 
-    from mocap_id.api import load_models
+    from mocap_id.io.definitions import load_models
     from mocap_id.io.c3d import read_c3d, warm_up_reader, write_c3d
-    from mocap_id.pipeline import AnalysisSettings, analyze_file, analyze_trial
-    from mocap_id.synthetic import synthetic_trial
+    from mocap_id.io.settings import AnalysisSettings
+    from mocap_id.app.pipeline import analyze_file, analyze_trial
+    from mocap_id.synthetic.trials import synthetic_trial
 
     warnings.simplefilter("ignore")  # plate assignment and gap notes are not what is measured here
     warm_up_reader()

@@ -85,7 +85,7 @@ def analyze_cmd(
     verbose: bool = VerboseOpt,
 ) -> None:
     """Joint torques of a trial, full system and equivalent subsystem, written to ./reports/<trial-stem>/."""
-    from mocap_id.api import analyze
+    from mocap_id.app.analyze import analyze
     from mocap_id.cli._details import analysis_lines
 
     with Output.open(quiet, verbose, as_json=as_json) as o, o.progress(len(trials) if trials else 1) as advance:
@@ -116,7 +116,7 @@ def report_cmd(
     without recomputing."""
     import time
 
-    from mocap_id.api import rerender_report
+    from mocap_id.app.analyze import rerender_report
 
     formats = [f.strip() for f in fmt.split(",") if f.strip()]
     t0 = time.perf_counter()
@@ -137,7 +137,7 @@ def sample_cmd(
                                        "instead of the installed sample folder."),
 ) -> None:
     """List the embedded sample trials and files (installed with the package)."""
-    from mocap_id.api import list_samples, regenerate_samples
+    from mocap_id.app.samples import list_samples, regenerate_samples
 
     if out is not None and not regenerate:
         raise typer.BadParameter("--out needs --regenerate", param_hint="--out")
@@ -159,7 +159,7 @@ def model_show(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout instead of a table."),
 ) -> None:
     """Print the scaled model: each segment's mass (kg), length (m), COM (m), inertia (kg·m²) and source."""
-    from mocap_id.api import describe_model
+    from mocap_id.app.models import describe_model
 
     desc = describe_model(subject=subject, prosthesis=prosthesis)
     if as_json:
@@ -177,7 +177,7 @@ def model_check(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Numerical checks of the paper's identities on random states (SPEC §9 bounds)."""
-    from mocap_id.api import check_model
+    from mocap_id.app.models import check_model
 
     report = check_model(subject=subject, prosthesis=prosthesis, n_states=states, seed=seed)
     if as_json:
@@ -196,7 +196,7 @@ def model_export_urdf(
     which: str = typer.Option("full", "--which", help="'full' (human + prosthesis) or 'subsystem'."),
 ) -> None:
     """Write the scaled model as URDF (planar joints as prismatic x, prismatic y, revolute z)."""
-    from mocap_id.api import export_urdf
+    from mocap_id.app.models import export_urdf
 
     path = export_urdf(file, subject=subject, prosthesis=prosthesis, which=which)
     typer.echo(f"wrote {path}", err=True)
@@ -226,7 +226,7 @@ def simulate_cmd(
     summary.json, time series, and a report with the paper's Figs. 4-6."""
     import time
 
-    from mocap_id.walking import simulate_study
+    from mocap_id.app.walking import simulate_study
 
     formats = [f.strip().lower() for f in fmt.split(",") if f.strip()]
     bad = [f for f in formats if f not in ("csv", "html", "pdf")]
@@ -266,7 +266,7 @@ def gait_fit_cmd(
 ) -> None:
     """Fit the Bézier outputs and hip velocities to one stride of a real trial, and say how far that gait is
     from physically valid on the flat-foot model (the optimizer's starting point)."""
-    from mocap_id.walking import fit_gait_file
+    from mocap_id.app.walking import fit_gait_file
 
     with Output.open(quiet, verbose, as_json=as_json) as o:
         res = fit_gait_file(trial, trial_subject, subject, prosthesis, out=out)
@@ -297,7 +297,7 @@ def gait_optimize_cmd(
     """Optimize a physically valid gait (centre of pressure in the sole, friction, torque, range and velocity
     limits, hybrid invariance) and write it with its constraint report. Exit 1 when the request is infeasible
     (the file is still written, naming the binding constraints)."""
-    from mocap_id.walking import optimize_gait_file
+    from mocap_id.app.walking import optimize_gait_file
 
     if cost not in ("torque", "cot"):
         raise typer.BadParameter("choose torque or cot", param_hint="--cost")
@@ -348,7 +348,7 @@ def batch_cmd(
     """
     import time
 
-    from mocap_id.batch import run_batch
+    from mocap_id.app.batch import run_batch
     from mocap_id.cli._details import batch_record_line
 
     t0 = time.perf_counter()

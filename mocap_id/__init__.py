@@ -43,7 +43,7 @@ _LAZY = {
     "ModelSpec": "mocap_id.model.spec", "full_system_spec": "mocap_id.model.spec",
     "subsystem_spec": "mocap_id.model.spec",
     "RigidModel": "mocap_id.model.build", "SystemModels": "mocap_id.model.build",
-    "build_models": "mocap_id.model.build", "load_models": "mocap_id.api",
+    "build_models": "mocap_id.model.build", "load_models": "mocap_id.io.definitions",
     # inverse dynamics
     "PlanarWrench": "mocap_id.dynamics.inverse", "SocketKinematics": "mocap_id.dynamics.inverse",
     "FullSystemID": "mocap_id.dynamics.inverse", "SubsystemID": "mocap_id.dynamics.inverse",
@@ -51,11 +51,13 @@ _LAZY = {
     "equivalence": "mocap_id.dynamics.inverse", "socket_kinematics": "mocap_id.dynamics.inverse",
     "id_tables": "mocap_id.dynamics.tables",
     # checks
-    "check_model": "mocap_id.api", "describe_model": "mocap_id.api", "export_urdf": "mocap_id.api",
+    "check_model": "mocap_id.app.models", "describe_model": "mocap_id.app.models",
+    "export_urdf": "mocap_id.app.models",
     "human_parameter_sensitivity": "mocap_id.dynamics.sensitivity",
     # analysis, simulation and gait design as the CLI runs them
-    "analyze": "mocap_id.api", "analyze_file": "mocap_id.pipeline",
-    "simulate_study": "mocap_id.walking", "optimize_gait_file": "mocap_id.walking", "load_gait": "mocap_id.walking",
+    "analyze": "mocap_id.app.analyze", "analyze_file": "mocap_id.app.pipeline",
+    "simulate_study": "mocap_id.app.walking", "optimize_gait_file": "mocap_id.app.walking",
+    "load_gait": "mocap_id.app.walking",
     "optimize_gait": "mocap_id.gaitopt", "run_study": "mocap_id.simulate.study",
 }
 

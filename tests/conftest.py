@@ -29,8 +29,8 @@ def models():
 
 @pytest.fixture(scope="session")
 def fitted_gait(models):
-    """The gait fitted to the sample data (:func:`mocap_id.gaitdata.fit_sample_gait`)."""
-    from mocap_id.gaitdata import fit_sample_gait
+    """The gait fitted to the sample data (:func:`mocap_id.app.sample_gait.fit_sample_gait`)."""
+    from mocap_id.app.sample_gait import fit_sample_gait
 
     return fit_sample_gait(models.full).gait
 

@@ -1,4 +1,4 @@
-"""Batch runs (mocap_id.batch): failures isolated (a bad file, a worker process that dies), resume after a kill
+"""Batch runs (mocap_id.app.batch): failures isolated (a bad file, a worker process that dies), resume after a kill
 or a deleted result recomputes only what is missing and gives byte-identical tables, bad manifests are refused
 naming file, row and field, the CLI's exit codes, and a real Dask LocalCluster where dask is installed."""
 
@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from mocap_id import sample
-from mocap_id.batch import run_batch, run_trial
+from mocap_id.app.batch import run_batch, run_trial
 from mocap_id.errors import MissingFieldError, MissingFileError, MocapIdError, ValidationError
 from mocap_id.io.manifest import load_manifest
 
@@ -304,7 +304,7 @@ def test_the_main_process_of_a_batch_loads_no_dynamics(tmp_path):
     text = SUBJECTS.split('[[subjects]]\nid = "S02"')[0]
     m = make_batch(tmp_path, {"S01": ["walk1", "walk2"]}, text=text)
     code = ("import sys\n"
-            "from mocap_id.batch import run_batch\n"
+            "from mocap_id.app.batch import run_batch\n"
             f"b = run_batch({str(m)!r}, {str(tmp_path / 'out')!r}, workers=1)\n"
             "assert b.counts['ok'] == 2 and b.cohort['report']['pdf'] == 'cohort.pdf', b.to_text()\n"
             "print('LOADED=' + ','.join(k for k in ('scipy', 'pinocchio', 'ezc3d') if k in sys.modules))\n")

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from mocap_id import sample
-from mocap_id.batch import run_batch
+from mocap_id.app.batch import run_batch
 
 _CLI = Path(sys.executable).parent / "mocap-id"
 N_SUBJECTS, PER_SUBJECT = 4, 10  # 40 trials

@@ -23,8 +23,9 @@ import pytest
 from _html import HTMLCollector, assert_self_contained, parse_html, pdf_page_count  # tests/_html.py
 from test_batch import SUBJECTS, make_batch  # the batch tests' sample-copy layout and manifest
 
-from mocap_id.batch import run_batch, write_cohort_report
-from mocap_id.report.cohort import COHORT_FIGURES, cohort_pdf_pages, load_cohort
+from mocap_id.app.batch import run_batch, write_cohort_report
+from mocap_id.io.cohort_folder import load_cohort
+from mocap_id.report.cohort import COHORT_FIGURES, cohort_pdf_pages
 
 _CLI = Path(sys.executable).parent / "mocap-id"
 

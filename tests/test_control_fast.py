@@ -41,7 +41,7 @@ def gait(models):
         from mocap_id.io.gait import read_gait
 
         return read_gait(p)
-    from mocap_id.gaitdata import fit_sample_gait
+    from mocap_id.app.sample_gait import fit_sample_gait
 
     return fit_sample_gait(models.full).gait
 

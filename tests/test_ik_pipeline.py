@@ -11,7 +11,8 @@ from mocap_id.io.opensim import write_mot
 from mocap_id.kinematics.ik import HIP_OFFSETS_M
 from mocap_id.model.build import build_models
 from mocap_id.model.subject import VirtualSocket, able_bodied_subject
-from mocap_id.pipeline import AnalysisSettings, analyze_ik
+from mocap_id.io.settings import AnalysisSettings
+from mocap_id.app.pipeline import analyze_ik
 
 
 def _motion(names, t):

@@ -11,7 +11,7 @@ import pytest
 
 from mocap_id import MocapIdError
 from mocap_id.errors import MissingFieldError, MissingFileError, ValidationError
-from mocap_id.api import load_models
+from mocap_id.io.definitions import load_models
 from mocap_id.model.build import build_models
 from mocap_id.io.definitions import load_prosthesis
 from mocap_id.model.spec import full_system_spec, human_segments, split_segment

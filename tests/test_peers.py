@@ -22,7 +22,7 @@ import pytest
 from mocap_id.dynamics.checks import random_states
 from mocap_id.dynamics.inverse import PlanarWrench, full_system_id, subsystem_id
 from mocap_id.io import peer_models as pm
-from mocap_id.api import load_models
+from mocap_id.io.definitions import load_models
 from mocap_id.model.build import SystemModels, build, build_models
 from mocap_id.io.definitions import load_prosthesis
 from mocap_id.model.rigid import PlanarInertia

@@ -10,7 +10,8 @@ import pytest
 from mocap_id.errors import DataQualityError, MissingFieldError, MocapIdError
 from mocap_id.io.trial import Trial
 from mocap_id.model.subject import VirtualSocket, able_bodied_subject
-from mocap_id.pipeline import AnalysisSettings, analyze_file, analyze_prosthesis, analyze_trial, read_trial
+from mocap_id.io.settings import AnalysisSettings
+from mocap_id.app.pipeline import analyze_file, analyze_prosthesis, analyze_trial, read_trial
 
 
 @pytest.fixture(scope="module")
@@ -244,7 +245,7 @@ def test_transition_share_hands_the_load_from_the_trailing_to_the_leading_foot()
     from types import SimpleNamespace
 
     from mocap_id.kinematics.events import GaitEvent, GaitEvents
-    from mocap_id.pipeline import transition_share
+    from mocap_id.app.pipeline import transition_share
 
     t = np.arange(0, 1.0, 0.01)
     # right strikes at 0.40, left lifts off at 0.60: double support 0.40-0.60, left trailing

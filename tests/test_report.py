@@ -1,6 +1,6 @@
 """Reports: the HTML is self-contained (parses, every src/href is a data: URI or an in-page anchor, nothing
 external), says what it must (sections, the summary's numbers, the notes, "sagittal plane only"); the PDF has the
-pages its page list promises; write_results renders both inside its atomic temporary folder. Where poppler /
+pages its page list promises; write_results_and_reports renders both inside its atomic temporary folder. Where poppler /
 Chromium are installed, the PDF is rasterized and the HTML screenshotted (and checked to be not blank)."""
 
 from __future__ import annotations
@@ -20,8 +20,9 @@ import pytest
 
 from _html import HTMLCollector, assert_self_contained, parse_html, pdf_page_count  # tests/_html.py
 
+from mocap_id.app.analyze import write_results_and_reports
 from mocap_id.io.results import write_results
-from mocap_id.pipeline import analyze_file, analyze_prosthesis, read_trial
+from mocap_id.app.pipeline import analyze_file, analyze_prosthesis, read_trial
 from mocap_id.report import pdf_pages, render_html, render_pdf, render_reports
 from mocap_id.report.figures import figure_list
 
@@ -38,7 +39,7 @@ def result():
 
 @pytest.fixture(scope="module")
 def reports(result, tmp_path_factory):
-    """The two public renderers, each alone (write_results' combined path is tested below)."""
+    """The two public renderers, each alone (write_results_and_reports' combined path is tested below)."""
     folder = tmp_path_factory.mktemp("report")
     paths = {"html": render_html(result, folder / "report.html"), "pdf": render_pdf(result, folder / "report.pdf")}
     assert sorted(x.name for x in folder.iterdir()) == ["report.html", "report.pdf"]  # no partial file left
@@ -122,7 +123,7 @@ def test_prosthesis_only_report(tmp_path):
 
 
 def test_write_results_renders_reports_atomically(result, tmp_path, monkeypatch):
-    out = write_results(result, tmp_path / "trial", formats=("csv", "html", "pdf"))
+    out = write_results_and_reports(result, tmp_path / "trial", ("csv", "html", "pdf"))
     names = {x.name for x in out.iterdir()}
     assert {"report.html", "report.pdf", "summary.json", "tables"} <= names
     assert json.loads((out / "summary.json").read_text())["equivalence_max_abs_Nm"]
@@ -136,7 +137,7 @@ def test_write_results_renders_reports_atomically(result, tmp_path, monkeypatch)
     monkeypatch.setattr(rep, "render_reports", boom)
     before = (out / "report.html").read_bytes()
     with pytest.raises(RuntimeError, match="renderer crashed"):
-        write_results(result, tmp_path / "trial", formats=("csv", "html"))
+        write_results_and_reports(result, tmp_path / "trial", ("csv", "html"))
     assert (out / "report.html").read_bytes() == before
     assert sorted(x.name for x in tmp_path.iterdir()) == ["trial"]
 
@@ -183,7 +184,8 @@ def test_html_screenshot(reports, tmp_path):
 def test_rerender_from_a_results_folder(result, tmp_path):
     """`mocap-id report RESULTS_DIR`: the CSV tables + summary.json give the same report text as the result."""
     from mocap_id.errors import InputFileError
-    from mocap_id.report import html_string, load_results
+    from mocap_id.io.result_folder import load_results
+    from mocap_id.report import html_string
 
     out = write_results(result, tmp_path / "trial", formats=("csv",))
     saved = load_results(out)

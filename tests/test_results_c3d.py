@@ -15,7 +15,7 @@ import pytest
 
 from mocap_id.errors import InputFileError, ValidationError
 from mocap_id.io.results import write_results, write_results_c3d
-from mocap_id.pipeline import analyze_file
+from mocap_id.app.pipeline import analyze_file
 
 ezc3d = pytest.importorskip("ezc3d")
 

@@ -1,7 +1,7 @@
 """Simulate → write C3D → read → analyze recovers the *simulated* controller torques (issue 4 item 6; STYLE habit 9).
 
 Run 1 (full-system law) of the shipped optimized gait, 4 steps, default subject + AMPRO3, made into a trial by
-:func:`mocap_id.synthetic_sim.trial_from_simulation` (markers on the model's landmarks and the socket/prosthesis,
+:func:`mocap_id.synthetic.from_simulation.trial_from_simulation` (markers on the model's landmarks and the socket/prosthesis,
 plates under one intact and one prosthesis footfall, load cell, thigh IMU, events at the impacts), written with
 ``write_c3d`` and analyzed with the default settings (the paper's window method) and the marker map the
 markers were placed for.
@@ -31,13 +31,20 @@ import numpy as np
 import pytest
 
 from mocap_id import sample
-from mocap_id.api import load_models
+from mocap_id.io.definitions import load_models
 from mocap_id.dynamics.inverse import full_system_id
 from mocap_id.io.c3d import read_c3d, write_c3d
 from mocap_id.io.gait import read_gait
-from mocap_id.pipeline import AnalysisSettings, analyze_file
+from mocap_id.io.settings import AnalysisSettings
+from mocap_id.app.pipeline import analyze_file
 from mocap_id.simulate.runs import run
-from mocap_id.synthetic_sim import IMU, LOAD_CELL, SAMPLE_SUBJECT, SAMPLE_TRIAL, trial_from_simulation
+from mocap_id.synthetic.from_simulation import (
+    IMU,
+    LOAD_CELL,
+    SAMPLE_SUBJECT,
+    SAMPLE_TRIAL,
+    trial_from_simulation,
+)
 
 STEPS = 4
 IMPACT_WINDOW_S = 0.05  # frames this close to an impact are left out of (a) (module docstring)
@@ -87,7 +94,7 @@ def test_generator_is_consistent_with_the_run(rt):
     assert np.abs(fid.residual).max() <= GEN_RTOL * rt.models.full.spec.total_mass * 9.81
     # re-evaluating the controller and the KKT solve at the run's own output samples gives what it recorded
     from mocap_id.simulate.runs import FullSystemController
-    from mocap_id.synthetic_sim import _sample_run
+    from mocap_id.synthetic.from_simulation import _sample_run
 
     s = rt.result.sim.steps[1]
     inner = s.t[1:-1]  # strictly inside the step (the ends belong to the neighbouring steps' clocks)

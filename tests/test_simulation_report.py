@@ -25,12 +25,13 @@ from mocap_id.report.simulation import (
     render_simulation_report,
     simulation_pdf_pages,
 )
+from mocap_id.simulate.study import report_data
 
 
 @pytest.fixture(scope="module")
 def setup():
     from mocap_id import sample
-    from mocap_id.api import load_models
+    from mocap_id.io.definitions import load_models
     from mocap_id.simulate.study import StudySettings, run_study
 
     models = load_models()
@@ -39,7 +40,7 @@ def setup():
 
         gait = read_gait(sample.path("gait_optimized.toml"))
     else:  # the shipped optimized gait is not there yet: the fitted one (the optimizer's start)
-        from mocap_id.gaitdata import fit_sample_gait
+        from mocap_id.app.sample_gait import fit_sample_gait
 
         gait = fit_sample_gait(models.full).gait
     study = run_study(models, gait, StudySettings(steps=2, replay_steps=1, poincare=False))
@@ -50,7 +51,7 @@ def setup():
 def report(setup, tmp_path_factory):
     models, gait, study = setup
     out = tmp_path_factory.mktemp("simreport") / "simulate"  # not existing yet: the renderer creates it
-    return out, render_simulation_report(study, models, gait, out)
+    return out, render_simulation_report(study, models, gait, out, data=report_data(study, models, gait))
 
 
 _parse = parse_html
@@ -109,7 +110,7 @@ def test_missing_parts_still_render_every_page(setup, tmp_path):
     models, gait, study = setup
     bare = dataclasses.replace(study, run4=None, run5=None, replay=None, fixed_point=None, model2_factor=None,
                                tracking={"run2": study.tracking["run2"]}, poincare_error="did not converge")
-    paths = render_simulation_report(bare, models, gait, tmp_path / "bare")
+    paths = render_simulation_report(bare, models, gait, tmp_path / "bare", data=report_data(bare, models, gait))
     assert _pdf_page_count(paths["pdf"]) == len(simulation_pdf_pages())
     text = " ".join(_parse(paths["html"].read_text(encoding="utf-8")).text)
     assert "3 not run" in text and "4 not run" in text and "5 not run" in text
@@ -117,7 +118,8 @@ def test_missing_parts_still_render_every_page(setup, tmp_path):
                     jacobian=np.zeros((3, 3)), eigenvalues=np.array([0.5 + 0.3j, 0.5 - 0.3j, -0.2]))
     settings = dataclasses.replace(study.settings, poincare=True)
     with_fp = dataclasses.replace(bare, fixed_point=fp, poincare_error=None, settings=settings)
-    paths = render_simulation_report(with_fp, models, gait, tmp_path / "fp", formats=("html",))
+    paths = render_simulation_report(with_fp, models, gait, tmp_path / "fp", formats=("html",),
+                                     data=report_data(with_fp, models, gait))
     assert set(paths) == {"html"}
     text = " ".join(_parse(paths["html"].read_text(encoding="utf-8")).text)
     assert "Poincaré map: max |λ| (non-trivial)" in text and f"{abs(0.5 + 0.3j):.4g}" in text and "stable" in text

@@ -37,7 +37,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from mocap_id.api import load_models
+from mocap_id.io.definitions import load_models
 from mocap_id.dynamics.inverse import (
     PlanarWrench,
     SocketKinematics,
@@ -51,8 +51,9 @@ from mocap_id.io.maps import load_marker_map
 from mocap_id.kinematics.frame import SagittalFrame
 from mocap_id.kinematics.markers import landmarks as map_landmarks
 from mocap_id.model.subject import VirtualSocket, able_bodied_subject
-from mocap_id.pipeline import transition_share, AnalysisSettings, analyze_file, analyze_prosthesis, read_trial
-from mocap_id.synthetic import synthetic_trial
+from mocap_id.app.pipeline import transition_share, analyze_file, analyze_prosthesis, read_trial
+from mocap_id.io.settings import AnalysisSettings
+from mocap_id.synthetic.trials import synthetic_trial
 
 MAX_COORD_M = 3.0  # the walk is centred on the lab origin: every marker coordinate is within ±3 m
 EPS = 2.0 ** -24 * MAX_COORD_M  # m, float32 rounding of such a coordinate (1.8e-7 m; module docstring)
@@ -676,7 +677,7 @@ def test_synthetic_trial_refuses_what_c3d_cannot_hold():
 
 
 def test_load_cell_and_plates_share_their_bins(amp):
-    from mocap_id.pipeline import _load_cell
+    from mocap_id.app.pipeline import _load_cell
 
     st = amp.st
     n, m = st.time.size, st.analog_time.size

@@ -2,7 +2,7 @@
 
 Arrays in, :class:`~mocap_id.control.gait.Gait` out; no files (math core). The caller maps a trial onto the
 amputee model first (intact-side angles on the intact leg, the other side's on the residual hip and prosthesis
-knee/ankle; :mod:`mocap_id.gaitdata` does it for the bundled sample) and cuts the stride into the two domains:
+knee/ankle; :mod:`mocap_id.app.sample_gait` does it for the bundled sample) and cuts the stride into the two domains:
 pt from a prosthesis-side strike to the next intact strike, pw from there to the next prosthesis strike.
 
 Per domain (separable-control-math §6 and §8 lessons 4–7):

@@ -46,7 +46,7 @@ class ModelCheck:
     bounds: dict[str, float] = field(default_factory=lambda: {
         "g3_block_rel_max": BOUND_G3_REL, "id_equivalence_max_abs_Nm": BOUND_ID_EQUIVALENCE_NM,
         "constraint_decomposition_max_abs_N": BOUND_CONSTRAINT_DECOMPOSITION_N})
-    #: Theorem 1/2 along the walking controllers (set by the caller that has a gait, e.g. mocap_id.api):
+    #: Theorem 1/2 along the walking controllers (set by the caller that has a gait, e.g. mocap_id.app.models):
     #: ``{"theorem1_max_abs_Nm": x, "theorem2_max_abs_Nm": y, "gait": str, "n_states": n}``; bound 1e-9 N·m.
     theorems: dict | None = None
 

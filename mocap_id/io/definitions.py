@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -15,6 +16,9 @@ from mocap_id.io.toml import read_toml
 from mocap_id.model.prosthesis import SHIPPED, Prosthesis, prosthesis_from_mapping
 from mocap_id.model.rigid import PlanarInertia
 from mocap_id.model.subject import Subject, default_subject, subject_from_mapping
+
+if TYPE_CHECKING:  # the models need Pinocchio: imported when they are built, not with the readers
+    from mocap_id.model.build import SystemModels
 
 
 def load_subject(path: str | Path | None = None) -> Subject:
@@ -43,6 +47,29 @@ def load_prosthesis(spec: str | Path | None = None) -> Prosthesis:
     if p.suffix.lower() != ".toml":
         raise InputFileError(f"prosthesis file '{p}': expected a .toml or .urdf file")
     return prosthesis_from_mapping(read_toml(p, "prosthesis"), source=str(p))
+
+
+def resolve_subject(subject: Subject | str | Path | None) -> Subject:
+    """A subject given as an object, a TOML path, or ``None`` (the paper's subject)."""
+    return subject if isinstance(subject, Subject) else load_subject(subject)
+
+
+def resolve_prosthesis(subject: Subject, prosthesis: Prosthesis | str | Path | None) -> Prosthesis | None:
+    """The prosthesis of ``subject``: an object, a shipped name, a TOML or URDF path, or ``None`` (``ampro3``);
+    ``None`` for an able-bodied subject, who wears none."""
+    if not subject.is_amputee:
+        return None
+    return prosthesis if isinstance(prosthesis, Prosthesis) else load_prosthesis(prosthesis)
+
+
+def load_models(subject: Subject | str | Path | None = None,
+                prosthesis: Prosthesis | str | Path | None = None) -> "SystemModels":
+    """Full-system and subsystem models from a subject (object, TOML path, or ``None`` for the paper's) and a
+    prosthesis (object, shipped name ``ampro3``/``osl-v2``, TOML or URDF path, or ``None`` for ``ampro3``)."""
+    from mocap_id.model.build import build_models
+
+    subj = resolve_subject(subject)
+    return build_models(subj, resolve_prosthesis(subj, prosthesis))
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

@@ -1,4 +1,4 @@
-"""The file side of :mod:`mocap_id.batch`: reading a batch manifest (TOML or CSV) and writing/reading the batch
+"""The file side of :mod:`mocap_id.app.batch`: reading a batch manifest (TOML or CSV) and writing/reading the batch
 record (``batch_summary.json`` / ``.csv``, ``cohort.csv``) and result folders.
 
 Manifest, TOML (paths and globs relative to the manifest's folder)::

@@ -41,6 +41,9 @@ import numpy as np
 from mocap_id.errors import ValidationError
 from mocap_id.io.atomic import atomic_folder
 
+#: Formats of a results folder: tables and copies written here, reports rendered by ``mocap_id.report``.
+TABLE_FORMATS = ("csv", "parquet", "sto", "c3d")
+REPORT_FORMATS = ("html", "pdf")
 FORMATS = ("csv", "parquet", "sto", "html", "pdf", "c3d")
 
 #: SPEC §6 coordinate -> Nexus label stem of the joint
@@ -55,46 +58,72 @@ C3D_SIGNS = (
     "the other components are 0: sagittal plane only")
 
 
-def write_results(result: Any, out_dir: str | Path, formats: Iterable[str] = ("csv", "sto")) -> Path:
-    """Write ``result`` (an ``AnalysisResult`` or ``ProsthesisResult``) to ``out_dir``; returns the folder."""
+def check_formats(formats: Iterable[str], result: Any | None = None) -> list[str]:
+    """The requested output formats, lower-cased; :class:`ValidationError` for an unknown one, or for ``c3d`` when
+    ``result`` was not computed from a C3D file."""
     fmts = [f.strip().lower() for f in formats]
     bad = sorted(set(fmts) - set(FORMATS))
     if bad:
         raise ValidationError(f"unknown output format(s) {', '.join(bad)}; expected some of "
                               f"{', '.join(FORMATS)}")
-    if "c3d" in fmts:
+    if "c3d" in fmts and result is not None:
         check_c3d_source(result)
+    return fmts
+
+
+def write_results(result: Any, out_dir: str | Path, formats: Iterable[str] = ("csv", "sto")) -> Path:
+    """Write ``result`` (an ``AnalysisResult`` or ``ProsthesisResult``) to ``out_dir``; returns the folder.
+
+    The table formats only (``TABLE_FORMATS``): writing files never renders a report. A results folder with
+    reports is written by ``mocap_id.app.analyze.write_results_and_reports``, which calls
+    :func:`write_result_files`, the renderer and :func:`write_summary` in turn.
+    """
+    fmts = check_formats(formats, result)
+    reports = [f for f in fmts if f in REPORT_FORMATS]
+    if reports:
+        raise ValidationError(f"write_results writes tables only, not {', '.join(reports)} reports: use "
+                              "mocap_id.app.analyze.write_results_and_reports for a folder with reports")
     out = Path(out_dir)
     with atomic_folder(out) as tmp:
-        tables = result.tables()
-        (tmp / "tables").mkdir()
-        if "csv" in fmts:
-            for name, df in tables.items():
-                df.to_csv(tmp / "tables" / f"{name}.csv", float_format="%.10g")
-        if "parquet" in fmts:
-            try:
-                import pyarrow  # noqa: F401
-            except ImportError:
-                raise ValidationError("Parquet output needs the 'pyarrow' package (pip install pyarrow)") from None
-            for name, df in tables.items():
-                df.to_parquet(tmp / "tables" / f"{name}.parquet")
-        if "sto" in fmts:
-            from mocap_id.io.opensim import write_sto
-
-            for name in ("torques", "subsystem_torques"):
-                if name in tables:
-                    df = tables[name]
-                    write_sto(tmp / f"{name}.sto", df.index.to_numpy(),
-                              {f"{c}_moment": df[c].to_numpy() for c in df.columns}, name=name)
-        if "c3d" in fmts:
-            write_results_c3d(result, tmp / f"{Path(str(result.trial)).stem}.c3d")
-        if "html" in fmts or "pdf" in fmts:  # rendered into the temporary folder, before the final rename
-            from mocap_id.report import render_reports
-
-            render_reports(result, tmp, [f for f in fmts if f in ("html", "pdf")])
-        with open(tmp / "summary.json", "w", encoding="utf-8") as fh:
-            json.dump(result.summary(), fh, indent=2, allow_nan=False)
+        write_result_files(result, tmp, fmts)
+        write_summary(result, tmp)
     return out
+
+
+def write_result_files(result: Any, folder: Path, formats: Iterable[str]) -> None:
+    """Write ``result``'s tables (``csv``, ``parquet``), ``.sto`` torques and C3D copy into ``folder`` (a results
+    folder being written; ``summary.json`` comes last, from :func:`write_summary`)."""
+    fmts = list(formats)
+    tables = result.tables()
+    (folder / "tables").mkdir()
+    if "csv" in fmts:
+        for name, df in tables.items():
+            df.to_csv(folder / "tables" / f"{name}.csv", float_format="%.10g")
+    if "parquet" in fmts:
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise ValidationError("Parquet output needs the 'pyarrow' package (pip install pyarrow)") from None
+        for name, df in tables.items():
+            df.to_parquet(folder / "tables" / f"{name}.parquet")
+    if "sto" in fmts:
+        from mocap_id.io.opensim import write_sto
+
+        for name in ("torques", "subsystem_torques"):
+            if name in tables:
+                df = tables[name]
+                write_sto(folder / f"{name}.sto", df.index.to_numpy(),
+                          {f"{c}_moment": df[c].to_numpy() for c in df.columns}, name=name)
+    if "c3d" in fmts:
+        write_results_c3d(result, folder / f"{Path(str(result.trial)).stem}.c3d")
+
+
+def write_summary(result: Any, folder: Path) -> Path:
+    """Write ``<folder>/summary.json`` (strict JSON: no NaN); the last file of a results folder."""
+    path = folder / "summary.json"
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(result.summary(), fh, indent=2, allow_nan=False)
+    return path
 
 
 def check_c3d_source(result: Any) -> Path:
@@ -167,7 +196,7 @@ def c3d_points(result: Any) -> tuple[dict[str, np.ndarray], dict[str, str], dict
 def write_results_c3d(result: Any, dest: str | Path) -> Path:
     """Write the input C3D of ``result`` with its angles, moments and powers added as points (module docstring),
     atomically, to ``dest``."""
-    from mocap_id import __version__
+    from mocap_id._version import __version__
     from mocap_id.io.c3d import write_c3d_with_points
 
     src = check_c3d_source(result)

@@ -1,4 +1,4 @@
-"""Analysis settings: :class:`AnalysisSettings` (re-exported by :mod:`mocap_id.pipeline`), and reading them from
+"""Analysis settings: :class:`AnalysisSettings` (re-exported by :mod:`mocap_id.app.pipeline`), and reading them from
 a TOML file (``mocap-id analyze --settings F``) whose keys are its fields, e.g.::
 
     derivative = "butterworth"   # window | butterworth | savgol

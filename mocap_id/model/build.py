@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from mocap_id.model.spec import ModelSpec
+from mocap_id.model.tree import PlanarTree
 
 _Z = np.array([0.0, 0.0, 1.0])
 
@@ -69,7 +70,7 @@ class RigidModel:
     frame_id: Mapping[str, int]
     actuated: np.ndarray
     B: np.ndarray
-    tree: "PlanarTree"
+    tree: PlanarTree
 
     @property
     def nv(self) -> int:
@@ -110,8 +111,6 @@ def build(spec: ModelSpec) -> RigidModel:
     actuated = np.array([index[j.name] for j in spec.joints if j.actuated], dtype=int)
     B = np.zeros((m.nv, actuated.size))
     B[actuated, np.arange(actuated.size)] = 1.0
-    from mocap_id.dynamics.planar import PlanarTree
-
     return RigidModel(spec=spec, model=m, names=names, index=index, joint_id=jid, frame_id=fid,
                       actuated=actuated, B=B, tree=PlanarTree.from_spec(spec))
 

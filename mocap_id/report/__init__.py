@@ -14,9 +14,9 @@ render_reports(result, folder, formats=("html", "pdf"))
     Both from one set of figures (what ``write_results`` calls); returns the written paths.
 pdf_pages(result)
     Titles of the PDF's pages, in order.
-load_results(folder)
-    A results folder (CSV tables + summary.json) read back as something the renderers accept, to re-render
-    without recomputing (``mocap-id report RESULTS_DIR``).
+
+A results folder read back by :func:`mocap_id.io.result_folder.load_results` is something the renderers accept,
+to re-render without recomputing (``mocap-id report RESULTS_DIR``).
 """
 
 from __future__ import annotations
@@ -26,11 +26,10 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from mocap_id.report.folder import load_results
 from mocap_id.report.html_report import html_string, render_html
 from mocap_id.report.pdf_report import pdf_pages, render_pdf
 
-__all__ = ["REPORT_FILES", "load_results", "pdf_pages", "render_html", "render_pdf", "render_reports"]
+__all__ = ["REPORT_FILES", "pdf_pages", "render_html", "render_pdf", "render_reports"]
 
 #: The file each report format writes inside a results folder.
 REPORT_FILES = {"html": "report.html", "pdf": "report.pdf"}

@@ -15,16 +15,16 @@ Pages, in :func:`simulation_pdf_pages` order (the same sections in the HTML):
 * step-to-step stability: the non-trivial eigenvalues of the two-step Poincaré map and the unit circle;
 * contact validity of run 1 over time (normal force, friction ratio vs μ, CoP margin, swing clearance) with the
   limits drawn;
-* run 1's joint torques against their limits (:func:`mocap_id.simulate.runs.torque_limits`).
+* run 1's joint torques against their limits.
 
 The page list is fixed: what the study skipped (``run4``, ``run5``, ``replay``, ``fixed_point`` ``None``) is
-said in its panel instead of dropping the page. Besides reading the study, the report evaluates the outputs'
-*kinematic* errors at the recorded states (as :func:`mocap_id.simulate.runs.separable_tracking` does); it
-never recomputes dynamics. Torque axes carry their sign (SPEC §6): + flexor (knee), + dorsiflexor (ankle).
+said in its panel instead of dropping the page. The report computes nothing: the outputs' errors at the
+recorded states and the torque limits come from :func:`mocap_id.simulate.study.report_data`. Torque axes carry their sign (SPEC §6): + flexor (knee), + dorsiflexor (ankle).
 
 >>> # doctest: +SKIP
 >>> from mocap_id.report.simulation import render_simulation_report
->>> render_simulation_report(study, models, gait, "reports/simulate")
+>>> from mocap_id.simulate.study import report_data
+>>> render_simulation_report(study, models, gait, "reports/simulate", data=report_data(study, models, gait))
 {'html': PosixPath('reports/simulate/report.html'), 'pdf': PosixPath('reports/simulate/report.pdf')}
 """
 
@@ -33,7 +33,7 @@ from __future__ import annotations
 import datetime as _dt
 import os
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -69,13 +69,13 @@ KEY_HEADER = ["quantity", "value", "bound / reference", "verdict"]
 
 @dataclass
 class _Ctx:
-    """What the figures read: the study, the models and gait, and the output errors (computed once)."""
+    """What the figures read: the study, the models and gait, and what the study computed for them."""
 
     study: Any
     models: Any
     gait: Any
+    data: Any  # mocap_id.simulate.study.StudyReportData: what the study computed for this report
     realistic: dict | None = None
-    _errors: dict = field(default_factory=dict)
 
     @property
     def full(self):
@@ -89,30 +89,7 @@ class _Ctx:
         """Per step of run ``key`` ("run2", "run4", "run5"): (t, domain name, Y (n, 2)) with Y the separable
         output errors (pt: hip velocity m/s, stance calf rad; pw: prosthesis knee, ankle rad); ``None`` when
         the study has no such run."""
-        if key not in self._errors:
-            r = getattr(self.study, key, None)
-            self._errors[key] = None if r is None else separable_errors(self.models, self.gait, r.sim)
-        return self._errors[key]
-
-
-def separable_errors(models, gait, sim) -> list[tuple[np.ndarray, str, np.ndarray]]:
-    """The separable outputs y = yᵃ − yᵈ (rows :data:`mocap_id.control.outputs.SEPARABLE`, phase from the
-    state) at every recorded sample of ``sim``, per step: ``(t, domain, Y)``, Y shape (n, 2).
-
-    The output map reads coordinate names and the stance-leg lengths only, so the nominal ``models`` serve a
-    Model 2 run too (Model 2 scales the human's masses and inertias, not its lengths)."""
-    from mocap_id.control.outputs import SEPARABLE, evaluate_outputs, output_map
-
-    full = models.full
-    out = []
-    for s in sim.steps:
-        name = s.domain.name
-        if name not in SEPARABLE:
-            continue
-        om, g, idx = output_map(full, name), gait.domain(name), list(SEPARABLE[name])
-        Y = np.array([evaluate_outputs(om, g, full, q, v).y[idx] for q, v in zip(s.q, s.v)]).reshape(-1, 2)
-        out.append((np.asarray(s.t, float), name, Y))
-    return out
+        return self.data.output_errors.get(key)
 
 
 def _fmt(x: Any, spec: str = ".3g") -> str:
@@ -172,10 +149,9 @@ def title_rows(study, models, gait) -> list[tuple[str, str]]:
     return rows
 
 
-def key_rows(study, models) -> list[list[str]]:
-    """(quantity, value, bound or reference, verdict) rows of the key-number table, from ``study.summary()``."""
-    from mocap_id.simulate.runs import torque_limits
-
+def key_rows(study, torque_limits_Nm: dict[str, float]) -> list[list[str]]:
+    """(quantity, value, bound or reference, verdict) rows of the key-number table, from ``study.summary()`` and
+    the per-joint torque limits (N·m)."""
     s = study.summary()
     rtol = s["integrator_rtol"]
     rows: list[list[str]] = []
@@ -206,7 +182,7 @@ def key_rows(study, models) -> list[list[str]]:
             rows.append([f"contact, {lab}: all kinds", f"{tot} samples",
                          ", ".join(f"{names[k].split(' ')[0]} {v}" for k, v in cv.items()), "ok" if tot == 0 else
                          "violated"])
-    lim = torque_limits(models)
+    lim = torque_limits_Nm
     mx = s["max_abs_torque_Nm"]
     for j, v in s["torque_exceedances"].items():
         rows.append([f"torque, run 1: {j} samples over limit", str(v),
@@ -514,11 +490,9 @@ def fig_contact(c: _Ctx) -> Figure:
 
 def fig_torque_limits(c: _Ctx) -> Figure:
     """Run 1's joint torques against their per-joint limits (SPEC §6 signs)."""
-    from mocap_id.simulate.runs import torque_limits
-
     st = c.study
     sim = st.run1.sim
-    lim = torque_limits(c.models)
+    lim = c.data.torque_limits_Nm
     names = [c.full.names[i] for i in c.full.actuated]
     fig = new_figure(top=0.9, bottom=0.12, hspace=0.15, wspace=0.18)
     axes = fig.subplots(3, 2, sharex=True)
@@ -594,14 +568,15 @@ def _title(models) -> str:
     return f"mocap_id simulation study: {models.full.spec.name}"
 
 
-def simulation_html_string(study, models, gait, *, dpi: int = 80, images: Sequence[bytes] | None = None) -> str:
-    """The report as one self-contained HTML string (``images``: PNGs of :data:`SIMULATION_FIGURES`, in order,
-    if already rendered)."""
+def simulation_html_string(study, models, gait, *, data, dpi: int = 80, images: Sequence[bytes] | None = None,
+                           realistic: dict | None = None) -> str:
+    """The report as one self-contained HTML string (``data``: :func:`mocap_id.simulate.study.report_data` of the
+    study; ``images``: PNGs of :data:`SIMULATION_FIGURES`, in order, if already rendered)."""
     from mocap_id._version import __version__
 
-    c = _Ctx(study, models, gait)
+    c = _Ctx(study, models, gait, data, realistic)
     sections = [("title-block", _TEXT_PAGES[0], kv_table(title_rows(study, models, gait))),
-                ("key-numbers", _TEXT_PAGES[1], table(KEY_HEADER, key_rows(study, models), numeric_from=1,
+                ("key-numbers", _TEXT_PAGES[1], table(KEY_HEADER, key_rows(study, data.torque_limits_Nm), numeric_from=1,
                                                       table_id="table-key-numbers"))]
     for k, (anchor, title, fn) in enumerate(SIMULATION_FIGURES):
         png = images[k] if images is not None else png_bytes(fn(c), dpi=dpi)
@@ -624,10 +599,10 @@ NOTES = (
 )
 
 
-def _key_page(study, models) -> Figure:
+def _key_page(study, torque_limits_Nm: dict[str, float]) -> Figure:
     from mocap_id.report.pdf_report import _H_PT, _MARGIN_PT, _table
 
-    rows = _plain_rows(key_rows(study, models))
+    rows = _plain_rows(key_rows(study, torque_limits_Nm))
     fig = new_figure()
     fig.set_layout_engine(None)
     fig.text(0.5, 1 - _MARGIN_PT / _H_PT, "Key numbers", ha="center", va="top", fontsize=13, weight="bold")
@@ -647,7 +622,7 @@ def _pdf_plan(c: _Ctx) -> list[tuple[str, Callable[[], Figure]]]:
              ("How to read it", [(f"{i + 1}.", _plain(n)) for i, n in enumerate(NOTES)])],
             footer="Signs (SPEC §6): knee + flexion / + flexor moment, ankle + dorsiflexion / + dorsiflexor moment; "
                    "SI units.")),
-        (_TEXT_PAGES[1], lambda: _key_page(c.study, c.models)),
+        (_TEXT_PAGES[1], lambda: _key_page(c.study, c.data.torque_limits_Nm)),
     ]
     for _, title, fn in SIMULATION_FIGURES:
         plan.append((title, lambda fn=fn: fn(c)))
@@ -655,7 +630,7 @@ def _pdf_plan(c: _Ctx) -> list[tuple[str, Callable[[], Figure]]]:
 
 
 def render_simulation_report(study, models, gait, folder: str | os.PathLike,
-                             formats: Iterable[str] = ("html", "pdf"), *, dpi: int = 80,
+                             formats: Iterable[str] = ("html", "pdf"), *, data, dpi: int = 80,
                              realistic: dict | None = None) -> dict[str, Path]:
     """Write ``report.html`` and/or ``report.pdf`` of a simulation study into ``folder`` (created if missing),
     each atomically (a temporary file in the folder, then renamed: an earlier report stays intact until the new
@@ -669,10 +644,13 @@ def render_simulation_report(study, models, gait, folder: str | os.PathLike,
     gait : Gait
     folder : path
     formats : iterable of {"html", "pdf"}
+    data : mocap_id.simulate.study.StudyReportData
+        What the study computed for the report (:func:`mocap_id.simulate.study.report_data`): the separable
+        output errors of runs 2, 4 and 5 and the joints' torque limits. The report itself computes nothing.
     dpi : int
         Resolution of the HTML's PNG figures.
     realistic : dict, optional
-        The realistic-mode curve (``summary.json["realistic_mode"]`` of :func:`mocap_id.walking.simulate_study`).
+        The realistic-mode curve (``summary.json["realistic_mode"]`` of :func:`mocap_id.app.walking.simulate_study`).
 
     Returns
     -------
@@ -688,12 +666,13 @@ def render_simulation_report(study, models, gait, folder: str | os.PathLike,
         return out
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    c = _Ctx(study, models, gait, realistic)
+    c = _Ctx(study, models, gait, data, realistic)
     figs = [fn(c) for _, _, fn in SIMULATION_FIGURES]
     if "html" in fmts:
         images = [png_bytes(f, dpi=dpi) for f in figs]
         out["html"] = atomic_write_text(folder / SIMULATION_REPORT_FILES["html"],
-                                        simulation_html_string(study, models, gait, dpi=dpi, images=images),
+                                        simulation_html_string(study, models, gait, data=data, dpi=dpi, images=images,
+                                                               realistic=realistic),
                                         "simulation report")
     if "pdf" in fmts:
         plan = _pdf_plan(c)

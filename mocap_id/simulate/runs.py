@@ -373,6 +373,25 @@ class Tracking:
         return max(self.law_deviation, default=float("nan"))
 
 
+def separable_errors(models: SystemModels, gait: Gait, sim: SimulationResult
+                     ) -> list[tuple[np.ndarray, str, np.ndarray]]:
+    """The separable outputs y = yᵃ − yᵈ (rows :data:`mocap_id.control.outputs.SEPARABLE`, phase from the
+    state) at every recorded sample of ``sim``, per step: ``(t, domain, Y)``, Y shape (n, 2).
+
+    The output map reads coordinate names and the stance-leg lengths only, so the nominal ``models`` serve a
+    Model 2 run too (Model 2 scales the human's masses and inertias, not its lengths)."""
+    full = models.full
+    out = []
+    for s in sim.steps:
+        name = s.domain.name
+        if name not in SEPARABLE:
+            continue
+        om, g, idx = output_map(full, name), gait.domain(name), list(SEPARABLE[name])
+        Y = np.array([evaluate_outputs(om, g, full, q, v).y[idx] for q, v in zip(s.q, s.v)]).reshape(-1, 2)
+        out.append((np.asarray(s.t, float), name, Y))
+    return out
+
+
 def separable_tracking(models: SystemModels, gait: Gait, sim: SimulationResult) -> Tracking:
     """Tracking of the prosthesis outputs along a run (see :class:`Tracking`); phase from the state."""
     full = models.full

@@ -9,13 +9,14 @@
   model-dependent prosthesis controller that needs the human model suffers when the human changes;
 * the two-step Poincaré map of run 1 at its fixed point: residual and non-trivial eigenvalues.
 
-Arrays in, a :class:`StudyResult` out; no files (``mocap_id.walking`` writes them).
+Arrays in, a :class:`StudyResult` out; no files (``mocap_id.app.walking`` writes them).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Mapping
 
 import numpy as np
 
@@ -32,8 +33,10 @@ from mocap_id.simulate.runs import (
     model2,
     replay_subsystem,
     run,
+    separable_errors,
     separable_tracking,
     state_difference,
+    torque_limits,
 )
 
 #: Integrator tolerance of the study's runs (solve_ivp rtol; atol 1e-10). Runs 1 and 2 differ only in the
@@ -218,3 +221,31 @@ def run_study(models: SystemModels, gait: Gait, settings: StudySettings | None =
     return StudyResult(settings=st, run1=r1, run2=r2, run1_run2_state_max_abs=diff, replay=rep,
                        model2_factor=factor, run4=r4, run5=r5, tracking=tracking, fixed_point=fp,
                        poincare_error=perr, seconds=secs)
+
+
+@dataclass(frozen=True)
+class StudyReportData:
+    """What the study's report draws besides :class:`StudyResult` itself, computed here so that the report only
+    reads.
+
+    Attributes
+    ----------
+    output_errors : Mapping[str, list or None]
+        Per run ("run2", "run4", "run5"): :func:`~mocap_id.simulate.runs.separable_errors` along it, a list of
+        ``(t (n,) s, domain, Y (n, 2))`` per step; ``None`` for a run the study skipped.
+    torque_limits_Nm : Mapping[str, float]
+        Per actuated joint, its torque limit (:func:`~mocap_id.simulate.runs.torque_limits`).
+    """
+
+    output_errors: Mapping[str, list | None]
+    torque_limits_Nm: Mapping[str, float]
+
+
+def report_data(study: StudyResult, models: SystemModels, gait: Gait) -> StudyReportData:
+    """The separable output errors of runs 2, 4 and 5 and the torque limits, for the study's report. The output
+    map reads coordinate names and leg lengths only, so the nominal ``models`` serve the Model 2 runs too."""
+    errors = {}
+    for key in ("run2", "run4", "run5"):
+        r = getattr(study, key, None)
+        errors[key] = None if r is None else separable_errors(models, gait, r.sim)
+    return StudyReportData(output_errors=errors, torque_limits_Nm=torque_limits(models))

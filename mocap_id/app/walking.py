@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mocap_id.api import _jsonable
+from mocap_id._plain import plain
 from mocap_id.errors import InputFileError, ValidationError
 
 #: The optimized gait shipped for the default subject (SPEC §8) and prosthesis: the simulation default.
@@ -21,7 +21,7 @@ DEFAULT_GAIT = "gait_optimized.toml"
 
 
 def _models(subject, prosthesis):
-    from mocap_id.api import load_models
+    from mocap_id.io.definitions import load_models
 
     return load_models(subject, prosthesis)
 
@@ -48,7 +48,7 @@ class _Outcome:
     data: dict
 
     def to_dict(self) -> dict[str, Any]:
-        return _jsonable({"out": self.out, **self.data})
+        return plain({"out": self.out, **self.data})
 
 
 class GaitOptimizeOutcome(_Outcome):
@@ -85,7 +85,7 @@ def optimize_gait_file(subject=None, prosthesis=None, *, speed=None, step_length
     decides the exit code from :attr:`GaitOptimizeOutcome.feasible`.
     """
     from mocap_id._version import __version__
-    from mocap_id.gaitdata import fit_sample_gait
+    from mocap_id.app.sample_gait import fit_sample_gait
     from mocap_id.gaitopt import GaitLimits, GaitRequest, optimize_gait
     from mocap_id.io.gait import write_gait
 
@@ -110,7 +110,7 @@ def optimize_gait_file(subject=None, prosthesis=None, *, speed=None, step_length
             "prosthesis": str(prosthesis) if prosthesis is not None else "ampro3",
             "method": "zero-dynamics manifold, SLSQP (docs/GAIT_OPTIMIZATION.md)"}
     report = design.report()
-    write_gait(out_path, design.gait, provenance=prov, design=_jsonable(report))
+    write_gait(out_path, design.gait, provenance=prov, design=plain(report))
     return GaitOptimizeOutcome(out=str(out_path), data=report)
 
 
@@ -275,12 +275,14 @@ def simulate_study(gait=None, subject=None, prosthesis=None, *, steps: int = 100
                         for d, per in summary["realistic_mode"].items() for r, e in per.items()]
                 pd.DataFrame(rows).to_csv(tmp / "realistic_mode.csv", index=False)
         write_gait(tmp / "gait.toml", g, provenance={"source": summary["gait"]})
-        atomic_write_text(tmp / "summary.json", json.dumps(_jsonable(summary), indent=2) + "\n", "summary")
+        atomic_write_text(tmp / "summary.json", json.dumps(plain(summary), indent=2) + "\n", "summary")
         wanted = [f for f in formats if f in ("html", "pdf")]
         if wanted:
             from mocap_id.report.simulation import render_simulation_report
+            from mocap_id.simulate.study import report_data
 
-            render_simulation_report(study, models, g, tmp, formats=wanted, realistic=summary["realistic_mode"])
+            render_simulation_report(study, models, g, tmp, formats=wanted, data=report_data(study, models, g),
+                                     realistic=summary["realistic_mode"])
     return SimulateOutcome(out=str(out_dir), data=summary)
 
 
@@ -309,7 +311,7 @@ def fit_gait_file(trial=None, trial_subject=None, subject=None, prosthesis=None,
 
     from mocap_id import sample
     from mocap_id._version import __version__
-    from mocap_id.gaitdata import fit_sample_gait, sample_stride
+    from mocap_id.app.sample_gait import fit_sample_gait, sample_stride
     from mocap_id.gaitopt import evaluate_design
     from mocap_id.io.gait import write_gait
 
@@ -338,5 +340,5 @@ def fit_gait_file(trial=None, trial_subject=None, subject=None, prosthesis=None,
                       "starting point, not a gait to walk"}
     write_gait(out_path, fit.gait, provenance={"software": f"mocap-id {__version__}", "fitted_to": str(src),
                                                "model": models.full.spec.name},
-               design=_jsonable(report))
+               design=plain(report))
     return GaitFitOutcome(out=str(out_path), data=report)

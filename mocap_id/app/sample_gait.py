@@ -51,7 +51,7 @@ def _interp(time: np.ndarray, q: np.ndarray, t0: float, t1: float) -> tuple[np.n
 
 
 def stride_from_result(result) -> StrideSamples:
-    """Cut the first complete prosthesis-side stride of an :class:`~mocap_id.pipeline.AnalysisResult`."""
+    """Cut the first complete prosthesis-side stride of an :class:`~mocap_id.app.pipeline.AnalysisResult`."""
     side = result.domains.prosthesis_side
     other = "l" if side == "r" else "r"
     strides = result.strides.get(side, ())
@@ -75,11 +75,11 @@ def stride_from_result(result) -> StrideSamples:
 
 
 def sample_stride(path: str | Path | None = None, subject: str | Path | None = None) -> StrideSamples:
-    """The stride of the bundled ``Gait.c3d`` (or another trial) through :func:`mocap_id.pipeline.analyze_file`."""
+    """The stride of the bundled ``Gait.c3d`` (or another trial) through :func:`mocap_id.app.pipeline.analyze_file`."""
     import warnings
 
     from mocap_id import sample
-    from mocap_id.pipeline import analyze_file
+    from mocap_id.app.pipeline import analyze_file
 
     path = sample.path("Gait.c3d") if path is None else path
     subject = sample.path("gait_subject.toml") if subject is None else subject

@@ -37,7 +37,8 @@ import pandas as pd
 from mocap_id._version import __version__
 from mocap_id.dynamics.inverse import FullSystemID, PlanarWrench, SubsystemID, equivalence, subsystem_id
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
-from mocap_id.io.settings import DERIVATIVE_METHODS, AnalysisSettings  # noqa: F401 - re-exported
+from mocap_id.app.result import SCHEMA_VERSION, AnalysisResult, ProsthesisResult, cop_of
+from mocap_id.io.settings import AnalysisSettings
 from mocap_id.io.trial import Trial
 from mocap_id.kinematics import coordinates as kc
 from mocap_id.kinematics import events as ke
@@ -46,184 +47,14 @@ from mocap_id.kinematics import plates as kp
 from mocap_id.kinematics.derivatives import differentiate, smooth_like
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
 from mocap_id.model.build import SystemModels, build_models
-from mocap_id.io.definitions import load_prosthesis, load_subject
+from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
 from mocap_id.model.prosthesis import Prosthesis
 from mocap_id.model.subject import Subject
 
-SCHEMA_VERSION = "1.0"
 LOAD_CELL_CHANNELS = ("SOCKET_FX", "SOCKET_FY", "SOCKET_MZ")
 
 
-@dataclass(frozen=True)
-class AnalysisResult:
-    """Everything computed for one trial: plain data, no plotting. SI units; SPEC §6 names and signs.
-
-    Attributes
-    ----------
-    trial : str
-        Source of the trial.
-    time : ndarray, shape (n,)
-        s, the analyzed frames.
-    names : tuple of str
-        Full-system coordinate names.
-    q, v, a : ndarray, shape (n, 12)
-    full : FullSystemID
-    sub : SubsystemID
-        The subsystem fed the full system's socket kinematics and F_f (the equivalence).
-    sub_load_cell : SubsystemID or None
-        The subsystem fed the measured F_f of a load cell.
-    grf : Mapping[str, PlanarWrench]
-        Measured ground reactions per foot after assignment and filtering (NaN point where unloaded).
-    contact : Mapping[str, ndarray]
-        Per foot, frames solved with contact constraints (in stance without a plate).
-    events : GaitEvents
-    domains : Domains
-    strides : Mapping[str, tuple]
-        Side → complete strides.
-    spatiotemporal : Spatiotemporal or None
-    subsystem_joints : tuple of str
-        The subsystem joints (prosthesis, or distal to the virtual socket).
-    equivalence_max_abs_Nm : Mapping[str, float]
-        max |u_s − ū| per subsystem joint.
-    load_cell_torque_diff_max_abs_Nm : Mapping[str, float] or None
-    metadata : Mapping[str, Any]
-    support : Mapping[str, ndarray of str]
-        Per foot and frame, where its load came from: "plate", "contact constraint" or "swing".
-    """
-
-    trial: str
-    time: np.ndarray
-    names: tuple[str, ...]
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    full: FullSystemID
-    sub: SubsystemID
-    sub_load_cell: SubsystemID | None
-    grf: Mapping[str, PlanarWrench]
-    contact: Mapping[str, np.ndarray]
-    events: Any
-    domains: Any
-    strides: Mapping[str, tuple]
-    spatiotemporal: Any
-    subsystem_joints: tuple[str, ...]
-    equivalence_max_abs_Nm: Mapping[str, float]
-    load_cell_torque_diff_max_abs_Nm: Mapping[str, float] | None
-    metadata: Mapping[str, Any] = field(default_factory=dict)
-    support: Mapping[str, np.ndarray] = field(default_factory=dict)
-
-    @property
-    def body_mass_kg(self) -> float:
-        return float(self.metadata["subject"]["mass_kg"])
-
-    def torque(self, name: str) -> np.ndarray:
-        """Net joint moment (N·m) of a coordinate, full system."""
-        return self.full.torque(name)
-
-    def peak_torques(self) -> dict[str, dict[str, float]]:
-        """Per actuated joint: max and min of the full-system torque, N·m and N·m/kg."""
-        m = self.body_mass_kg
-        out = {}
-        for j in self.full.actuated:
-            t = self.full.torque(j)
-            out[j] = {"max_Nm": float(np.max(t)), "min_Nm": float(np.min(t)), "max_Nm_per_kg": float(np.max(t) / m),
-                      "min_Nm_per_kg": float(np.min(t) / m)}
-        return out
-
-    def tables(self) -> dict[str, pd.DataFrame]:
-        """Result tables, one row per frame (index ``time_s``) unless said otherwise."""
-        idx = pd.Index(self.time, name="time_s")
-        out: dict[str, pd.DataFrame] = {}
-        out["kinematics"] = pd.concat([
-            pd.DataFrame(self.q, index=idx, columns=list(self.names)),
-            pd.DataFrame(self.v, index=idx, columns=[f"{n}_vel" for n in self.names]),
-            pd.DataFrame(self.a, index=idx, columns=[f"{n}_acc" for n in self.names])], axis=1)
-        out["torques"] = pd.DataFrame(self.full.u, index=idx, columns=list(self.full.actuated))
-        out["subsystem_torques"] = pd.DataFrame(self.sub.u_bar, index=idx, columns=list(self.sub.names))
-        out["equivalence"] = pd.DataFrame(out["torques"][list(self.sub.names)].to_numpy() - self.sub.u_bar,
-                                          index=idx, columns=list(self.sub.names))
-        if self.sub_load_cell is not None:
-            out["subsystem_torques_load_cell"] = pd.DataFrame(self.sub_load_cell.u_bar, index=idx,
-                                                              columns=list(self.sub.names))
-        sw = self.full
-        out["socket_wrench"] = pd.DataFrame(np.hstack([sw.F_f_world, sw.F_f_socket]), index=idx, columns=[
-            "Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N", "Fy_socket_N", "Mz_socket_Nm"])
-        out["residuals"] = pd.DataFrame(sw.residual, index=idx, columns=["Fx_N", "Fy_N", "Mz_Nm"])
-        cols = {}
-        thr = float(self.metadata.get("ground_reactions", {}).get("threshold_N", 20.0))
-        for s, w in self.grf.items():
-            cop = cop_of(w, thr)
-            cols.update({f"{s}_Fx_N": w.force[:, 0], f"{s}_Fy_N": w.force[:, 1], f"{s}_cop_x_m": cop[:, 0],
-                         f"{s}_cop_y_m": cop[:, 1]})
-        for s, w in sw.contact.items():
-            cols.update({f"{s}_contact_Fx_N": w.force[:, 0], f"{s}_contact_Fy_N": w.force[:, 1],
-                         f"{s}_contact_cop_x_m": w.point[:, 0]})
-        out["ground_reactions"] = pd.DataFrame(cols, index=idx)
-        power = {j: self.full.torque(j) * self.v[:, self.names.index(j)] for j in self.full.actuated}
-        out["powers"] = pd.DataFrame(power, index=idx)
-        out["domains"] = pd.DataFrame({"domain": self.domains.label, "paper_domain": self.domains.domain,
-                                       **{f"support_{s}": v for s, v in self.support.items()}}, index=idx)
-        out["events"] = self.events.to_frame()
-        out.update(self.gait_cycles())
-        if self.spatiotemporal is not None:
-            out["spatiotemporal"] = self.spatiotemporal.per_stride
-            out["spatiotemporal_summary"] = self.spatiotemporal.summary.reset_index()
-            out["symmetry"] = self.spatiotemporal.symmetry.reset_index()
-        return out
-
-    def gait_cycles(self) -> dict[str, pd.DataFrame]:
-        """Per side with complete strides: that leg's joint angles (rad), torques (N·m) and powers (W)
-        normalized to 0–100 % of its gait cycle (foot strike to foot strike), mean and SD over strides.
-        Tables ``cycles_<side>``: index ``percent``, columns ``<joint>_angle_mean``, ``..._sd``,
-        ``<joint>_torque_mean`` …, plus ``n_strides``."""
-        out = {}
-        for s, st in self.strides.items():
-            # strides reaching outside the analyzed frames (an event before the first frame, e.g. a simulated
-            # trial that starts at an impact) cannot be normalized: leave them out, and the side if none is left
-            st = tuple(x for x in st if self.time[0] <= x.strike and x.next_strike <= self.time[-1])
-            if not st:
-                continue
-            joints = [j for j in (f"hip_{s}", f"knee_{s}", f"ankle_{s}") if j in self.names]
-            idx = [self.names.index(j) for j in joints]
-            torque = np.column_stack([self.full.torque(j) for j in joints])
-            sig = np.hstack([self.q[:, idx], torque, torque * self.v[:, idx]])
-            ns = ke.normalize_strides(self.time, sig, st)
-            if ns.values.shape[2] == 0:
-                continue
-            mean, sd = ns.mean(), ns.sd()
-            cols = {}
-            for k, (j, kind) in enumerate([(j, kd) for kd in ("angle", "torque", "power") for j in joints]):
-                cols[f"{j}_{kind}_mean"] = mean[:, k]
-                cols[f"{j}_{kind}_sd"] = sd[:, k]
-            df = pd.DataFrame(cols, index=pd.Index(ns.percent, name="percent"))
-            df["n_strides"] = ns.values.shape[2]
-            out[f"cycles_{s}"] = df
-        return out
-
-    def summary(self) -> dict[str, Any]:
-        """The ``summary.json`` content (SPEC §5/§7)."""
-        md = dict(self.metadata)
-        md["equivalence_max_abs_Nm"] = dict(self.equivalence_max_abs_Nm)
-        if self.load_cell_torque_diff_max_abs_Nm is not None:
-            md["load_cell_torque_diff_max_abs_Nm"] = dict(self.load_cell_torque_diff_max_abs_Nm)
-        md["peak_torques"] = self.peak_torques()
-        r = self.full.residual
-        md["residuals_max_abs"] = {"Fx_N": float(np.abs(r[:, 0]).max()), "Fy_N": float(np.abs(r[:, 1]).max()),
-                                   "Mz_Nm": float(np.abs(r[:, 2]).max())}
-        return _jsonable(md)
-
-
 # ---------------------------------------------------------------------------------------------------------------
-
-
-def _subject(subject: Subject | str | Path | None) -> Subject:
-    return subject if isinstance(subject, Subject) else load_subject(subject)
-
-
-def _prosthesis(subj: Subject, prosthesis: Prosthesis | str | Path | None) -> Prosthesis | None:
-    if not subj.is_amputee:
-        return None
-    return prosthesis if isinstance(prosthesis, Prosthesis) else load_prosthesis(prosthesis)
 
 
 def _needed_landmarks(subj: Subject, legs: tuple[str, ...]) -> list[str]:
@@ -305,11 +136,6 @@ def _without(w: PlanarWrench, frames: np.ndarray) -> PlanarWrench:
     return PlanarWrench(w.force * keep[:, None], np.where(keep[:, None], w.point, np.nan), w.moment * keep)
 
 
-def cop_of(w: PlanarWrench, threshold_N: float) -> np.ndarray:
-    """The COP (n, 2) of a filtered load where its vertical force exceeds ``threshold_N``, NaN elsewhere."""
-    return np.where((w.force[:, 1] > threshold_N)[:, None], w.point, np.nan)
-
-
 @dataclass(frozen=True)
 class _Prepared:
     """The shared front half of the analyses: kinematics, loads, events (internal)."""
@@ -340,8 +166,8 @@ class _Prepared:
 def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
              legs: tuple[str, ...] = ("l", "r")) -> _Prepared:
     st = settings or AnalysisSettings()
-    subj = _subject(subject)
-    pros = _prosthesis(subj, prosthesis)
+    subj = resolve_subject(subject)
+    pros = resolve_prosthesis(subj, prosthesis)
     src = trial.source
     if not trial.markers:
         raise MissingFieldError(f"trial '{src}' has no marker (point) data: kinematics cannot be computed "
@@ -463,8 +289,8 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     from mocap_id.kinematics.ik import coordinates_from_ik
 
     st = settings or AnalysisSettings()
-    subj = _subject(subject)
-    pros = _prosthesis(subj, prosthesis)
+    subj = resolve_subject(subject)
+    pros = resolve_prosthesis(subj, prosthesis)
     src = coords_trial.source
     if coords_trial.n_frames < 5:
         raise DataQualityError(f"IK file '{src}' has {coords_trial.n_frames} frame(s); at least 5 are needed")
@@ -667,56 +493,6 @@ def _analyze_prepared(trial: Trial, P: _Prepared) -> AnalysisResult:
                           support=support)
 
 
-@dataclass(frozen=True)
-class ProsthesisResult:
-    """The prosthesis-only (subsystem) analysis: what a prosthesis with on-board sensors sees.
-
-    Attributes
-    ----------
-    trial : str
-    time : ndarray, shape (n,)
-    names : tuple of str
-        Subsystem coordinate names (socket world pose, then the joints).
-    q, v, a : ndarray, shape (n, 3 + m_s)
-    sub : SubsystemID
-        ū and F_f (from a measured foot GRF), or ū and F̄ (from a load cell).
-    source : str
-        Which sensor gave the foot load, with frame counts ("plate: 58 frames, swing: 74 frames, ...").
-    events : GaitEvents
-    metadata : Mapping[str, Any]
-    frame_source : ndarray of str, shape (n,)
-        Per frame: "plate", "load cell", "swing" (no load on the foot) or "no sensor" (stance without either:
-        torques NaN).
-    """
-
-    trial: str
-    time: np.ndarray
-    names: tuple[str, ...]
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    sub: SubsystemID
-    source: str
-    events: Any
-    metadata: Mapping[str, Any] = field(default_factory=dict)
-    frame_source: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
-
-    def torque(self, name: str) -> np.ndarray:
-        return self.sub.u_bar[:, list(self.sub.names).index(name)]
-
-    def tables(self) -> dict[str, pd.DataFrame]:
-        idx = pd.Index(self.time, name="time_s")
-        return {"kinematics": pd.DataFrame(self.q, index=idx, columns=list(self.names)),
-                "subsystem_torques": pd.DataFrame(self.sub.u_bar, index=idx, columns=list(self.sub.names)),
-                "socket_wrench": pd.DataFrame(np.hstack([self.sub.F_f_world, self.sub.F_f_socket]), index=idx,
-                                              columns=["Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N",
-                                                       "Fy_socket_N", "Mz_socket_Nm"]),
-                "events": self.events.to_frame()}
-
-    def summary(self) -> dict[str, Any]:
-        return _jsonable(dict(self.metadata))
-
-
 def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None,
                        prosthesis: Prosthesis | str | Path | None = None,
                        settings: AnalysisSettings | None = None, *, legs: tuple[str, ...] | None = None,
@@ -727,7 +503,7 @@ def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None
 
     ``legs`` restricts the landmarks to one leg (e.g. ``("r",)`` for a single-leg trial such as leg2d with a
     virtual socket at the hip: the subsystem is then the whole leg)."""
-    subj = _subject(subject)
+    subj = resolve_subject(subject)
     side = "r" if (subj.socket.side == "right") else "l"
     P = _prepare(trial, subj, prosthesis, settings, static, legs=legs or ("l", "r"))
     models = P.models
@@ -863,22 +639,3 @@ def analyze_file(path: str | Path, subject: Subject | str | Path | None = None,
     trial = read_trial(path, spec=spec, channel_map=st.channel_map)
     stat = read_trial(static, spec=spec, channel_map=st.channel_map) if static is not None else None
     return analyze_trial(trial, subject, prosthesis, st, static=stat)
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, Mapping):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.bool_,)):
-        return bool(x)
-    if isinstance(x, (str, int, bool)) or x is None:
-        return x
-    return str(x)

@@ -730,7 +730,7 @@ def synthetic_trial(models: SystemModels | None = None, *, duration_s: float = 4
     from mocap_id.kinematics.coordinates import landmarks_from_coordinates
 
     if models is None:
-        from mocap_id.api import load_models
+        from mocap_id.io.definitions import load_models
 
         models = load_models()
     if not isinstance(models, SystemModels):
@@ -822,7 +822,7 @@ def synthetic_trial(models: SystemModels | None = None, *, duration_s: float = 4
         analog_time=analog_time if (analogs or force_plates) else np.zeros(0), analogs=analogs,
         analog_units=units, force_plates=tuple(force_plates), events=events,
         metadata={"point_rate_Hz": float(rate_hz), "analog_rate_Hz": float(analog_rate_hz),
-                  "synthetic": {"generator": "mocap_id.synthetic.synthetic_trial", "model": full.spec.name,
+                  "synthetic": {"generator": "mocap_id.synthetic.trials.synthetic_trial", "model": full.spec.name,
                                 "speed_m_s": design.speed_m_s, "speed_requested_m_s": float(speed_m_s),
                                 "stride_s": design.period_s,
                                 "stance_fraction": float(stance_fraction), "marker_map": map_name,

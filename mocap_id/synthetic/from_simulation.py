@@ -1,7 +1,7 @@
 """A synthetic human–prosthesis C3D trial made from a *simulated* closed-loop walking run (issue 4 item 6):
 simulate → write C3D → analyze → compare (STYLE habit 9).
 
-:mod:`mocap_id.synthetic` prescribes the motion kinematically and solves the loads from it; here the motion is
+:mod:`mocap_id.synthetic.trials` prescribes the motion kinematically and solves the loads from it; here the motion is
 what the hybrid simulation (:func:`mocap_id.simulate.runs.run`) integrated under its controller, and every
 measurement is read off the run's dense output on one clock:
 
@@ -12,7 +12,7 @@ measurement is read off the run's dense output on one clock:
    state ``x(t)`` (:meth:`~mocap_id.simulate.hybrid.StepRecord.state`) gives q, v; the step's flow
    (:class:`~mocap_id.simulate.domains.DomainFlow`) and the run's controller (a pure function of the state)
    give u, the constraint wrench F = λ_f + λ_g u and θ̈ — exactly what the integrator used.
-2. **Markers** (lab frame, m): as :func:`mocap_id.synthetic.synthetic_trial` places them — the model's landmarks
+2. **Markers** (lab frame, m): as :func:`mocap_id.synthetic.trials.synthetic_trial` places them — the model's landmarks
    (:func:`~mocap_id.kinematics.coordinates.landmarks_from_coordinates`) with the shipped map
    ``plugin_gait_prosthesis`` (socket RSKT/RSKD, prosthesis RPKN RPAN RPHE RPTO), the hip centres from a rigid
    pelvis cluster; optional Gaussian noise (``marker_noise_m``, seeded).
@@ -25,7 +25,7 @@ measurement is read off the run's dense output on one clock:
    and the foot wrench applied explicitly, ``(Dθ̈ + H − J_cᵀ λ_c)_socket = λ_socket``, which is what
    :func:`~mocap_id.dynamics.inverse.full_system_id` returns as ``F_f_socket`` (the wrench by the residual limb
    on the prosthesis in socket axes: x anterior, y along the pylon; N, N·m) and what
-   :mod:`mocap_id.synthetic` writes. The round-trip test checks the identity numerically.
+   :mod:`mocap_id.synthetic.trials` writes. The round-trip test checks the identity numerically.
 5. **Thigh IMU** (SPEC §10) at the socket frame origin: ``THIGH_ANGLE_Z`` (socket frame angle, world, rad),
    ``THIGH_GYRO_Z`` (its angular velocity, rad/s), ``THIGH_ACC_X`` / ``THIGH_ACC_Y`` (specific force
    a − g of the origin in socket axes, gravity included: standing still it reads +9.81 m/s² along the pylon).
@@ -54,7 +54,7 @@ from mocap_id.dynamics.planar import forward_kinematics
 from mocap_id.errors import ValidationError
 from mocap_id.io.trial import Event, Trial
 from mocap_id.model.build import SystemModels
-from mocap_id.synthetic import (
+from mocap_id.synthetic.trials import (
     _PELVIS_TILT_RAD,
     _SIDE_WORD,
     Footfall,
@@ -376,7 +376,7 @@ def trial_from_simulation(models: SystemModels, sim: Any, *, gait: Any, controll
         markers=markers, analog_time=analog_time, analogs=analogs, analog_units=dict(_UNITS),
         force_plates=tuple(plates), events=tuple(events),
         metadata={"point_rate_Hz": float(rate_hz), "analog_rate_Hz": float(analog_rate_hz),
-                  "synthetic": {"generator": "mocap_id.synthetic_sim.trial_from_simulation", "model": full.spec.name,
+                  "synthetic": {"generator": "mocap_id.synthetic.from_simulation.trial_from_simulation", "model": full.spec.name,
                                 "controller": label, "steps": len(steps), "gait": str(gait_src) if gait_src else None,
                                 "t_offset_s": t_offset, "marker_map": marker_map, "marker_noise_m": marker_noise_m,
                                 "seed": seed, "plate_steps": list(plate_steps),
@@ -400,7 +400,7 @@ _SUBJECT_TOML = """\
 # Sec. V: female, 65.8 kg with the prosthesis, 1.73 m, right transfemoral, residual limb 0.5 of the thigh), with
 # the AMPRO3-informed prosthesis (the default --prosthesis). The trial was simulated with exactly this model, so
 # analyzing it with this file (and --markers plugin_gait_prosthesis) recovers the simulated torques.
-# Written by `mocap-id sample --regenerate` (mocap_id.synthetic_sim.write_sample).
+# Written by `mocap-id sample --regenerate` (mocap_id.synthetic.from_simulation.write_sample).
 id = "amputee-sim"
 height_m = {height_m!r}
 mass_kg = {mass_kg!r}
@@ -423,7 +423,7 @@ def write_sample(folder: str | Path, *, steps: int = SAMPLE_STEPS) -> dict[str, 
         ``{"trial": path, "subject": path}``.
     """
     from mocap_id import sample
-    from mocap_id.api import load_models
+    from mocap_id.io.definitions import load_models
     from mocap_id.io.c3d import write_c3d
     from mocap_id.io.definitions import load_subject, write_text_atomic
     from mocap_id.io.gait import read_gait

@@ -1,8 +1,9 @@
-"""Re-render reports from a results folder written by :func:`mocap_id.io.results.write_results` (CSV tables and
-``summary.json``), without recomputing anything: what ``mocap-id report RESULTS_DIR`` needs.
+"""A results folder read back (CSV tables and ``summary.json``, as :func:`mocap_id.io.results.write_results`
+writes them) as something the report renderers accept: re-rendering without recomputing (``mocap-id report``).
 
 >>> # doctest: +SKIP
->>> from mocap_id.report import load_results, render_reports
+>>> from mocap_id.io.result_folder import load_results
+>>> from mocap_id.report import render_reports
 >>> render_reports(load_results("reports/Gait"), "reports/Gait")
 """
 

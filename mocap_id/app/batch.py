@@ -3,7 +3,7 @@ resumable, with failures isolated and a cohort table across trials and subjects 
 
 Output, under ``out``::
 
-    <out>/<subject-id>/<trial-stem>/   one result folder per trial (mocap_id.io.results.write_results)
+    <out>/<subject-id>/<trial-stem>/   one result folder per trial (mocap_id.app.analyze.write_results_and_reports)
     <out>/batch_summary.json           the batch record: one entry per trial (ok / failed / pending), counts,
                                        the cohort summary; rewritten atomically after every finished trial
     <out>/batch_summary.csv            the same entries as a table
@@ -173,14 +173,14 @@ def run_trial(job: Mapping[str, Any]) -> dict[str, Any]:
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
+            from mocap_id.app.analyze import write_results_and_reports
+            from mocap_id.app.pipeline import analyze_file
             from mocap_id.io.manifest import file_sha256, result_files
-            from mocap_id.io.results import write_results
             from mocap_id.model.subject import subject_from_mapping
-            from mocap_id.pipeline import analyze_file
 
             subject = subject_from_mapping(job["subject"], source=job["subject_source"])
             result = analyze_file(job["trial"], subject, job["prosthesis"], job["settings"])
-            folder = write_results(result, job["folder"], job["formats"])
+            folder = write_results_and_reports(result, job["folder"], job["formats"])
             out = {"status": "ok", "summary_sha256": file_sha256(folder / "summary.json"),
                    "files": result_files(folder)}
     except Exception as exc:  # the batch records every failure of a trial; it never stops the others

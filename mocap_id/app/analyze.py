@@ -1,0 +1,151 @@
+"""The ``mocap-id analyze`` and ``mocap-id report`` use cases: trial files in, one results folder each out.
+
+:func:`analyze` reads each trial, runs :mod:`mocap_id.app.pipeline`, writes the tables (:mod:`mocap_id.io.results`)
+and renders the reports (:mod:`mocap_id.report`) into the same atomically replaced folder; :func:`rerender_report`
+re-renders a folder's reports without recomputing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mocap_id._plain import plain
+from mocap_id.errors import ValidationError
+
+
+@dataclass(frozen=True)
+class AnalyzeOutcome:
+    """What ``mocap-id analyze`` did for each trial: where the results went and the headline numbers."""
+
+    trials: tuple[dict[str, Any], ...]
+    default_sample: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"default_sample": self.default_sample, "trials": [dict(t) for t in self.trials]}
+
+    def to_text(self) -> str:
+        """One line per trial (what ``mocap-id analyze`` prints by default; ``--verbose`` adds the details on
+        stderr, ``--json`` prints :meth:`to_dict`)."""
+        lines = []
+        if self.default_sample:
+            lines.append(f"no trial given: analyzing the embedded sample {self.default_sample}")
+        for t in self.trials:
+            eq = t.get("equivalence_max_abs_Nm") or {}
+            eq_text = f", equivalence max |diff| {max(eq.values()):.1e} N·m" if eq else ""
+            lines.append(f"{t['trial']}: {t['frames']} frames ({t['t0_s']:.2f}-{t['t1_s']:.2f} s), {t['analysis']}"
+                         f"{eq_text} -> {t['out']}")
+        return "\n".join(lines)
+
+
+def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static=None, prosthesis_only=False,
+            out=None, formats=("csv", "sto", "html", "pdf"), marker_map=None, derivative=None,
+            progress=None) -> AnalyzeOutcome:
+    """Analyze trial files and write one results folder each (``<out>/<trial-stem>/``, default ``./reports``).
+
+    With no trial the embedded default sample is analyzed (``amputee_sim.c3d`` with its subject file: simulated
+    human-prosthesis walking that passes the contact checks; ``Gait.c3d``, a real able-bodied trial, is the
+    other sample) and the outcome says so. Each trial's entry records the wall time of
+    its stages (``seconds``: read, analysis, write). ``progress(entry, result, n_done, n_total)``, if given, is
+    called after each trial is written, with the :class:`~mocap_id.app.result.AnalysisResult` (or
+    ``ProsthesisResult``) whose metadata says what was detected and decided (the CLI's ``--verbose``).
+    """
+    import time
+    from dataclasses import replace
+
+    from mocap_id.app.pipeline import analyze_prosthesis, analyze_trial, read_trial
+    from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
+    from mocap_id.io.settings import load_settings
+
+    st = settings if not isinstance(settings, (str, Path)) and settings is not None else load_settings(settings)
+    if marker_map is not None:
+        st = replace(st, marker_map=str(marker_map))
+    if derivative is not None:
+        st = replace(st, derivative=derivative)
+    default_sample = None
+    paths = [Path(p) for p in (trials or [])]
+    if not paths:
+        import mocap_id.sample as sample
+
+        paths = [sample.path(sample.DEFAULT_TRIAL)]
+        default_sample = (f"{sample.DEFAULT_TRIAL} (simulated human-prosthesis walking, 4 steps of the shipped "
+                          f"optimized gait; subject: {sample.DEFAULT_SUBJECT})")
+        if subject is None:
+            subject = sample.path(sample.DEFAULT_SUBJECT)
+    if "c3d" in {str(f).strip().lower() for f in formats}:  # refused before any analysis, for every trial at once
+        not_c3d = [str(p) for p in paths if p.suffix.lower() != ".c3d"]
+        if not_c3d:
+            raise ValidationError(f"output format c3d writes a copy of the input C3D with the results added; "
+                                  f"{', '.join(not_c3d)} {'is' if len(not_c3d) == 1 else 'are'} not C3D (use csv, "
+                                  f"sto or parquet for TRC input)")
+    subj = resolve_subject(subject)
+    pros = resolve_prosthesis(subj, prosthesis)
+    stat = read_trial(static, channel_map=st.channel_map) if static is not None else None
+    out_root = Path(out) if out is not None else Path.cwd() / "reports"
+    done = []
+    for i, p in enumerate(paths):
+        t0 = time.perf_counter()
+        trial = read_trial(p, channel_map=st.channel_map)
+        t1 = time.perf_counter()
+        if prosthesis_only:
+            res = analyze_prosthesis(trial, subj, pros, st, static=stat)
+            kind = f"prosthesis only (subsystem from {res.source}; no human model)"
+        else:
+            res = analyze_trial(trial, subj, pros, st, static=stat)
+            kind = "full system and equivalent subsystem"
+        t2 = time.perf_counter()
+        folder = write_results_and_reports(res, out_root / p.stem, formats)
+        seconds = {"read": t1 - t0, "analysis": t2 - t1, "write": time.perf_counter() - t2}
+        md = res.metadata
+        entry = {"trial": str(p), "out": str(folder), "analysis": kind, "frames": md["analyzed_frames"]["count"],
+                 "t0_s": md["analyzed_frames"]["t0_s"], "t1_s": md["analyzed_frames"]["t1_s"],
+                 "model": md["model"], "vertical_axis": md["sagittal_frame"]["vertical_axis"],
+                 "forward_axis": md["sagittal_frame"]["forward_axis"], "derivative": md["derivatives"]["method"],
+                 "seconds": seconds}
+        if not prosthesis_only:
+            entry["equivalence_max_abs_Nm"] = dict(res.equivalence_max_abs_Nm)
+            entry["load_cell_torque_diff_max_abs_Nm"] = res.load_cell_torque_diff_max_abs_Nm
+            entry["peak_torques"] = res.peak_torques()
+        done.append(plain(entry))
+        if progress is not None:
+            progress(done[-1], res, i + 1, len(paths))
+    return AnalyzeOutcome(trials=tuple(done), default_sample=default_sample)
+
+
+def write_results_and_reports(result: Any, out_dir: str | Path, formats: Iterable[str]) -> Path:
+    """Write ``result``'s results folder with :mod:`mocap_id.io.results` and render its reports into it with
+    :mod:`mocap_id.report`, all in one temporary folder that replaces ``out_dir`` in a single rename (the reports
+    before ``summary.json``, which is written last and marks the folder complete)."""
+    from mocap_id.io.atomic import atomic_folder
+    from mocap_id.io.results import check_formats, write_result_files, write_summary
+
+    fmts = check_formats(formats, result)
+    out = Path(out_dir)
+    with atomic_folder(out) as tmp:
+        write_result_files(result, tmp, fmts)
+        reports = [f for f in fmts if f in ("html", "pdf")]
+        if reports:
+            from mocap_id.report import render_reports
+
+            render_reports(result, tmp, reports)
+        write_summary(result, tmp)
+    return out
+
+
+def rerender_report(folder, formats=("html", "pdf")) -> dict[str, Path]:
+    """Re-render ``report.html`` / ``report.pdf`` of a results folder from its tables and summary.json, without
+    recomputing anything (``mocap-id report RESULTS_DIR``); for a batch output folder (``batch_summary.json``,
+    ``cohort.csv``) the cohort report ``cohort.html`` / ``cohort.pdf``."""
+    from mocap_id.io.result_folder import load_results
+    from mocap_id.report import render_reports
+
+    bad = sorted(set(formats) - {"html", "pdf"})
+    if bad:
+        raise ValidationError(f"report formats must be html and/or pdf; got {', '.join(bad)}")
+    if (Path(folder) / "batch_summary.json").is_file() and not (Path(folder) / "summary.json").is_file():
+        from mocap_id.report.cohort import render_cohort_reports
+
+        return render_cohort_reports(folder, formats)
+    return render_reports(load_results(folder), folder, formats=formats)

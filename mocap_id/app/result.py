@@ -1,0 +1,235 @@
+"""What one trial's analysis returns: :class:`AnalysisResult` (full system and equivalent subsystem) and
+:class:`ProsthesisResult` (the prosthesis alone), plain data with their result tables and ``summary.json``
+content. Computed by :mod:`mocap_id.app.pipeline`; written by :mod:`mocap_id.io.results`; rendered by
+:mod:`mocap_id.report`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+
+from mocap_id._plain import plain
+from mocap_id.dynamics.inverse import FullSystemID, PlanarWrench, SubsystemID
+from mocap_id.kinematics import events as ke
+
+#: Version of the results-folder layout (``summary.json`` ``schema_version``).
+SCHEMA_VERSION = "1.0"
+
+
+@dataclass(frozen=True)
+class AnalysisResult:
+    """Everything computed for one trial: plain data, no plotting. SI units; SPEC §6 names and signs.
+
+    Attributes
+    ----------
+    trial : str
+        Source of the trial.
+    time : ndarray, shape (n,)
+        s, the analyzed frames.
+    names : tuple of str
+        Full-system coordinate names.
+    q, v, a : ndarray, shape (n, 12)
+    full : FullSystemID
+    sub : SubsystemID
+        The subsystem fed the full system's socket kinematics and F_f (the equivalence).
+    sub_load_cell : SubsystemID or None
+        The subsystem fed the measured F_f of a load cell.
+    grf : Mapping[str, PlanarWrench]
+        Measured ground reactions per foot after assignment and filtering (NaN point where unloaded).
+    contact : Mapping[str, ndarray]
+        Per foot, frames solved with contact constraints (in stance without a plate).
+    events : GaitEvents
+    domains : Domains
+    strides : Mapping[str, tuple]
+        Side → complete strides.
+    spatiotemporal : Spatiotemporal or None
+    subsystem_joints : tuple of str
+        The subsystem joints (prosthesis, or distal to the virtual socket).
+    equivalence_max_abs_Nm : Mapping[str, float]
+        max |u_s − ū| per subsystem joint.
+    load_cell_torque_diff_max_abs_Nm : Mapping[str, float] or None
+    metadata : Mapping[str, Any]
+    support : Mapping[str, ndarray of str]
+        Per foot and frame, where its load came from: "plate", "contact constraint" or "swing".
+    """
+
+    trial: str
+    time: np.ndarray
+    names: tuple[str, ...]
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    full: FullSystemID
+    sub: SubsystemID
+    sub_load_cell: SubsystemID | None
+    grf: Mapping[str, PlanarWrench]
+    contact: Mapping[str, np.ndarray]
+    events: Any
+    domains: Any
+    strides: Mapping[str, tuple]
+    spatiotemporal: Any
+    subsystem_joints: tuple[str, ...]
+    equivalence_max_abs_Nm: Mapping[str, float]
+    load_cell_torque_diff_max_abs_Nm: Mapping[str, float] | None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+    support: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def body_mass_kg(self) -> float:
+        return float(self.metadata["subject"]["mass_kg"])
+
+    def torque(self, name: str) -> np.ndarray:
+        """Net joint moment (N·m) of a coordinate, full system."""
+        return self.full.torque(name)
+
+    def peak_torques(self) -> dict[str, dict[str, float]]:
+        """Per actuated joint: max and min of the full-system torque, N·m and N·m/kg."""
+        m = self.body_mass_kg
+        out = {}
+        for j in self.full.actuated:
+            t = self.full.torque(j)
+            out[j] = {"max_Nm": float(np.max(t)), "min_Nm": float(np.min(t)), "max_Nm_per_kg": float(np.max(t) / m),
+                      "min_Nm_per_kg": float(np.min(t) / m)}
+        return out
+
+    def tables(self) -> dict[str, pd.DataFrame]:
+        """Result tables, one row per frame (index ``time_s``) unless said otherwise."""
+        idx = pd.Index(self.time, name="time_s")
+        out: dict[str, pd.DataFrame] = {}
+        out["kinematics"] = pd.concat([
+            pd.DataFrame(self.q, index=idx, columns=list(self.names)),
+            pd.DataFrame(self.v, index=idx, columns=[f"{n}_vel" for n in self.names]),
+            pd.DataFrame(self.a, index=idx, columns=[f"{n}_acc" for n in self.names])], axis=1)
+        out["torques"] = pd.DataFrame(self.full.u, index=idx, columns=list(self.full.actuated))
+        out["subsystem_torques"] = pd.DataFrame(self.sub.u_bar, index=idx, columns=list(self.sub.names))
+        out["equivalence"] = pd.DataFrame(out["torques"][list(self.sub.names)].to_numpy() - self.sub.u_bar,
+                                          index=idx, columns=list(self.sub.names))
+        if self.sub_load_cell is not None:
+            out["subsystem_torques_load_cell"] = pd.DataFrame(self.sub_load_cell.u_bar, index=idx,
+                                                              columns=list(self.sub.names))
+        sw = self.full
+        out["socket_wrench"] = pd.DataFrame(np.hstack([sw.F_f_world, sw.F_f_socket]), index=idx, columns=[
+            "Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N", "Fy_socket_N", "Mz_socket_Nm"])
+        out["residuals"] = pd.DataFrame(sw.residual, index=idx, columns=["Fx_N", "Fy_N", "Mz_Nm"])
+        cols = {}
+        thr = float(self.metadata.get("ground_reactions", {}).get("threshold_N", 20.0))
+        for s, w in self.grf.items():
+            cop = cop_of(w, thr)
+            cols.update({f"{s}_Fx_N": w.force[:, 0], f"{s}_Fy_N": w.force[:, 1], f"{s}_cop_x_m": cop[:, 0],
+                         f"{s}_cop_y_m": cop[:, 1]})
+        for s, w in sw.contact.items():
+            cols.update({f"{s}_contact_Fx_N": w.force[:, 0], f"{s}_contact_Fy_N": w.force[:, 1],
+                         f"{s}_contact_cop_x_m": w.point[:, 0]})
+        out["ground_reactions"] = pd.DataFrame(cols, index=idx)
+        power = {j: self.full.torque(j) * self.v[:, self.names.index(j)] for j in self.full.actuated}
+        out["powers"] = pd.DataFrame(power, index=idx)
+        out["domains"] = pd.DataFrame({"domain": self.domains.label, "paper_domain": self.domains.domain,
+                                       **{f"support_{s}": v for s, v in self.support.items()}}, index=idx)
+        out["events"] = self.events.to_frame()
+        out.update(self.gait_cycles())
+        if self.spatiotemporal is not None:
+            out["spatiotemporal"] = self.spatiotemporal.per_stride
+            out["spatiotemporal_summary"] = self.spatiotemporal.summary.reset_index()
+            out["symmetry"] = self.spatiotemporal.symmetry.reset_index()
+        return out
+
+    def gait_cycles(self) -> dict[str, pd.DataFrame]:
+        """Per side with complete strides: that leg's joint angles (rad), torques (N·m) and powers (W)
+        normalized to 0–100 % of its gait cycle (foot strike to foot strike), mean and SD over strides.
+        Tables ``cycles_<side>``: index ``percent``, columns ``<joint>_angle_mean``, ``..._sd``,
+        ``<joint>_torque_mean`` …, plus ``n_strides``."""
+        out = {}
+        for s, st in self.strides.items():
+            # strides reaching outside the analyzed frames (an event before the first frame, e.g. a simulated
+            # trial that starts at an impact) cannot be normalized: leave them out, and the side if none is left
+            st = tuple(x for x in st if self.time[0] <= x.strike and x.next_strike <= self.time[-1])
+            if not st:
+                continue
+            joints = [j for j in (f"hip_{s}", f"knee_{s}", f"ankle_{s}") if j in self.names]
+            idx = [self.names.index(j) for j in joints]
+            torque = np.column_stack([self.full.torque(j) for j in joints])
+            sig = np.hstack([self.q[:, idx], torque, torque * self.v[:, idx]])
+            ns = ke.normalize_strides(self.time, sig, st)
+            if ns.values.shape[2] == 0:
+                continue
+            mean, sd = ns.mean(), ns.sd()
+            cols = {}
+            for k, (j, kind) in enumerate([(j, kd) for kd in ("angle", "torque", "power") for j in joints]):
+                cols[f"{j}_{kind}_mean"] = mean[:, k]
+                cols[f"{j}_{kind}_sd"] = sd[:, k]
+            df = pd.DataFrame(cols, index=pd.Index(ns.percent, name="percent"))
+            df["n_strides"] = ns.values.shape[2]
+            out[f"cycles_{s}"] = df
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` content (SPEC §5/§7)."""
+        md = dict(self.metadata)
+        md["equivalence_max_abs_Nm"] = dict(self.equivalence_max_abs_Nm)
+        if self.load_cell_torque_diff_max_abs_Nm is not None:
+            md["load_cell_torque_diff_max_abs_Nm"] = dict(self.load_cell_torque_diff_max_abs_Nm)
+        md["peak_torques"] = self.peak_torques()
+        r = self.full.residual
+        md["residuals_max_abs"] = {"Fx_N": float(np.abs(r[:, 0]).max()), "Fy_N": float(np.abs(r[:, 1]).max()),
+                                   "Mz_Nm": float(np.abs(r[:, 2]).max())}
+        return plain(md)
+
+
+def cop_of(w: PlanarWrench, threshold_N: float) -> np.ndarray:
+    """The COP (n, 2) of a filtered load where its vertical force exceeds ``threshold_N``, NaN elsewhere."""
+    return np.where((w.force[:, 1] > threshold_N)[:, None], w.point, np.nan)
+
+
+
+@dataclass(frozen=True)
+class ProsthesisResult:
+    """The prosthesis-only (subsystem) analysis: what a prosthesis with on-board sensors sees.
+
+    Attributes
+    ----------
+    trial : str
+    time : ndarray, shape (n,)
+    names : tuple of str
+        Subsystem coordinate names (socket world pose, then the joints).
+    q, v, a : ndarray, shape (n, 3 + m_s)
+    sub : SubsystemID
+        ū and F_f (from a measured foot GRF), or ū and F̄ (from a load cell).
+    source : str
+        Which sensor gave the foot load, with frame counts ("plate: 58 frames, swing: 74 frames, ...").
+    events : GaitEvents
+    metadata : Mapping[str, Any]
+    frame_source : ndarray of str, shape (n,)
+        Per frame: "plate", "load cell", "swing" (no load on the foot) or "no sensor" (stance without either:
+        torques NaN).
+    """
+
+    trial: str
+    time: np.ndarray
+    names: tuple[str, ...]
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    sub: SubsystemID
+    source: str
+    events: Any
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+    frame_source: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
+
+    def torque(self, name: str) -> np.ndarray:
+        return self.sub.u_bar[:, list(self.sub.names).index(name)]
+
+    def tables(self) -> dict[str, pd.DataFrame]:
+        idx = pd.Index(self.time, name="time_s")
+        return {"kinematics": pd.DataFrame(self.q, index=idx, columns=list(self.names)),
+                "subsystem_torques": pd.DataFrame(self.sub.u_bar, index=idx, columns=list(self.sub.names)),
+                "socket_wrench": pd.DataFrame(np.hstack([self.sub.F_f_world, self.sub.F_f_socket]), index=idx,
+                                              columns=["Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N",
+                                                       "Fy_socket_N", "Mz_socket_Nm"]),
+                "events": self.events.to_frame()}
+
+    def summary(self) -> dict[str, Any]:
+        return plain(dict(self.metadata))
