@@ -25,6 +25,7 @@ from mocap_id.io.c3d import (
     require_markers,
     write_c3d,
 )
+from mocap_id.io.c3d import prepass as c3d_prepass
 from mocap_id.io.trial import Event, ForcePlate, Trial
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -318,7 +319,7 @@ def test_bad_processor_byte_and_damaged_parameter_record(tmp_path):
 
 def _bypass_parameter_checks(monkeypatch):
     """Let a damaged parameter section through the pre-pass so that ezc3d itself meets it (in the worker)."""
-    monkeypatch.setattr(c3dmod, "_walk_parameters", lambda buf, base, processor: ({}, False, None))
+    monkeypatch.setattr(c3d_prepass, "_walk_parameters", lambda buf, base, processor: ({}, False, None))
 
 
 def test_ezc3d_segfault_is_contained_and_the_next_read_works(tmp_path, monkeypatch):
