@@ -26,6 +26,7 @@ from mocap_id.io.c3d import (
     write_c3d,
 )
 from mocap_id.io.c3d import prepass as c3d_prepass
+from mocap_id.io.c3d import worker as c3d_worker
 from mocap_id.io.trial import Event, ForcePlate, Trial
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -361,14 +362,14 @@ def test_timeout_on_a_slow_read_and_recovery():
 def test_worker_killed_while_idle_is_replaced():
     gait = shared("gait-c3d/Gait.c3d")
     read(gait)
-    pid = c3dmod._WORKER.pid
+    pid = c3d_worker._WORKER.pid
     assert pid is not None and pid != os.getpid()  # ezc3d really runs in another process
     os.kill(pid, signal.SIGKILL)
     deadline = time.monotonic() + 5
-    while c3dmod._WORKER.pid is not None and time.monotonic() < deadline:
+    while c3d_worker._WORKER.pid is not None and time.monotonic() < deadline:
         time.sleep(0.01)
     assert read(gait)[0].n_frames == 487
-    assert c3dmod._WORKER.pid not in (None, pid)
+    assert c3d_worker._WORKER.pid not in (None, pid)
 
 
 def test_ezc3d_exceptions_become_input_file_errors_in_both_modes(tmp_path):
