@@ -1,11 +1,11 @@
 """Crash isolation for ezc3d: the persistent worker process that runs it, and the two ezc3d calls it serves.
 
 Step 2 of reading (see :mod:`mocap_id.io.c3d`). :func:`_ezc3d_extract` reads a file into plain, picklable
-numpy data and :func:`_ezc3d_add_points` writes a copy with points added; :class:`_ReaderWorker` runs them in
-a fresh interpreter (``from mocap_id.io.c3d.worker import _worker_main``) with a timeout per request, so that a
-segfault or a hang of ezc3d becomes an error of the caller, not its death. ``isolate=False`` calls the same
-two functions in-process. Apart from the rest because it is the only code that deals with processes, pipes
-and timeouts.
+numpy data and :func:`_ezc3d_add_points` writes a copy with points added; :class:`_ReaderWorker` runs them
+in a fresh interpreter (``from mocap_id.io.c3d.worker import _worker_main``) with a timeout per request, so
+that a segfault or a hang of ezc3d becomes an error of the caller, not its death. ``isolate=False`` calls the
+same two functions in-process. Apart from the rest because it is the only code that deals with processes,
+pipes and timeouts.
 """
 
 from __future__ import annotations
