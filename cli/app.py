@@ -321,13 +321,13 @@ def gait_optimize_cmd(
 
 @app.command("batch")
 def batch_cmd(
-    manifest: Path = typer.Argument(..., help="Manifest, TOML ([[subjects]]: id, height_m, mass_kg, sex, side, "
+    manifest: Path = typer.Argument(..., help="Manifest, TOML (\\[\\[subjects]]: id, height_m, mass_kg, sex, side, "
                                     "prosthesis, trials = paths or globs relative to it) or CSV (one row per "
                                     "subject or per trial)."),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Local worker processes (default: the "
                                           "number of CPUs, at most the number of trials)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address (tcp://host:8786) "
-                                            "instead of local processes; needs dask[distributed]."),
+                                            "instead of local processes; needs dask\\[distributed]."),
     resume: bool = typer.Option(False, "--resume", help="Skip trials whose file (SHA-256), subject, settings and "
                                 "formats are unchanged and whose result folder is complete."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output root (default ./reports); results go to "

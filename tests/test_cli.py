@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -125,3 +126,12 @@ def test_non_physical_prosthesis_is_one_line_and_exit_1(tmp_path):
     p.write_text(prosthesis_to_urdf(load_prosthesis("osl-v2")).replace('izz="0.00141"', 'izz="1e-12"'))
     r = run("model", "show", "--prosthesis", str(p), cwd=tmp_path)
     assert r.returncode == 1 and "Traceback" not in r.stderr and "p.urdf" in r.stderr, r.stderr
+
+
+def test_help_texts_keep_their_square_brackets(tmp_path):
+    """typer renders help as rich markup, where '[name]' is a style tag and silently vanishes: the manifest's
+    '[[subjects]]' table and the 'dask[distributed]' extra must reach the reader."""
+    r = subprocess.run([EXE, "batch", "--help"], capture_output=True, text=True, encoding="utf-8", cwd=tmp_path,
+                       timeout=120, env={**os.environ, "COLUMNS": "200"})
+    assert r.returncode == 0, r.stderr
+    assert "[[subjects]]" in r.stdout and "dask[distributed]" in r.stdout, r.stdout
