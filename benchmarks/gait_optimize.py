@@ -33,7 +33,7 @@ def main() -> int:
     from mocap_id.io.definitions import load_models
     from mocap_id.app.sample_gait import fit_sample_gait
     from mocap_id.gaitopt import GaitRequest, check_simulation, optimize_gait
-    from mocap_id.io.gait import read_gait
+    from mocap_id.io.gait_file import read_gait
     from mocap_id.simulate.runs import run
 
     models = load_models()

@@ -5,7 +5,7 @@ Not a test. Run ``python benchmarks/simulate.py [--steps N] [--batch B] [--batch
 line of stdout is ``seconds_100_steps=<s> ratio_vs_aba=<x>`` (``%.4g``); the script exits 0 whether or not the
 goal (ratio_vs_aba <= 40) is met.
 
-Gait: the shipped optimized gait (``data/sample/gait_optimized.toml``, :func:`mocap_id.io.gait.read_gait`); if it
+Gait: the shipped optimized gait (``data/sample/gait_optimized.toml``, :func:`mocap_id.io.gait_file.read_gait`); if it
 is absent, the gait fitted to the sample stride (:func:`mocap_id.app.sample_gait.fit_sample_gait`, the optimizer's
 starting point), with a printed note. Model: the default (paper subject, right transfemoral, AMPRO3-informed).
 
@@ -82,7 +82,7 @@ def _gait(models):
 
     p = sample.path("gait_optimized.toml")
     if p.is_file():
-        from mocap_id.io.gait import read_gait
+        from mocap_id.io.gait_file import read_gait
 
         return read_gait(p), f"shipped optimized gait ({p.name})"
     from mocap_id.app.sample_gait import fit_sample_gait

@@ -38,7 +38,7 @@ def gait(models):
 
     p = sample.path("gait_optimized.toml")
     if p.is_file():
-        from mocap_id.io.gait import read_gait
+        from mocap_id.io.gait_file import read_gait
 
         return read_gait(p)
     from mocap_id.app.sample_gait import fit_sample_gait

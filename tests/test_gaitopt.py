@@ -9,7 +9,7 @@ from mocap_id import sample
 from mocap_id.errors import InputFileError, MocapIdError
 from mocap_id.gaitopt import GaitLimits, GaitRequest, check_simulation, evaluate_design, optimize_gait
 from mocap_id.gaitopt.optimize import FEASIBILITY_TOL
-from mocap_id.io.gait import read_gait, read_gait_document, write_gait
+from mocap_id.io.gait_file import read_gait, read_gait_document, write_gait
 from mocap_id.simulate.runs import run
 
 

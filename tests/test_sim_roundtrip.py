@@ -34,7 +34,7 @@ from mocap_id import sample
 from mocap_id.io.definitions import load_models
 from mocap_id.dynamics.inverse import full_system_id
 from mocap_id.io.c3d import read_c3d, write_c3d
-from mocap_id.io.gait import read_gait
+from mocap_id.io.gait_file import read_gait
 from mocap_id.io.settings import AnalysisSettings
 from mocap_id.app.pipeline import analyze_file
 from mocap_id.simulate.runs import run

@@ -36,7 +36,7 @@ def setup():
 
     models = load_models()
     if sample.path("gait_optimized.toml").is_file():
-        from mocap_id.io.gait import read_gait
+        from mocap_id.io.gait_file import read_gait
 
         gait = read_gait(sample.path("gait_optimized.toml"))
     else:  # the shipped optimized gait is not there yet: the fitted one (the optimizer's start)

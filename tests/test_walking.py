@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from mocap_id import sample
-from mocap_id.io.gait import read_gait_document
+from mocap_id.io.gait_file import read_gait_document
 
 REQUIRED = ("steps_completed", "theorem_max_abs_Nm", "run1_run2_state_max_abs", "integrator_rtol",
             "max_eigenvalue_abs", "model2_tracking_rms_rad", "model2_hip_velocity_rms_mps", "contact_violations")

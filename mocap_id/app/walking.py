@@ -35,7 +35,7 @@ def default_gait_path() -> Path:
 
 def load_gait(path=None):
     """A :class:`~mocap_id.control.gait.Gait` from a gait file (default: the shipped optimized gait)."""
-    from mocap_id.io.gait import read_gait
+    from mocap_id.io.gait_file import read_gait
 
     return read_gait(default_gait_path() if path is None else path)
 
@@ -87,7 +87,7 @@ def optimize_gait_file(subject=None, prosthesis=None, *, speed=None, step_length
     from mocap_id._version import __version__
     from mocap_id.app.sample_gait import fit_sample_gait
     from mocap_id.gaitopt import GaitLimits, GaitRequest, optimize_gait
-    from mocap_id.io.gait import write_gait
+    from mocap_id.io.gait_file import write_gait
 
     try:
         lim = GaitLimits(**(limits or {}))
@@ -231,7 +231,7 @@ def simulate_study(gait=None, subject=None, prosthesis=None, *, steps: int = 100
     from mocap_id._version import __version__
     from mocap_id.gaitopt import check_simulation
     from mocap_id.io.atomic import atomic_folder, atomic_write_text
-    from mocap_id.io.gait import write_gait
+    from mocap_id.io.gait_file import write_gait
     from mocap_id.simulate.study import StudySettings, run_study
 
     gait_path = default_gait_path() if gait is None else Path(gait)
@@ -313,7 +313,7 @@ def fit_gait_file(trial=None, trial_subject=None, subject=None, prosthesis=None,
     from mocap_id._version import __version__
     from mocap_id.app.sample_gait import fit_sample_gait, sample_stride
     from mocap_id.gaitopt import evaluate_design
-    from mocap_id.io.gait import write_gait
+    from mocap_id.io.gait_file import write_gait
 
     out_path = Path(out) if out is not None else Path.cwd() / "reports" / "gait_fitted.toml"
     if out_path.suffix.lower() != ".toml":

@@ -426,7 +426,7 @@ def write_sample(folder: str | Path, *, steps: int = SAMPLE_STEPS) -> dict[str, 
     from mocap_id.io.definitions import load_models
     from mocap_id.io.c3d import write_c3d
     from mocap_id.io.definitions import load_subject, write_text_atomic
-    from mocap_id.io.gait import read_gait
+    from mocap_id.io.gait_file import read_gait
     from mocap_id.simulate.runs import run
 
     if not (isinstance(steps, int) and steps >= 3):

@@ -13,10 +13,10 @@ Only ``[gait]`` is read back into the controller; the other tables are for peopl
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
+from mocap_id._plain import plain
 from mocap_id.control.gait import Gait
 from mocap_id.errors import InputFileError, MocapIdError
 from mocap_id.io.atomic import atomic_write_text
@@ -24,19 +24,6 @@ from mocap_id.io.toml import read_toml
 
 FORMAT = "mocap-id gait"
 SCHEMA_VERSION = 1
-
-
-def _clean(x: Any) -> Any:
-    """TOML-ready copy: None dropped from tables, tuples as lists, numpy scalars as Python numbers."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items() if v is not None}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x if v is not None]
-    if hasattr(x, "tolist"):
-        return _clean(x.tolist())
-    if isinstance(x, float) and not math.isfinite(x):
-        return x  # TOML has nan and inf
-    return x
 
 
 def write_gait(path: str | Path, gait: Gait, *, provenance: dict | None = None,
@@ -49,7 +36,7 @@ def write_gait(path: str | Path, gait: Gait, *, provenance: dict | None = None,
         doc["provenance"] = provenance
     if design:
         doc["design"] = design
-    return atomic_write_text(path, tomli_w.dumps(_clean(doc)), what="gait file")
+    return atomic_write_text(path, tomli_w.dumps(plain(doc, toml=True)), what="gait file")
 
 
 def read_gait_document(path: str | Path) -> dict[str, Any]:
@@ -62,7 +49,7 @@ def read_gait_document(path: str | Path) -> dict[str, Any]:
     if fmt is not None and fmt != FORMAT:
         raise InputFileError(f"gait file '{p}': format is {fmt!r}, expected {FORMAT!r}")
     if "gait" not in doc:
-        raise InputFileError(f"gait file '{p}' has no [gait] table (expected the layout of mocap_id.io.gait)")
+        raise InputFileError(f"gait file '{p}' has no [gait] table (the layout is in docs/FORMATS.md §Gait file)")
     return doc
 
 
