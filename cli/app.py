@@ -66,8 +66,9 @@ def analyze_cmd(
                                                   "subject file."),
     subject: Optional[Path] = SubjectOpt,
     prosthesis: Optional[str] = ProsthesisOpt,
-    markers: Optional[str] = typer.Option(None, "--markers", help="Marker map: 'plugin_gait' (default), 'leg2d' or "
-                                          "a TOML file."),
+    markers: Optional[str] = typer.Option(None, "--markers", help="Marker map: 'plugin_gait', "
+                                          "'plugin_gait_prosthesis', 'leg2d' or a TOML file. Default: "
+                                          "'plugin_gait_prosthesis' for an amputee, 'plugin_gait' otherwise."),
     settings: Optional[Path] = typer.Option(None, "--settings", help="Analysis settings TOML (derivative method, "
                                             "window/cut-off, thresholds, axis overrides)."),
     derivative: Optional[str] = typer.Option(None, "--derivative", help="window (paper: 0.05 s window-averaged "

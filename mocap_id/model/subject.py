@@ -27,7 +27,7 @@ TOML schema (all lengths in m, masses in kg)::
     fraction = 0.5             # along the segment from its proximal end (ignored for hip)
 
     [tables]                   # optional body-segment-parameter choice (mocap_id.anthropometry)
-    preset = "default"         # default | winter2009 | deleva1996
+    preset = "paper"           # paper (default) | winter2009 | deleva1996
     user_table = "my_table.csv"
 """
 
