@@ -19,23 +19,25 @@ import pytest
 from test_plates import crossing_times, plate_for, sagittal_c3d, two_plates, walk
 
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
-from mocap_id.kinematics import events as E
 from mocap_id.kinematics.events import (
     GaitEvent,
     GaitEventWarning,
-    Stride,
-    domains,
     events_from_kinematics,
     events_from_load,
     events_from_plates,
     map_file_events,
     merge_events,
+)
+from mocap_id.kinematics.plates import FootLandmarks, PlateAssignmentWarning, assign_plates
+from mocap_id.kinematics.strides import (
+    PARAMETERS,
+    Stride,
+    domains,
     normalize_strides,
     spatiotemporal,
     strides,
     symmetry_index,
 )
-from mocap_id.kinematics.plates import FootLandmarks, PlateAssignmentWarning, assign_plates
 
 # Qualisys.c3d's events (data/README.md), in file order
 QUALISYS = [("LHS", 3.590), ("RTO", 3.685), ("RHS", 4.050), ("LTO", 4.160), ("LHS", 4.535), ("RTO", 4.650),
@@ -456,7 +458,7 @@ def test_spatiotemporal_by_hand_with_symmetry():
     st = no_warnings(spatiotemporal, evs, asym_feet(t), t, pelvis_x=1.2 * t + 0.3, prosthesis_side="r")
     per = st.per_stride
     assert list(per.columns[:5]) == ["side", "stride", "strike_s", "off_s", "next_strike_s"]
-    assert list(per.columns[5:]) == list(E.PARAMETERS)
+    assert list(per.columns[5:]) == list(PARAMETERS)
     L, R = per[per["side"] == "l"], per[per["side"] == "r"]
     exact = dict(rtol=0, atol=1e-12)  # sums and ratios of exactly placed events and heel positions
     np.testing.assert_allclose(L["stride_time_s"], [1.10, 1.10], **exact)
@@ -494,7 +496,7 @@ def test_spatiotemporal_by_hand_with_symmetry():
         200 * (60 - 100 * 0.62 / 1.12) / (60 + 100 * 0.62 / 1.12), abs=1e-10)
     assert sym.loc["speed_pelvis_m_s", "si_pct"] == pytest.approx(0.0, abs=1e-10)
     assert list(sym.columns) == ["intact", "prosthesis", "si_pct", "ratio", "unit"]
-    assert set(sym.index) == set(E.PARAMETERS)
+    assert set(sym.index) == set(PARAMETERS)
     # no prosthesis side: no symmetry table
     st2 = no_warnings(spatiotemporal, evs, asym_feet(t), t, pelvis_x=1.2 * t + 0.3)
     assert st2.symmetry.empty and st2.per_stride.equals(st.per_stride)
@@ -561,8 +563,8 @@ def test_normalize_strides_sine_within_interpolation_error_and_bad_inputs():
         normalize_strides(t, x, [(0.5, 1.6)])
 
 
-def test_events_module_imports_no_io():
-    code = ("import sys; import mocap_id.kinematics.events\n"
+def test_events_modules_import_no_io():
+    code = ("import sys; import mocap_id.kinematics.events, mocap_id.kinematics.strides\n"
             "bad = [m for m in ('ezc3d', 'typer', 'matplotlib', 'mocap_id.io', 'mocap_id.cli')"
             " if m in sys.modules]\n"
             "print('BAD=' + ','.join(bad))")

@@ -46,6 +46,7 @@ from mocap_id.kinematics import markers as km
 from mocap_id.kinematics import plates as kp
 from mocap_id.kinematics.derivatives import differentiate, smooth_like
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
+from mocap_id.kinematics.strides import domains, spatiotemporal, strides
 from mocap_id.model.build import SystemModels, build_models
 from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
 from mocap_id.model.prosthesis import Prosthesis
@@ -261,7 +262,7 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     if "kinematics" in st.event_precedence:
         sets.append(ke.events_from_kinematics(time, feet, hip[:, 0], method=st.kinematic_events))
     events = ke.merge_events(*sets, precedence=st.event_precedence)
-    dom = ke.domains(time, events, side) if len(legs) == 2 else None
+    dom = domains(time, events, side) if len(legs) == 2 else None
     return _Prepared(subject=subj, prosthesis=pros, models=models, settings=st, frame=frame, sl=sl, time=time,
                      landmarks=L, coords=jc, q=q, v=v, a=a, deriv_settings=dict(d.settings), feet=feet,
                      foot_loads=foot_loads, grf=grf, events=events, domains=dom, legs=legs, marker_map=mmap,
@@ -321,7 +322,7 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
         sets.append(ke.events_from_kinematics(time, feet, L[f"hip_{models.side}"][:, 0],
                                               method=st.kinematic_events))
     events = ke.merge_events(*sets, precedence=st.event_precedence)
-    dom = ke.domains(time, events, models.side)
+    dom = domains(time, events, models.side)
 
     class _NoMap:  # IK input has no marker map
         name, source = "none (OpenSim IK coordinates)", coordinate_map
@@ -460,9 +461,9 @@ def _analyze_prepared(trial: Trial, P: _Prepared) -> AnalysisResult:
         lc_diff = {n: float(np.abs(sub_lc.u_bar[:, i] - full.tau[:, s_idx[i]]).max())
                    for i, n in enumerate(s_names)}
 
-    strides = {s: ke.strides(P.events, s) for s in legs}
+    strides_by_side = {s: strides(P.events, s) for s in legs}
     try:
-        spt = ke.spatiotemporal(P.events, P.feet, time, pelvis_x=P.landmarks[f"hip_{side}"][:, 0],
+        spt = spatiotemporal(P.events, P.feet, time, pelvis_x=P.landmarks[f"hip_{side}"][:, 0],
                                 prosthesis_side=side)
     except (ValidationError, DataQualityError) as exc:
         warnings.warn(f"trial '{trial.source}': no spatiotemporal parameters: {exc}", stacklevel=2)
@@ -488,7 +489,7 @@ def _analyze_prepared(trial: Trial, P: _Prepared) -> AnalysisResult:
                             for s in legs})
     return AnalysisResult(trial=trial.source, time=time, names=models.full.names, q=q, v=v, a=a, full=full,
                           sub=sub, sub_load_cell=sub_lc, grf=P.grf, contact=contact, events=P.events, domains=dom,
-                          strides=strides, spatiotemporal=spt, subsystem_joints=tuple(s_names),
+                          strides=strides_by_side, spatiotemporal=spt, subsystem_joints=tuple(s_names),
                           equivalence_max_abs_Nm=eq, load_cell_torque_diff_max_abs_Nm=lc_diff, metadata=md,
                           support=support)
 

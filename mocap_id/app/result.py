@@ -14,7 +14,7 @@ import pandas as pd
 
 from mocap_id._plain import plain
 from mocap_id.dynamics.inverse import FullSystemID, PlanarWrench, SubsystemID
-from mocap_id.kinematics import events as ke
+from mocap_id.kinematics.strides import normalize_strides
 
 #: Version of the results-folder layout (``summary.json`` ``schema_version``).
 SCHEMA_VERSION = "1.0"
@@ -153,7 +153,7 @@ class AnalysisResult:
             idx = [self.names.index(j) for j in joints]
             torque = np.column_stack([self.full.torque(j) for j in joints])
             sig = np.hstack([self.q[:, idx], torque, torque * self.v[:, idx]])
-            ns = ke.normalize_strides(self.time, sig, st)
+            ns = normalize_strides(self.time, sig, st)
             if ns.values.shape[2] == 0:
                 continue
             mean, sd = ns.mean(), ns.sd()

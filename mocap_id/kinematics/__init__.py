@@ -20,20 +20,25 @@ from mocap_id.kinematics.derivatives import (
 from mocap_id.kinematics.events import (
     GaitEvent,
     GaitEvents,
-    domains,
     events_from_kinematics,
     events_from_plates,
     map_file_events,
     merge_events,
-    normalize_strides,
-    spatiotemporal,
-    strides,
-    symmetry_index,
 )
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
 from mocap_id.kinematics.ik import coordinates_from_ik
 from mocap_id.kinematics.markers import MarkerMap, landmarks
 from mocap_id.kinematics.plates import FootLandmarks, FootLoads, PlateSignal, assign_plates
+
+# The public function ``strides`` shadows its submodule as an attribute of this package: reach the module by
+# ``from mocap_id.kinematics.strides import ...``, not ``from mocap_id.kinematics import strides``.
+from mocap_id.kinematics.strides import (
+    domains,
+    normalize_strides,
+    spatiotemporal,
+    strides,
+    symmetry_index,
+)
 
 __all__ = [
     "Derivatives", "Smoothed", "central_differences", "differentiate", "smooth_like", "window_average",
