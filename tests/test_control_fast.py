@@ -1,4 +1,4 @@
-"""The controllers' fast internal path (:class:`mocap_id.control.feedback.ControlWorkspace`, used by runs 1 and 2)
+"""The controllers' fast internal path (:class:`mocap_id.control.workspace.ControlWorkspace`, used by runs 1 and 2)
 against the public, validated laws (:func:`full_system_law`, :func:`theorem_mode_inputs`), with and without the
 flow's context, and its per-model caches (nominal model vs the paper's Model 2).
 
@@ -14,16 +14,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mocap_id.control.affine import affine_dynamics
 from mocap_id.control.bezier import BezierDerivatives, bernstein_basis, bezier_derivatives
-from mocap_id.control.feedback import (
-    BOUND_THEOREM_NM,
-    ControlWorkspace,
-    affine_dynamics,
-    full_system_law,
-    random_gait_state,
-    theorem_mode_inputs,
-)
+from mocap_id.control.full_system import full_system_law
 from mocap_id.control.states import stance_side
+from mocap_id.control.theorem_mode import theorem_mode_inputs
+from mocap_id.control.theorems import BOUND_THEOREM_NM, random_gait_state
+from mocap_id.control.workspace import ControlWorkspace
 from mocap_id.dynamics.constrained import constrained_terms
 from mocap_id.simulate.domains import Anchor, DomainFlow, anchor_at, domain
 from mocap_id.simulate.runs import FullSystemController, TheoremModeController, model2

@@ -11,7 +11,8 @@ from itertools import pairwise
 import numpy as np
 import pytest
 
-from mocap_id.control.feedback import _input_split, full_system_law
+from mocap_id.control.affine import _input_split
+from mocap_id.control.full_system import full_system_law
 from mocap_id.control.states import gait_state
 from mocap_id.simulate.domains import DomainFlow, anchor_at, domain
 from mocap_id.simulate.runs import run

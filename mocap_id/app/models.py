@@ -74,7 +74,7 @@ def describe_model(subject=None, prosthesis=None) -> ModelDescription:
 
 def check_model(subject=None, prosthesis=None, n_states: int = 200, seed: int = 0):
     """The paper's identities on ``n_states`` random states (``mocap-id model check``)."""
-    from mocap_id.control.feedback import theorem_report
+    from mocap_id.control.theorems import theorem_report
     from mocap_id.dynamics.checks import check_models
 
     if n_states < 1:

@@ -108,7 +108,7 @@ def subsystem_terms(sub: RigidModel, q_bar: np.ndarray, v_bar: np.ndarray, stanc
         J, Jdv = np.zeros((0, n)), np.zeros(0)
     # One KKT solve with the drift, ū and F_f columns: [D̄ −J̄ᵀ; J̄ 0] [θ̄̈; F̄] = [B̄ū + J̄_fᵀF_f − H̄; −J̄̇θ̄̇].
     # Algebraically the Schur-complement formulas of the module docstring; solved as one KKT system because, on
-    # the full system, that route kept ~100× less rounding than the Schur one (mocap_id.control.feedback.
+    # the full system, that route kept ~100× less rounding than the Schur one (mocap_id.control.affine.
     # affine_dynamics: D and J D⁻¹ Jᵀ are each conditioned ~1e4 there).
     c, ms = J.shape[0], B.shape[1]
     K = np.block([[D, -J.T], [J, np.zeros((c, c))]])

@@ -191,7 +191,7 @@ class FlowContext:
         Constraint velocity J q̇ (m/s, rad/s).
     qdd_free, F_free : ndarray, shapes (12,) and (n_c,)
         θ̈ and the constraint wrench at u = 0 with the plain constraint acceleration J̇q̇ (no Baumgarte term):
-        the drift column of eq. 17 as the controllers define it (:class:`~mocap_id.control.feedback.
+        the drift column of eq. 17 as the controllers define it (:class:`~mocap_id.control.workspace.
         ControlWorkspace`), from the same KKT factorization; ``θ̈ = qdd_free + qdd_u @ u`` is the motion the
         controllers linearize. Equal to ``qdd_0``, ``terms.lambda_f`` when ω = 0.
     kkt_free : ndarray, shape (12 + n_c, 7)

@@ -3,18 +3,18 @@
 * **Run 1**: the full-system law u(x) (paper eqs. 2, 23; phase from the state in both domains) on every joint.
 * **Run 2**: its human part u_r plus the separable subsystem law ū_s(𝒳) (eqs. 10, 24) on the prosthesis, with
   the load-cell wrench F_f and (pw) τ̈ closed exactly by one affine solve per evaluation (theorem mode,
-  :func:`mocap_id.control.feedback.theorem_mode_inputs`; separable-control-math §5). Every evaluation logs the
+  :func:`mocap_id.control.theorem_mode.theorem_mode_inputs`; separable-control-math §5). Every evaluation logs the
   pointwise theorem difference max |u_s(x) − ū_s(𝒳)| (SPEC §9 row 3: ≤ 1e-9 N·m).
 
 Both controllers use the constrained dynamics *without* the Baumgarte term (eq. 17 with the plain J̇q̇): they
 are pure functions of (q, v, domain), as the recorder requires, and the two runs differ only in the algebra of
 the loop closure, so their states agree to the integrator's tolerance. The plant is
 :func:`~mocap_id.simulate.hybrid.simulate` (Baumgarte-stabilised KKT flow). For speed they evaluate through a
-:class:`~mocap_id.control.feedback.ControlWorkspace` per domain (constants built once for *these* models) and,
+:class:`~mocap_id.control.workspace.ControlWorkspace` per domain (constants built once for *these* models) and,
 when the flow hands them its :class:`~mocap_id.simulate.domains.FlowContext`, reuse its mass matrix, bias,
 constraint Jacobian and KKT factorization through the context's Baumgarte-free columns (``kkt_free``) instead of recomputing them; called without a context they compute the same quantities
-themselves. Either way u equals :func:`~mocap_id.control.feedback.full_system_law` /
-:func:`~mocap_id.control.feedback.theorem_mode_inputs` at (q, v, domain) to rounding (≤ 1e-12 relative to
+themselves. Either way u equals :func:`~mocap_id.control.full_system.full_system_law` /
+:func:`~mocap_id.control.theorem_mode.theorem_mode_inputs` at (q, v, domain) to rounding (≤ 1e-12 relative to
 max |u|, tests/test_control_fast.py); t and the Baumgarte state never enter u.
 
 Per step: duration, step length (anchor to anchor), the output jumps at the impact (outputs of the new domain
@@ -34,10 +34,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mocap_id.control.feedback import ControlWorkspace, full_system_law, theorem_mode_inputs
+from mocap_id.control.full_system import full_system_law
 from mocap_id.control.gait import Gait
 from mocap_id.control.outputs import SEPARABLE, evaluate_outputs, output_map
 from mocap_id.control.states import gait_state
+from mocap_id.control.theorem_mode import theorem_mode_inputs
+from mocap_id.control.workspace import ControlWorkspace
 from mocap_id.dynamics.sensitivity import with_scaled_human
 from mocap_id.model.build import SystemModels
 from mocap_id.simulate.domains import Domain, domain
@@ -76,7 +78,7 @@ class _WorkspaceController:
 
 
 class FullSystemController(_WorkspaceController):
-    """Run 1: ``u(x)`` of :func:`~mocap_id.control.feedback.full_system_law`, phase from the state.
+    """Run 1: ``u(x)`` of :func:`~mocap_id.control.full_system.full_system_law`, phase from the state.
 
     Parameters
     ----------
@@ -88,7 +90,7 @@ class FullSystemController(_WorkspaceController):
         return self.workspace(d.name).full_law(q, v, _usable(context, d))
 
     def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
-        """The same u through the public, validated :func:`~mocap_id.control.feedback.full_system_law`."""
+        """The same u through the public, validated :func:`~mocap_id.control.full_system.full_system_law`."""
         return full_system_law(self.models.full, q, v, d.name, self.gait).u
 
 
@@ -100,7 +102,7 @@ def _usable(context, d: Domain):
 
 
 class TheoremModeController(_WorkspaceController):
-    """Run 2: (u_r, ū_s) from :func:`~mocap_id.control.feedback.theorem_mode_inputs` (F_f and, in pw, τ̈ closed
+    """Run 2: (u_r, ū_s) from :func:`~mocap_id.control.theorem_mode.theorem_mode_inputs` (F_f and, in pw, τ̈ closed
     exactly). The returned torque is a pure function of (q, v, domain); as a side record, every call appends
     (t, domain, max|u − u(x)|) to ``log`` (the loop's u against the full law's at the same state).
 
@@ -121,7 +123,7 @@ class TheoremModeController(_WorkspaceController):
         return u
 
     def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
-        """The same u through the public, validated :func:`~mocap_id.control.feedback.theorem_mode_inputs` (not
+        """The same u through the public, validated :func:`~mocap_id.control.theorem_mode.theorem_mode_inputs` (not
         logged)."""
         return theorem_mode_inputs(self.models, q, v, d.name, self.gait).u
 
@@ -445,7 +447,7 @@ class ReplayResult:
 def _recorded_signals(models: SystemModels, controller, step: StepRecord, anchor_flow, t: float):
     """What the prosthesis sensors read at time t of a recorded step (dense output): 𝒳 with the applied F_f,
     the phase 𝒯 with τ̈ of the applied motion, and the reference subsystem state."""
-    from mocap_id.control.feedback import subsystem_inputs_from_full
+    from mocap_id.control.subsystem import subsystem_inputs_from_full
     from mocap_id.control.outputs import PhaseSignal, phase_from_state
 
     full = models.full
@@ -489,7 +491,7 @@ def replay_subsystem(models: SystemModels, gait: Gait, recorded: RunResult, *, s
     """
     from scipy.integrate import solve_ivp
 
-    from mocap_id.control.feedback import SubsystemInputs, subsystem_inputs_from_full, subsystem_law
+    from mocap_id.control.subsystem import SubsystemInputs, subsystem_inputs_from_full, subsystem_law
     from mocap_id.dynamics.subsystem_constrained import subsystem_terms
     from mocap_id.simulate.domains import DomainFlow
 

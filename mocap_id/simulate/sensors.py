@@ -10,7 +10,7 @@ f_s: at each sample instant t_k = t0 + k/f_s it reads
   just before t_k, i.e. under the torque still held from t_{k−1}: F_f = R(λ_f + λ_g u⁻), τ̈ = ∂τ/∂θ θ̈(u⁻) with
   u⁻ = (u_r(x_k), ū_{k−1}) — the loop is broken by one sample, as a load cell breaks it,
 
-computes ū_s(𝒳_k, 𝒯_k) from the subsystem model alone (:func:`~mocap_id.control.feedback.subsystem_law`) and
+computes ū_s(𝒳_k, 𝒯_k) from the subsystem model alone (:func:`~mocap_id.control.subsystem.subsystem_law`) and
 holds it (zero-order hold) until t_{k+1}. The human part u_r is the continuous full-system law u_r(x) (as in
 run 2). The plant is :func:`~mocap_id.simulate.hybrid.simulate` with ``sample_period = 1/f_s``: one
 ``solve_ivp`` run per sample interval, impacts located inside the interval in which they happen.
@@ -37,17 +37,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mocap_id.control.feedback import (
-    _input_split,
-    _socket_rotation,
-    full_system_law,
-    subsystem_inputs_from_full,
-    subsystem_law,
-    theorem_mode_inputs,
-)
+from mocap_id.control.affine import _input_split, _socket_rotation
+from mocap_id.control.full_system import full_system_law
 from mocap_id.control.gait import Gait
 from mocap_id.control.outputs import PhaseSignal, output_map, phase_from_state
 from mocap_id.control.states import gait_state
+from mocap_id.control.subsystem import subsystem_inputs_from_full, subsystem_law
+from mocap_id.control.theorem_mode import theorem_mode_inputs
 from mocap_id.model.build import SystemModels
 from mocap_id.simulate.domains import Domain, FlowContext, domain
 from mocap_id.simulate.hybrid import simulate

@@ -20,7 +20,7 @@ from typing import Mapping
 
 import numpy as np
 
-from mocap_id.control.feedback import full_system_law
+from mocap_id.control.full_system import full_system_law
 from mocap_id.control.gait import Gait
 from mocap_id.model.build import SystemModels
 from mocap_id.simulate.domains import Domain, domain
