@@ -16,8 +16,8 @@ ratio_vs_aba — (A) / (B), each per call, the minimum over ``K`` batches of ``B
     too; the batches of A and B alternate), averaged over one pt and one pw state of the gait (phase 0.5 of each domain, on the constraint
     manifold):
     (A) one right-hand-side evaluation of run 2 exactly as the integrator makes it: ``DomainFlow.rhs(t, x,
-        TheoremModeController, with_context=wants_context(controller))`` (True: the controller takes the flow's
-        context) — the KKT solve of the flow (``computeAllTerms``, 1 + 6 + 1 right-hand sides: the Baumgarte
+        TheoremModeController)`` (the controller is handed the flow's context, as every controller is) — the
+        KKT solve of the flow (``computeAllTerms``, 1 + 6 + 1 right-hand sides: the Baumgarte
         drift, the inputs, the plain J̇q̇ drift the controllers use) and the controller (its
         ``ControlWorkspace.theorem_mode``, equal to ``theorem_mode_inputs`` to rounding: the full-system law
         from the context's columns, the subsystem law ū_s from ``models.sub`` and the affine F_f/τ̈ loop solve,
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from mocap_id.io.definitions import load_models
     from mocap_id.control.states import gait_state
-    from mocap_id.simulate.domains import DomainFlow, anchor_at, domain, wants_context
+    from mocap_id.simulate.domains import DomainFlow, anchor_at, domain
     from mocap_id.simulate.runs import TheoremModeController, run
 
     models = load_models()
@@ -141,10 +141,8 @@ def main(argv: list[str] | None = None) -> int:
         flow = DomainFlow(models, d, anchor_at(models, d, q))
         ctrl = TheoremModeController(models, gait)
 
-        wc = wants_context(ctrl)  # as the integrator decides (hybrid.simulate)
-
-        def ours(flow=flow, ctrl=ctrl, x=x, wc=wc):
-            return flow.rhs(0.1, x, ctrl, wc)
+        def ours(flow=flow, ctrl=ctrl, x=x):
+            return flow.rhs(0.1, x, ctrl)  # as the integrator calls it (hybrid.simulate)
 
         def bare(q=q, v=v):
             return pin.aba(model, data, q, v, tau)

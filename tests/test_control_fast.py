@@ -87,7 +87,7 @@ def test_context_path_ignores_the_baumgarte_term(models, gait, name):
             u_ctx = ctrl(0.0, q, v, d, context=ctx)
             ok, info = _close(u_ctx, ref)
             assert ok, info
-            ok, info = _close(u_ctx, ctrl(0.0, q, v, d))
+            ok, info = _close(u_ctx, ctrl(0.0, q, v, d, context=None))
             assert ok, info
 
 

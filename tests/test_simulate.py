@@ -18,6 +18,7 @@ from mocap_id.simulate import (
     UNGATED,
     Anchor,
     DomainFlow,
+    FlowContext,
     GaitSection,
     Gate,
     anchor_at,
@@ -38,13 +39,14 @@ from mocap_id.simulate import (
     sole_pose,
     swing_ahead,
 )
-from mocap_id.simulate.domains import wants_context
 from mocap_id.simulate.guard import SwingFoot, touchdown_event
 from mocap_id.simulate.impact import level_anchor
 
 
 # ------------------------------------------------------------------------------------------------ controllers
-def zero_input(t, q, v, d):
+# One call form (mocap_id.simulate.domains.Controller): every controller takes ``context``; those that do not
+# need it ignore it.
+def zero_input(t, q, v, d, context=None):
     return np.zeros(6)
 
 
@@ -54,7 +56,7 @@ class HoldPose:
     def __init__(self, rm, q_ref, kp=300.0, kd=30.0):
         self.act, self.q_ref, self.kp, self.kd = rm.actuated, np.asarray(q_ref)[rm.actuated].copy(), kp, kd
 
-    def __call__(self, t, q, v, d):
+    def __call__(self, t, q, v, d, context=None):
         return self.kp * (self.q_ref - q[self.act]) - self.kd * v[self.act]
 
 
@@ -90,7 +92,7 @@ class HandStep:
             a[sw] = (0.0, ddkw, ddkw)
         return q, v, a
 
-    def __call__(self, t, q, v, d, context):
+    def __call__(self, t, q, v, d, context=None):  # needs the flow's context
         qr, vr, ar = self.targets(t - context.t_start, d)
         A = self.rm.actuated
         a_des = ar[A] + self.kd * (vr[A] - v[A]) + self.kp * (qr[A] - q[A])
@@ -170,10 +172,26 @@ def test_context_terms_are_the_ones_the_flow_applies(models):
     assert np.max(np.abs(J @ qdd + Jdv + 20.0 * (J @ v) + 100.0 * ctx.h)) < 1e-9
 
 
-def test_controller_context_detection():
-    assert not wants_context(zero_input)
-    assert wants_context(lambda t, q, v, d, context: None)
-    assert wants_context(lambda t, q, v, d, **kw: None)
+def test_every_controller_is_handed_the_flow_context(models):
+    # One call form: the integrator and the recorder call controller(t, q, v, domain, context=ctx) with the flow's
+    # context of that very state (the one whose dynamics it integrates).
+    seen = []
+
+    def probe(t, q, v, d, context=None):
+        seen.append((t, d, context))
+        return np.zeros(6)
+
+    rm = models.full
+    x = np.zeros(2 * rm.nv)
+    fl = domain(models, "flight")
+    integrate_domain(models, probe, fl, None, x, (0.0, 0.01))
+    assert seen and all(isinstance(c, FlowContext) and c.t == t and c.domain == d == fl for t, d, c in seen)
+    seen.clear()
+    d = domain(models, "pt")
+    rng = np.random.default_rng(2)
+    x0, _ = _random_state(models, d, rng)
+    simulate(models, probe, x0, d, steps=1, max_step_time=0.01)
+    assert seen and all(isinstance(c, FlowContext) and c.domain == d for _, _, c in seen)
 
 
 # ------------------------------------------------------------------------------------------------ (a) energy
@@ -482,11 +500,11 @@ def test_runs_end_with_a_status_not_an_exception(models):
     x2[I["socket_y"]] = 1e-3
     assert simulate(models, zero_input, x2, d, steps=1).status == "drift_exceeded"
     # a torque far too large: the velocities pass their bound
-    big = lambda t, q, v, dd: np.full(6, 5e3)
+    big = lambda t, q, v, dd, context=None: np.full(6, 5e3)
     res = simulate(models, big, x0, d, steps=1, velocity_bound=50.0)
     assert res.status == "blow_up" and np.max(np.abs(res.steps[0].v[-1])) == pytest.approx(50.0, rel=1e-6)
     with pytest.raises(ValueError):
-        simulate(models, lambda t, q, v, dd: np.zeros(5), x0, d, steps=1)
+        simulate(models, lambda t, q, v, dd, context=None: np.zeros(5), x0, d, steps=1)
 
 
 # ------------------------------------------------------------------------------------------------ (f) Poincaré

@@ -8,6 +8,7 @@ together and :mod:`.poincare` studies the periodic orbit.
 from mocap_id.simulate.contact import ContactReport, contact_validity
 from mocap_id.simulate.domains import (
     Anchor,
+    Controller,
     Domain,
     DomainFlow,
     FlowContext,
@@ -43,6 +44,7 @@ __all__ = [
     "UNGATED",
     "Anchor",
     "ContactReport",
+    "Controller",
     "Domain",
     "DomainFlow",
     "FixedPoint",

@@ -19,10 +19,9 @@ The flow is evaluated on the full-system model ``models.full``.
 
 from __future__ import annotations
 
-import inspect
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -162,8 +161,9 @@ def domain_jacobian(models: SystemModels, d: Domain, q: np.ndarray, v: np.ndarra
 
 @dataclass(frozen=True, slots=True)
 class FlowContext:
-    """Everything the flow computed at one state before the input is known; handed to a controller that asks
-    for it (a ``context`` parameter), so a feedback-linearizing law need not recompute the dynamics.
+    """Everything the flow computed at one state before the input is known; handed to every controller
+    (:class:`Controller`, its ``context`` argument), so a feedback-linearizing law need not recompute the
+    dynamics.
 
     Attributes
     ----------
@@ -223,17 +223,40 @@ class FlowContext:
         return self.terms.lambda_f + self.terms.lambda_g @ u
 
 
-Controller = Callable[..., np.ndarray]
+class Controller(Protocol):
+    """A walking controller: the joint torques at one state of one domain.
 
+    One call form: the simulator calls ``controller(t, q, v, domain, context=ctx)`` at every right-hand-side
+    evaluation and again at the recorded output samples, so u must be a function of these arguments (no hidden
+    state that changes u). A controller that does not need ``context`` takes it and ignores it. Called outside a
+    flow (replaying a recorded run, writing a trial from it) it gets ``context=None`` and computes what it needs
+    itself. A sampled (digital) controller also has ``sample(t, q, v, domain, context=ctx)``
+    (:func:`~mocap_id.simulate.hybrid.simulate`).
 
-def wants_context(controller: Controller) -> bool:
-    """Whether ``controller`` takes a ``context`` argument (then it is called
-    ``controller(t, q, v, domain, context=ctx)``, otherwise ``controller(t, q, v, domain)``)."""
-    try:
-        params = inspect.signature(controller).parameters
-    except (TypeError, ValueError):
-        return False
-    return "context" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    q, v : ndarray, shape (nv,) = (12,)
+        Coordinates θ (m, rad) and velocities θ̇ (m/s, rad/s) of the full-system model ``models.full``, in its
+        coordinate order. From the flow, ``base_x`` is measured from the stance anchor (see :class:`FlowContext`;
+        the dynamics and the laws do not depend on it).
+    domain : Domain
+        The current domain (``"pt"``, ``"pw"`` or ``"flight"``).
+    context : FlowContext or None
+        What the flow computed at this state before u is known: D, H, B, J and the λ_f, λ_g of eq. 17 actually
+        applied (``terms``), θ̈ = ``qdd_0`` + ``qdd_u`` u, the Baumgarte-free columns ``kkt_free`` the
+        feedback-linearizing laws use, the constraint residual and velocity, the time the step began
+        (``t_start``); ``None`` outside a flow.
+
+    Returns
+    -------
+    ndarray, shape (m,) = (6,)
+        u, N·m, the columns of ``models.full.B`` (``models.full.actuated`` order).
+    """
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, domain: Domain,
+                 context: FlowContext | None = None) -> np.ndarray: ...
 
 
 class DomainFlow:
@@ -348,20 +371,15 @@ class DomainFlow:
         return np.concatenate([ctx.v, ctx.qdd_0 + ctx.qdd_u @ u])
 
     # -- closed loop ----------------------------------------------------------------------------------------
-    def input(self, ctx: FlowContext, controller: Controller, with_context: bool) -> np.ndarray:
-        """u (6,) from ``controller`` at the state of ``ctx``."""
-        if with_context:
-            u = controller(ctx.t, ctx.q, ctx.v, self.domain, context=ctx)
-        else:
-            u = controller(ctx.t, ctx.q, ctx.v, self.domain)
-        return np.asarray(u, dtype=float)
+    def input(self, ctx: FlowContext, controller: Controller) -> np.ndarray:
+        """u (6,) from ``controller`` at the state of ``ctx`` (the context handed over)."""
+        return np.asarray(controller(ctx.t, ctx.q, ctx.v, self.domain, context=ctx), dtype=float)
 
-    def rhs(self, t: float, x: np.ndarray, controller: Controller, with_context: bool | None = None) -> np.ndarray:
+    def rhs(self, t: float, x: np.ndarray, controller: Controller) -> np.ndarray:
         """Closed-loop right-hand side ẋ = f(x) + g(x) u(t, x) (x = (q, v), shape (24,))."""
         n = self._n
         ctx = self.context(t, x[:n], x[n:])
-        wc = wants_context(controller) if with_context is None else with_context
-        return self.xdot(ctx, self.input(ctx, controller, wc))
+        return self.xdot(ctx, self.input(ctx, controller))
 
 
 def flow(models: SystemModels, d: Domain, anchor: Anchor | None, x: np.ndarray, u: np.ndarray, *,

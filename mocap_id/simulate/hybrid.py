@@ -9,11 +9,12 @@ A run ends with a **status**, never an exception, when a step does not reach the
 the stance foot, or the KKT system becomes singular. Every step records times, states, inputs, the constraint
 wrench F (stance foot, then the socket rows F_f), the constraint drift, contact validity and the impact.
 
-The controller is a callable ``controller(t, q, v, domain) -> u`` (6,) in N·m (columns of ``B``). If it has a
-parameter named ``context`` it is called ``controller(t, q, v, domain, context=ctx)`` with the
+The controller is a :class:`~mocap_id.simulate.domains.Controller`, always called
+``controller(t, q, v, domain, context=ctx) -> u`` (6,) in N·m (columns of ``B``) with the
 :class:`~mocap_id.simulate.domains.FlowContext` of that state (D, H, J, λ_f, λ_g, θ̈ = q̈₀ + G u, drift, start
-time of the step), so a feedback-linearizing law does not recompute the dynamics. It must be a function of its
-arguments (no hidden state): the recorder calls it again at the output samples.
+time of the step), so a feedback-linearizing law does not recompute the dynamics; a controller that does not
+need the context ignores it. It must be a function of its arguments (no hidden state): the recorder calls it
+again at the output samples.
 
 **Sampled (digital) controllers.** With ``sample_period`` T set, the time line is cut at the sample instants
 t_k = t0 + kT (one clock for the whole run, across impacts) and each piece is its own ``solve_ivp`` run, so
@@ -42,7 +43,6 @@ from mocap_id.simulate.domains import (
     DomainFlow,
     anchor_at,
     next_domain,
-    wants_context,
 )
 from mocap_id.simulate.guard import Gate, SwingFoot, clearance_event, touchdown_event
 from mocap_id.simulate.impact import ImpactResult, impact_map
@@ -240,11 +240,11 @@ class SimulationResult:
 class _Runner:
     """Integrates one domain with the gate, guard and monitors."""
 
-    def __init__(self, models, controller, wc, d, anchor, ground_y, st: IntegrationSettings, t0, clock=None):
+    def __init__(self, models, controller, d, anchor, ground_y, st: IntegrationSettings, t0, clock=None):
         self.models, self.d, self.st = models, d, st
         self.clock = clock
         self.flow = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
-        self.controller, self.wc = controller, wc
+        self.controller = controller
         self.n = models.full.nv
         self.foot = SwingFoot(models, d, ground_y) if d.has_contact else None
         self._mon = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
@@ -259,7 +259,7 @@ class _Runner:
         if not np.all(np.isfinite(x)):
             raise _Abort("blow_up", f"non-finite state at t = {t:.6g} s in domain {self.d.name}")
         try:
-            return self.flow.rhs(t, x, self.controller, self.wc)
+            return self.flow.rhs(t, x, self.controller)
         except np.linalg.LinAlgError as e:
             raise _Abort("singular", f"{e} at t = {t:.6g} s") from None
 
@@ -374,7 +374,7 @@ class _SampleClock:
             self.k += 1
 
 
-def _record(models, controller, wc, d, anchor, st, t0, ts, X, ground_y):
+def _record(models, controller, d, anchor, st, t0, ts, X, ground_y):
     flow = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
     n = models.full.nv
     nc = d.n_constraints
@@ -383,7 +383,7 @@ def _record(models, controller, wc, d, anchor, st, t0, ts, X, ground_y):
     U, F, H, JV = np.empty((k, m)), np.empty((k, nc)), np.empty((k, nc)), np.empty((k, nc))
     for i, (t, x) in enumerate(zip(ts, X)):
         ctx = flow.context(t, x[:n], x[n:])
-        u = flow.input(ctx, controller, wc)
+        u = flow.input(ctx, controller)
         U[i], F[i], H[i], JV[i] = u, ctx.F(u), ctx.h, ctx.Jv
     contact = None
     if d.has_contact and k:
@@ -456,9 +456,9 @@ def simulate(models: SystemModels, controller: Controller, x0: np.ndarray, domai
     Parameters
     ----------
     models : SystemModels
-    controller : callable
-        ``controller(t, q, v, domain) -> u`` (6,), N·m; with a ``context`` parameter it also receives the
-        :class:`~mocap_id.simulate.domains.FlowContext`.
+    controller : Controller
+        The :class:`~mocap_id.simulate.domains.Controller` protocol: ``controller(t, q, v, domain, context=ctx)
+        -> u`` (6,), N·m, with the :class:`~mocap_id.simulate.domains.FlowContext` of the state.
     x0 : ndarray, shape (24,)
         Initial state (q, v); it should satisfy the constraints of ``domain0`` (see
         :func:`~mocap_id.simulate.domains.consistent_state`).
@@ -496,19 +496,18 @@ def simulate(models: SystemModels, controller: Controller, x0: np.ndarray, domai
     d = domain0
     anchor = anchor0 if anchor0 is not None else anchor_at(models, d, x[:n])
     ground_y = st.ground_y if st.ground_y is not None else (anchor.y if anchor is not None else 0.0)
-    wc = wants_context(controller)
     clock = _SampleClock(controller, st.sample_period, t0) if st.sample_period is not None else None
     if clock is not None:  # the first sample is taken before the probe asks for u(t0)
-        clock.fire(_Runner(models, controller, wc, d, anchor, ground_y, st, t0), t0, x)
+        clock.fire(_Runner(models, controller, d, anchor, ground_y, st, t0), t0, x)
     probe = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
-    u0 = probe.input(probe.context(t0, x[:n], x[n:]), controller, wc)
+    u0 = probe.input(probe.context(t0, x[:n], x[n:]), controller)
     if u0.shape != (m,) or not np.all(np.isfinite(u0)):
         raise ValueError(f"the controller must return a finite array of shape ({m},); got {u0!r}")
     records: list[StepRecord] = []
     t = float(t0)
     status, message = "completed", f"{steps} steps ended at their guards"
     for k in range(steps):
-        runner = _Runner(models, controller, wc, d, anchor, ground_y, st, t, clock)
+        runner = _Runner(models, controller, d, anchor, ground_y, st, t, clock)
         try:
             t_end, x_end, end, msg = _integrate_domain(runner, x, t)
         except _Abort as a:
@@ -518,7 +517,7 @@ def simulate(models: SystemModels, controller: Controller, x0: np.ndarray, domai
         if runner.segments:
             ts, X = _samples(runner.segments, t, t_end, st.output_dt)
             X[-1] = x_end
-            U, F, H, JV, contact = _record(models, controller, wc, d, anchor, st, t, ts, X, ground_y)
+            U, F, H, JV, contact = _record(models, controller, d, anchor, st, t, ts, X, ground_y)
             if end == "touchdown":
                 impact = impact_map(models, next_domain(models, d), x_end[:n], x_end[n:])
         else:  # failed inside the first solve_ivp call: only the initial state is known
@@ -549,8 +548,7 @@ def integrate_domain(models: SystemModels, controller: Controller, d: Domain, an
         ``solve_ivp``'s result (``t``, ``y`` (24, n), dense ``sol``) with the attribute ``n_evaluations``.
     """
     f = DomainFlow(models, d, anchor, baumgarte=baumgarte, t_start=t_span[0])
-    wc = wants_context(controller)
-    sol = solve_ivp(lambda t, x: f.rhs(t, x, controller, wc), t_span, np.asarray(x0, float), method=method,
+    sol = solve_ivp(lambda t, x: f.rhs(t, x, controller), t_span, np.asarray(x0, float), method=method,
                     rtol=rtol, atol=atol, max_step=max_dt, dense_output=True, t_eval=t_eval)
     sol.n_evaluations = f.n_evaluations
     return sol

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mocap_id.model.build import SystemModels
-from mocap_id.simulate.domains import Anchor, Domain, consistent_state, sole_pose
+from mocap_id.simulate.domains import Anchor, Controller, Domain, consistent_state, sole_pose
 
 
 class PoincareError(RuntimeError):
@@ -243,7 +243,7 @@ class GaitSection:
         return fd_jacobian(lambda w: np.array([self.other_sole_height(w)]), z, step=step)
 
 
-def step_map(models: SystemModels, controller, section: GaitSection, *, steps: int = 2,
+def step_map(models: SystemModels, controller: Controller, section: GaitSection, *, steps: int = 2,
              simulate_fn=None, **simulate_kwargs) -> Callable[[np.ndarray], np.ndarray]:
     """The ``steps``-step Poincaré map on ``section`` coordinates: ``z ↦ to_coords(final post-impact state)``.
 

@@ -42,7 +42,7 @@ from mocap_id.control.theorem_mode import theorem_mode_inputs
 from mocap_id.control.workspace import ControlWorkspace
 from mocap_id.dynamics.sensitivity import with_scaled_human
 from mocap_id.model.build import SystemModels
-from mocap_id.simulate.domains import Domain, domain
+from mocap_id.simulate.domains import Controller, Domain, FlowContext, domain
 from mocap_id.simulate.hybrid import SimulationResult, StepRecord, simulate
 
 #: Mass added to the human in the paper's Model 2 (Sec. V), kg.
@@ -86,7 +86,8 @@ class FullSystemController(_WorkspaceController):
     gait : Gait
     """
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain, context=None) -> np.ndarray:
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain,
+                 context: FlowContext | None = None) -> np.ndarray:
         return self.workspace(d.name).full_law(q, v, _usable(context, d))
 
     def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
@@ -94,7 +95,7 @@ class FullSystemController(_WorkspaceController):
         return full_system_law(self.models.full, q, v, d.name, self.gait).u
 
 
-def _usable(context, d: Domain):
+def _usable(context: FlowContext | None, d: Domain) -> FlowContext | None:
     """The flow context if it carries the Baumgarte-free drift columns of this walking domain, else None."""
     if context is None or getattr(context, "kkt_free", None) is None or context.domain.name != d.name:
         return None
@@ -117,7 +118,8 @@ class TheoremModeController(_WorkspaceController):
         super().__init__(models, gait)
         self.log: list[tuple[float, str, float]] = []
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain, context=None) -> np.ndarray:
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain,
+                 context: FlowContext | None = None) -> np.ndarray:
         u, diff = self.workspace(d.name).theorem_mode(q, v, _usable(context, d))
         self.log.append((float(t), d.name, diff))
         return u
@@ -263,16 +265,17 @@ class RunResult:
         return {k: float(max(s.max_abs_u[k] for s in self.summaries)) for k in keys}
 
 
-def run(models: SystemModels, gait: Gait, controller="full", *, steps: int = 4, domain0: str = "pt",
-        tau0: float = 0.0, y_offset=None, y2_dot_offset=None, label: str | None = None, **sim_kw) -> RunResult:
+def run(models: SystemModels, gait: Gait, controller: str | Controller = "full", *, steps: int = 4,
+        domain0: str = "pt", tau0: float = 0.0, y_offset=None, y2_dot_offset=None, label: str | None = None,
+        **sim_kw) -> RunResult:
     """Simulate ``steps`` domains from the gait's state at ``tau0`` (optionally off it) under run 1
-    (``controller="full"``), run 2 (``"theorem"``) or any controller object (``controller(t, q, v, domain)``).
+    (``controller="full"``), run 2 (``"theorem"``) or any :class:`~mocap_id.simulate.domains.Controller`.
 
     Parameters
     ----------
     models : SystemModels
     gait : Gait
-    controller : {"full", "theorem"} or callable
+    controller : {"full", "theorem"} or Controller
     label : str, optional
         The result's label (default: the controller's name, or ``"custom"`` for a controller object).
     steps : int
@@ -455,7 +458,7 @@ def _recorded_signals(models: SystemModels, controller, step: StepRecord, anchor
     x = step.state(t)
     q, v = x[:n], x[n:]
     ctx = anchor_flow.context(t, q, v)
-    u = controller(t, q, v, step.domain)
+    u = controller(t, q, v, step.domain, context=None)  # no flow context: the controller computes its dynamics
     F = ctx.F(u)
     X0 = subsystem_inputs_from_full(full, q, v, np.zeros(3))
     c, s = np.cos(X0.socket_pose[2]), np.sin(X0.socket_pose[2])

@@ -23,7 +23,7 @@ import numpy as np
 from mocap_id.control.full_system import full_system_law
 from mocap_id.control.gait import Gait
 from mocap_id.model.build import SystemModels
-from mocap_id.simulate.domains import Domain, domain
+from mocap_id.simulate.domains import Domain, FlowContext, domain
 from mocap_id.simulate.poincare import FixedPoint, GaitSection, PoincareError, fixed_point, step_map
 from mocap_id.simulate.runs import (
     FullSystemController,
@@ -61,7 +61,10 @@ class NominalProsthesisController:
         pros = set(full.spec.group_names("s"))
         self._pros = np.array([k for k, i in enumerate(full.actuated) if full.names[i] in pros])
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain,
+                 context: FlowContext | None = None) -> np.ndarray:
+        """u (N·m) of the two full-system laws at (q, v); ``context`` is not used (the laws build their own
+        dynamics on each model)."""
         u = full_system_law(self.true.full, q, v, d.name, self.gait).u.copy()
         u[self._pros] = full_system_law(self.nominal.full, q, v, d.name, self.gait).u[self._pros]
         return u

@@ -206,7 +206,8 @@ def _sample_run(models: SystemModels, sim: Any, ctrl: Any, t_run: np.ndarray) ->
         for j in sel:
             x = s.state(float(t_run[j]))
             ctx = flow.context(float(t_run[j]), x[:n], x[n:])
-            uj = np.asarray(ctrl(float(t_run[j]), ctx.q, ctx.v, s.domain), float)
+            # no flow context: the controller computes its own dynamics (a pure function of the state)
+            uj = np.asarray(ctrl(float(t_run[j]), ctx.q, ctx.v, s.domain, context=None), float)
             Fj = ctx.F(uj)
             q[j], v[j], a[j], u[j] = x[:n], x[n:], ctx.qdd(uj), uj
             F[j, 6 - Fj.size:] = Fj  # flight: socket rows only
