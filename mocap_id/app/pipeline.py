@@ -25,27 +25,25 @@ prosthesis GRF or a load cell, no human model — what a prosthesis with on-boar
 
 from __future__ import annotations
 
-import math
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import pandas as pd
 
 from mocap_id._version import __version__
-from mocap_id.dynamics.inverse import FullSystemID, PlanarWrench, SubsystemID, equivalence, subsystem_id
+from mocap_id.dynamics.inverse import PlanarWrench, SubsystemID, equivalence, subsystem_id
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
-from mocap_id.app.result import SCHEMA_VERSION, AnalysisResult, ProsthesisResult, cop_of
+from mocap_id.app.result import SCHEMA_VERSION, AnalysisResult, ProsthesisResult
 from mocap_id.io.settings import AnalysisSettings
 from mocap_id.io.trial import Trial
-from mocap_id.kinematics import coordinates as kc
-from mocap_id.kinematics import events as ke
-from mocap_id.kinematics import markers as km
-from mocap_id.kinematics import plates as kp
+from mocap_id.kinematics import markers
+from mocap_id.kinematics.coordinates import coordinates_from_landmarks, segment_lengths_from_static
 from mocap_id.kinematics.derivatives import differentiate, smooth_like
+from mocap_id.kinematics.events import events_from_kinematics, events_from_plates, map_file_events, merge_events
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
+from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, assign_plates, bin_index, block_edges
 from mocap_id.kinematics.strides import domains, spatiotemporal, strides
 from mocap_id.model.build import SystemModels, build_models
 from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
@@ -69,15 +67,15 @@ def _needed_landmarks(subj: Subject, legs: tuple[str, ...]) -> list[str]:
     return names
 
 
-def _lengths(L: Mapping[str, np.ndarray], subj: Subject) -> dict[str, float]:
+def _lengths(landmarks: Mapping[str, np.ndarray], subj: Subject) -> dict[str, float]:
     """Segment lengths from (static or dynamic) landmarks, for the intact legs."""
     try:
-        return dict(kc.segment_lengths_from_static(L))
+        return dict(segment_lengths_from_static(landmarks))
     except (MissingFieldError, DataQualityError, ValidationError):
         return {}
 
 
-def foot_near_floor(foot: "kp.FootLandmarks", margin_m: float = 0.05) -> np.ndarray:
+def foot_near_floor(foot: FootLandmarks, margin_m: float = 0.05) -> np.ndarray:
     """Frames in which the lower of heel and toe is within ``margin_m`` of its lowest height in the trial."""
     low = np.minimum(foot.heel[:, 1], foot.toe[:, 1])
     return low <= np.nanmin(low) + margin_m
@@ -91,14 +89,14 @@ def _unwrap_angles(q: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     return q
 
 
-def _sagittal_plates(trial: Trial, frame: SagittalFrame, threshold: float) -> list[kp.PlateSignal]:
+def _sagittal_plates(trial: Trial, frame: SagittalFrame, threshold: float) -> list[PlateSignal]:
     out = []
     for p in trial.force_plates:
         F = frame.to_world(p.force)
         P = frame.to_world(p.cop)
         M = frame.to_world(p.free_moment)
         # The free moment of a level plate is about the vertical axis: it has no sagittal (z) component.
-        out.append(kp.PlateSignal(name=p.name, time=p.time, force=F[:, :2], cop=P[:, :2], moment=M[:, 2]))
+        out.append(PlateSignal(name=p.name, time=p.time, force=F[:, :2], cop=P[:, :2], moment=M[:, 2]))
     return out
 
 
@@ -146,7 +144,7 @@ class _Prepared:
     models: SystemModels
     settings: AnalysisSettings
     frame: SagittalFrame
-    sl: slice
+    frames: slice
     time: np.ndarray
     landmarks: Mapping[str, np.ndarray]
     coords: Any
@@ -166,7 +164,7 @@ class _Prepared:
 
 def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
              legs: tuple[str, ...] = ("l", "r")) -> _Prepared:
-    st = settings or AnalysisSettings()
+    settings = settings or AnalysisSettings()
     subj = resolve_subject(subject)
     pros = resolve_prosthesis(subj, prosthesis)
     src = trial.source
@@ -178,7 +176,7 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
                                "differentiate")
     from mocap_id.io.maps import load_marker_map
 
-    mmap = load_marker_map(st.marker_map if st.marker_map is not None
+    mmap = load_marker_map(settings.marker_map if settings.marker_map is not None
                            else ("plugin_gait_prosthesis" if subj.is_amputee else "plugin_gait"))
     needed = _needed_landmarks(subj, legs)
     lacking = [n for n in needed if n not in mmap.landmarks]
@@ -193,35 +191,36 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     # Resolve the map first (a missing marker is the clearest error), and keep the frames where every needed
     # marker is seen (markers often appear late and vanish early in a volume).
     try:
-        sl = km.usable_frames(trial.markers, mmap, names=needed)
+        frames = markers.usable_frames(trial.markers, mmap, names=needed)
     except MissingFieldError as exc:
         if subj.is_amputee and any(n.startswith("socket") for n in needed):
             raise MissingFieldError(f"{exc}. The subject is an amputee (its socket and prosthesis markers are "
                                     "needed); for an able-bodied trial give a subject with side = \"none\" "
                                     "(--subject)") from None
         raise
-    frame = detect_sagittal_frame(trial.markers, vertical=st.vertical, forward=st.forward,
+    frame = detect_sagittal_frame(trial.markers, vertical=settings.vertical, forward=settings.forward,
                                   hints=trial.metadata, rate=rate)
     if frame.progression_reverses:
         warnings.warn(f"trial '{src}': the walking direction reverses (frames {list(frame.reversal_frames)}); "
                       "the sagittal frame fits one direction only: analyze each pass separately", stacklevel=3)
-    time = np.asarray(trial.time[sl], float)
+    time = np.asarray(trial.time[frames], float)
     if time.size < 5:
         raise DataQualityError(f"trial '{src}': only {time.size} frame(s) have every marker the model needs "
                                f"({', '.join(mmap.marker_names(needed))})")
-    markers = {k: np.asarray(v)[sl] for k, v in trial.markers.items()}
-    L = km.landmarks(markers, mmap, names=needed, frame=frame, max_gap=st.max_gap, rate=rate, source=src)
+    markers_in_frames = {k: np.asarray(v)[frames] for k, v in trial.markers.items()}
+    landmarks = markers.landmarks(markers_in_frames, mmap, names=needed, frame=frame, max_gap=settings.max_gap,
+                                  rate=rate, source=src)
 
     # segment lengths: static trial > this trial's markers > height fractions (SPEC §8)
     length_source = "height fractions (no marker lengths)"
     measured: dict[str, float] = {}
     if static is not None:
         sframe = detect_sagittal_frame(static.markers, vertical=frame.vertical_axis, forward=frame.forward_axis)
-        Ls = km.landmarks(static.markers, mmap, names=needed, frame=sframe, max_gap=st.max_gap,
-                          rate=static.rate, source=static.source)
-        measured, length_source = _lengths(Ls, subj), f"static trial {static.source}"
-    elif st.lengths_from_markers:
-        measured, length_source = _lengths(L, subj), "this trial's markers (mean landmark distances)"
+        static_landmarks = markers.landmarks(static.markers, mmap, names=needed, frame=sframe,
+                                             max_gap=settings.max_gap, rate=static.rate, source=static.source)
+        measured, length_source = _lengths(static_landmarks, subj), f"static trial {static.source}"
+    elif settings.lengths_from_markers:
+        measured, length_source = _lengths(landmarks, subj), "this trial's markers (mean landmark distances)"
     measured = {k: v for k, v in measured.items() if k in ("thigh", "shank", "hat", "foot", "ankle_height",
                                                             "heel")}
     if subj.is_amputee:  # the amputated side's geometry comes from the prosthesis file
@@ -229,44 +228,46 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     if measured:
         subj = replace(subj, segment_lengths={**measured, **dict(subj.segment_lengths)})
     models = build_models(subj, pros)
-    jc = kc.coordinates_from_landmarks(L, models.full, legs=legs, foot_offset=dict(mmap.foot_offset),
-                                       source=src)
+    joint_coordinates = coordinates_from_landmarks(landmarks, models.full, legs=legs,
+                                                   foot_offset=dict(mmap.foot_offset), source=src)
     names = models.full.names
     if len(legs) == 2:
-        q = _unwrap_angles(np.asarray(jc.q, float), names)
+        q = _unwrap_angles(np.asarray(joint_coordinates.q, float), names)
     else:  # single leg: only the subsystem coordinates exist
-        q = _unwrap_angles(np.asarray(jc.subsystem_q, float), tuple(jc.subsystem_names))
-    d = differentiate(time, q, method=st.derivative, **st.derivative_options())
-    q, v, a = np.asarray(d.position), np.asarray(d.velocity), np.asarray(d.acceleration)
+        q = _unwrap_angles(np.asarray(joint_coordinates.subsystem_q, float),
+                           tuple(joint_coordinates.subsystem_names))
+    derivatives = differentiate(time, q, method=settings.derivative, **settings.derivative_options())
+    q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
+               np.asarray(derivatives.acceleration))
 
     side = models.side
     amp = subj.is_amputee
 
-    def lm(kind: str, s: str) -> np.ndarray:
-        return L[f"p{kind}_{s}" if amp and s == side else f"{kind}_{s}"][:, :2]
+    def foot_landmark(kind: str, s: str) -> np.ndarray:
+        return landmarks[f"p{kind}_{s}" if amp and s == side else f"{kind}_{s}"][:, :2]
 
-    feet = {s: kp.FootLandmarks(heel=lm("heel", s), toe=lm("toe", s), ankle=None) for s in legs}
-    plates = _sagittal_plates(trial, frame, st.plate_threshold_N)
+    feet = {s: FootLandmarks(heel=foot_landmark("heel", s), toe=foot_landmark("toe", s), ankle=None) for s in legs}
+    plates = _sagittal_plates(trial, frame, settings.plate_threshold_N)
     grf: dict[str, PlanarWrench] = {}
     foot_loads = None
     if plates:
-        foot_loads = kp.assign_plates(plates, feet, time, threshold_N=st.plate_threshold_N)
-        grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), d.settings,
-                               st.plate_threshold_N) for s in legs}
+        foot_loads = assign_plates(plates, feet, time, threshold_N=settings.plate_threshold_N)
+        grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
+                               settings.plate_threshold_N) for s in legs}
     sets = []
-    if "file" in st.event_precedence and trial.events:
-        sets.append(ke.map_file_events(trial.events))
-    if "plate" in st.event_precedence and foot_loads is not None:
-        sets.append(ke.events_from_plates(foot_loads))
-    hip = L.get(f"hip_{side}", L.get(f"hip_{legs[0]}"))
-    if "kinematics" in st.event_precedence:
-        sets.append(ke.events_from_kinematics(time, feet, hip[:, 0], method=st.kinematic_events))
-    events = ke.merge_events(*sets, precedence=st.event_precedence)
+    if "file" in settings.event_precedence and trial.events:
+        sets.append(map_file_events(trial.events))
+    if "plate" in settings.event_precedence and foot_loads is not None:
+        sets.append(events_from_plates(foot_loads))
+    hip = landmarks.get(f"hip_{side}", landmarks.get(f"hip_{legs[0]}"))
+    if "kinematics" in settings.event_precedence:
+        sets.append(events_from_kinematics(time, feet, hip[:, 0], method=settings.kinematic_events))
+    events = merge_events(*sets, precedence=settings.event_precedence)
     dom = domains(time, events, side) if len(legs) == 2 else None
-    return _Prepared(subject=subj, prosthesis=pros, models=models, settings=st, frame=frame, sl=sl, time=time,
-                     landmarks=L, coords=jc, q=q, v=v, a=a, deriv_settings=dict(d.settings), feet=feet,
-                     foot_loads=foot_loads, grf=grf, events=events, domains=dom, legs=legs, marker_map=mmap,
-                     length_source=length_source)
+    return _Prepared(subject=subj, prosthesis=pros, models=models, settings=settings, frame=frame, frames=frames,
+                     time=time, landmarks=landmarks, coords=joint_coordinates, q=q, v=v, a=a,
+                     deriv_settings=dict(derivatives.settings), feet=feet, foot_loads=foot_loads, grf=grf,
+                     events=events, domains=dom, legs=legs, marker_map=mmap, length_source=length_source)
 
 
 def _feet_from_q(models: SystemModels, q: np.ndarray, legs: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -289,7 +290,7 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     OpenSim's ground frame is taken as the lab frame (x forward, y up unless the settings override it)."""
     from mocap_id.kinematics.ik import coordinates_from_ik
 
-    st = settings or AnalysisSettings()
+    settings = settings or AnalysisSettings()
     subj = resolve_subject(subject)
     pros = resolve_prosthesis(subj, prosthesis)
     src = coords_trial.source
@@ -297,31 +298,32 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
         raise DataQualityError(f"IK file '{src}' has {coords_trial.n_frames} frame(s); at least 5 are needed")
     models = build_models(subj, pros)
     offset = coordinate_map if coordinate_map in ("opensim_gait2392", "opensim_rajagopal") else "opensim_gait2392"
-    jc = coordinates_from_ik(dict(coords_trial.coordinates), models.full, hip_offset_m=offset, legs=legs,
-                             source=src)
+    joint_coordinates = coordinates_from_ik(dict(coords_trial.coordinates), models.full, hip_offset_m=offset,
+                                            legs=legs, source=src)
     time = np.asarray(coords_trial.time, float)
     names = models.full.names
-    q = _unwrap_angles(np.asarray(jc.q, float), names)
-    d = differentiate(time, q, method=st.derivative, **st.derivative_options())
-    q, v, a = np.asarray(d.position), np.asarray(d.velocity), np.asarray(d.acceleration)
-    frame = SagittalFrame.from_axes(vertical=st.vertical or "+y", forward=st.forward or "+x",
+    q = _unwrap_angles(np.asarray(joint_coordinates.q, float), names)
+    derivatives = differentiate(time, q, method=settings.derivative, **settings.derivative_options())
+    q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
+               np.asarray(derivatives.acceleration))
+    frame = SagittalFrame.from_axes(vertical=settings.vertical or "+y", forward=settings.forward or "+x",
                                     method={"vertical": "OpenSim ground frame (y up) or the settings override",
                                             "forward": "OpenSim ground frame (x forward) or the settings override"})
-    L = _feet_from_q(models, q, legs)
-    feet = {s: kp.FootLandmarks(heel=L[f"heel_{s}"], toe=L[f"toe_{s}"], ankle=None) for s in legs}
+    landmarks = _feet_from_q(models, q, legs)
+    feet = {s: FootLandmarks(heel=landmarks[f"heel_{s}"], toe=landmarks[f"toe_{s}"], ankle=None) for s in legs}
     foot_loads, grf = None, {}
     if grf_trial is not None and grf_trial.force_plates:
-        plates = _sagittal_plates(grf_trial, frame, st.plate_threshold_N)
-        foot_loads = kp.assign_plates(plates, feet, time, threshold_N=st.plate_threshold_N)
-        grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), d.settings,
-                               st.plate_threshold_N) for s in legs}
+        plates = _sagittal_plates(grf_trial, frame, settings.plate_threshold_N)
+        foot_loads = assign_plates(plates, feet, time, threshold_N=settings.plate_threshold_N)
+        grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
+                               settings.plate_threshold_N) for s in legs}
     sets = []
-    if "plate" in st.event_precedence and foot_loads is not None:
-        sets.append(ke.events_from_plates(foot_loads))
-    if "kinematics" in st.event_precedence:
-        sets.append(ke.events_from_kinematics(time, feet, L[f"hip_{models.side}"][:, 0],
-                                              method=st.kinematic_events))
-    events = ke.merge_events(*sets, precedence=st.event_precedence)
+    if "plate" in settings.event_precedence and foot_loads is not None:
+        sets.append(events_from_plates(foot_loads))
+    if "kinematics" in settings.event_precedence:
+        sets.append(events_from_kinematics(time, feet, landmarks[f"hip_{models.side}"][:, 0],
+                                           method=settings.kinematic_events))
+    events = merge_events(*sets, precedence=settings.event_precedence)
     dom = domains(time, events, models.side)
 
     class _NoMap:  # IK input has no marker map
@@ -331,10 +333,10 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
         def describe():
             return {}
 
-    return _Prepared(subject=subj, prosthesis=pros, models=models, settings=st, frame=frame,
-                     sl=slice(0, time.size), time=time, landmarks=L, coords=jc, q=q, v=v, a=a,
-                     deriv_settings=dict(d.settings), feet=feet, foot_loads=foot_loads, grf=grf, events=events,
-                     domains=dom, legs=legs, marker_map=_NoMap(),
+    return _Prepared(subject=subj, prosthesis=pros, models=models, settings=settings, frame=frame,
+                     frames=slice(0, time.size), time=time, landmarks=landmarks, coords=joint_coordinates, q=q, v=v,
+                     a=a, deriv_settings=dict(derivatives.settings), feet=feet, foot_loads=foot_loads, grf=grf,
+                     events=events, domains=dom, legs=legs, marker_map=_NoMap(),
                      length_source="subject file / height fractions (an IK file carries no segment lengths)")
 
 
@@ -350,38 +352,43 @@ def analyze_ik(ik_path: str | Path, grf_path: str | Path | None = None, subject=
 
     coords = read_mot(ik_path, coordinate_map=coordinate_map)
     grf = read_grf_mot(grf_path) if grf_path is not None else None
-    P = _prepare_ik(coords, grf, subject, prosthesis, settings, coordinate_map)
+    prepared = _prepare_ik(coords, grf, subject, prosthesis, settings, coordinate_map)
     merged = replace(coords, force_plates=grf.force_plates if grf is not None else (),
                      metadata={**dict(coords.metadata), "grf_file": None if grf is None else dict(grf.metadata)})
-    return _analyze_prepared(merged, P)
+    return _analyze_prepared(merged, prepared)
 
 
-def _metadata(trial: Trial, P: _Prepared, **extra: Any) -> dict[str, Any]:
-    st, fl = P.settings, P.foot_loads
+def _metadata(trial: Trial, prepared: _Prepared, **extra: Any) -> dict[str, Any]:
+    settings, foot_loads = prepared.settings, prepared.foot_loads
     return {
         "schema_version": SCHEMA_VERSION, "software": {"name": "mocap_id", "version": __version__},
         "trial": trial.source,
-        "analyzed_frames": {"first": int(P.sl.start or 0), "count": int(P.time.size), "of": int(trial.n_frames),
-                            "t0_s": float(P.time[0]), "t1_s": float(P.time[-1])},
+        "analyzed_frames": {"first": int(prepared.frames.start or 0), "count": int(prepared.time.size),
+                            "of": int(trial.n_frames),
+                            "t0_s": float(prepared.time[0]), "t1_s": float(prepared.time[-1])},
         "file": dict(trial.metadata),
-        "sagittal_frame": P.frame.to_dict(), "sagittal_plane_only": True,
-        "subject": P.subject.to_dict(), "prosthesis": None if P.prosthesis is None else P.prosthesis.to_dict(),
-        "model": P.models.full.spec.name, "model_metadata": dict(P.models.full.spec.metadata),
-        "segment_lengths_source": P.length_source,
-        "segment_lengths_m": dict(P.models.full.spec.metadata["lengths_m"]),
-        "marker_map": {"name": P.marker_map.name, "source": P.marker_map.source,
-                       "landmarks": P.marker_map.describe()},
-        "kinematics": {"layout": P.coords.layout, "socket": P.coords.socket,
-                       "length_variation_m": dict(P.coords.length_variation), "notes": list(P.coords.notes)},
-        "derivatives": dict(P.deriv_settings),
+        "sagittal_frame": prepared.frame.to_dict(), "sagittal_plane_only": True,
+        "subject": prepared.subject.to_dict(),
+        "prosthesis": None if prepared.prosthesis is None else prepared.prosthesis.to_dict(),
+        "model": prepared.models.full.spec.name, "model_metadata": dict(prepared.models.full.spec.metadata),
+        "segment_lengths_source": prepared.length_source,
+        "segment_lengths_m": dict(prepared.models.full.spec.metadata["lengths_m"]),
+        "marker_map": {"name": prepared.marker_map.name, "source": prepared.marker_map.source,
+                       "landmarks": prepared.marker_map.describe()},
+        "kinematics": {"layout": prepared.coords.layout, "socket": prepared.coords.socket,
+                       "length_variation_m": dict(prepared.coords.length_variation),
+                       "notes": list(prepared.coords.notes)},
+        "derivatives": dict(prepared.deriv_settings),
         "ground_reactions": {"plates": [p.name for p in trial.force_plates],
-                             "assignment": fl.to_frame().to_dict("records") if fl is not None else [],
+                             "assignment": (foot_loads.to_frame().to_dict("records") if foot_loads is not None
+                                            else []),
                              "filtering": "resampled to the marker rate by impulse-conserving block averages, "
                                           "then filtered exactly like the kinematics (see 'derivatives')",
-                             "threshold_N": st.plate_threshold_N},
-        "events": {"sources": sorted({e.source for e in P.events.events}), "count": len(P.events.events)},
-        "settings": st.to_dict(),
-        "notes": list(P.models.full.spec.metadata.get("notes", [])),
+                             "threshold_N": settings.plate_threshold_N},
+        "events": {"sources": sorted({e.source for e in prepared.events.events}),
+                   "count": len(prepared.events.events)},
+        "settings": settings.to_dict(),
+        "notes": list(prepared.models.full.spec.metadata.get("notes", [])),
         **extra,
     }
 
@@ -426,23 +433,23 @@ def transition_share(time: np.ndarray, events: Any, domains: Any, legs: tuple[st
     return share
 
 
-def _analyze_prepared(trial: Trial, P: _Prepared) -> AnalysisResult:
+def _analyze_prepared(trial: Trial, prepared: _Prepared) -> AnalysisResult:
     """The shared back half: contact masks, both inverse dynamics, load cell, strides, tables."""
-    models, time, q, v, a = P.models, P.time, P.q, P.v, P.a
-    side, legs, dom = models.side, P.legs, P.domains
+    models, time, q, v, a = prepared.models, prepared.time, prepared.q, prepared.v, prepared.a
+    side, legs, dom = models.side, prepared.legs, prepared.domains
     contact, loads = {}, {}
     for s in legs:
         stance = np.asarray(dom.state[s]) == "stance"
-        if P.foot_loads is not None:
+        if prepared.foot_loads is not None:
             # both feet on one plate: the split is unknown, so a foot down there is contact-constrained
-            stance = stance | (P.foot_loads.shared & foot_near_floor(P.feet[s]))
-            on_plate = P.foot_loads.loaded(s) & ~P.foot_loads.shared
+            stance = stance | (prepared.foot_loads.shared & foot_near_floor(prepared.feet[s]))
+            on_plate = prepared.foot_loads.loaded(s) & ~prepared.foot_loads.shared
         else:
             on_plate = np.zeros(time.size, bool)
         contact[s] = stance & ~on_plate
-        if s in P.grf:  # in contact-constrained frames the solved wrench is the whole load
-            loads[s] = _without(P.grf[s], contact[s])
-    share = transition_share(time, P.events, dom, legs)
+        if s in prepared.grf:  # in contact-constrained frames the solved wrench is the whole load
+            loads[s] = _without(prepared.grf[s], contact[s])
+    share = transition_share(time, prepared.events, dom, legs)
     full, sub = equivalence(models, q, v, a, loads=loads, contact={s: c for s, c in contact.items() if c.any()},
                             share=share)
     s_names = models.sub.names[3:]
@@ -451,7 +458,7 @@ def _analyze_prepared(trial: Trial, P: _Prepared) -> AnalysisResult:
 
     # load cell (measured F_f, socket axes) → the subsystem fed the measured wrench
     sub_lc, lc_diff, lc_meta = None, None, None
-    lc = _load_cell(trial, P.sl, time, P.deriv_settings)
+    lc = _load_cell(trial, prepared.frames, time, prepared.deriv_settings)
     if lc is not None:
         F_socket, lc_meta = lc
         F_world = _socket_to_world(F_socket, full.socket.pose[:, 2])
@@ -461,34 +468,36 @@ def _analyze_prepared(trial: Trial, P: _Prepared) -> AnalysisResult:
         lc_diff = {n: float(np.abs(sub_lc.u_bar[:, i] - full.tau[:, s_idx[i]]).max())
                    for i, n in enumerate(s_names)}
 
-    strides_by_side = {s: strides(P.events, s) for s in legs}
+    strides_by_side = {s: strides(prepared.events, s) for s in legs}
     try:
-        spt = spatiotemporal(P.events, P.feet, time, pelvis_x=P.landmarks[f"hip_{side}"][:, 0],
-                                prosthesis_side=side)
+        spt = spatiotemporal(prepared.events, prepared.feet, time, pelvis_x=prepared.landmarks[f"hip_{side}"][:, 0],
+                             prosthesis_side=side)
     except (ValidationError, DataQualityError) as exc:
         warnings.warn(f"trial '{trial.source}': no spatiotemporal parameters: {exc}", stacklevel=2)
         spt = None
-    support = {s: np.where(P.foot_loads.loaded(s) & ~contact[s] if P.foot_loads is not None else False, "plate",
+    foot_loads = prepared.foot_loads
+    support = {s: np.where(foot_loads.loaded(s) & ~contact[s] if foot_loads is not None else False, "plate",
                            np.where(contact[s], "contact constraint", "swing")) for s in legs}
     # Contact constraints are two-sided: report where the solved wrench is not physical for a foot on the ground
     # (pulling, i.e. negative normal force, or its COP outside the foot) instead of hiding it.
     validity = {}
     for s, w in full.contact.items():
         on = contact[s]
-        heel_x, toe_x = P.feet[s].heel[:, 0], P.feet[s].toe[:, 0]
+        heel_x, toe_x = prepared.feet[s].heel[:, 0], prepared.feet[s].toe[:, 0]
         lo, hi = np.minimum(heel_x, toe_x), np.maximum(heel_x, toe_x)
         fy = w.force[:, 1]
         cop = w.point[:, 0]
         validity[s] = {"frames": int(on.sum()), "negative_normal_force": int((on & (fy < 0)).sum()),
                        "cop_outside_foot": int((on & np.isfinite(cop) & ((cop < lo) | (cop > hi))).sum()),
                        "min_normal_force_N": float(np.nanmin(np.where(on, fy, np.nan))) if on.any() else None}
-    md = _metadata(trial, P, contact_constraints={s: int(c.sum()) for s, c in contact.items()},
+    md = _metadata(trial, prepared, contact_constraints={s: int(c.sum()) for s, c in contact.items()},
                    contact_validity=validity,
                    inverse_dynamics=dict(full.method), load_cell=lc_meta, subsystem_joints=list(s_names),
                    support={s: {k: int((support[s] == k).sum()) for k in ("plate", "contact constraint", "swing")}
                             for s in legs})
     return AnalysisResult(trial=trial.source, time=time, names=models.full.names, q=q, v=v, a=a, full=full,
-                          sub=sub, sub_load_cell=sub_lc, grf=P.grf, contact=contact, events=P.events, domains=dom,
+                          sub=sub, sub_load_cell=sub_lc, grf=prepared.grf, contact=contact, events=prepared.events,
+                          domains=dom,
                           strides=strides_by_side, spatiotemporal=spt, subsystem_joints=tuple(s_names),
                           equivalence_max_abs_Nm=eq, load_cell_torque_diff_max_abs_Nm=lc_diff, metadata=md,
                           support=support)
@@ -506,36 +515,39 @@ def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None
     virtual socket at the hip: the subsystem is then the whole leg)."""
     subj = resolve_subject(subject)
     side = "r" if (subj.socket.side == "right") else "l"
-    P = _prepare(trial, subj, prosthesis, settings, static, legs=legs or ("l", "r"))
-    models = P.models
-    jc = P.coords
-    if len(P.legs) == 2:
-        sub_names = tuple(jc.subsystem_names)
-        q_sub = _unwrap_angles(np.asarray(jc.subsystem_q, float), sub_names)
-        d = differentiate(P.time, q_sub, method=P.settings.derivative, **P.settings.derivative_options())
-        q, v, a = np.asarray(d.position), np.asarray(d.velocity), np.asarray(d.acceleration)
+    prepared = _prepare(trial, subj, prosthesis, settings, static, legs=legs or ("l", "r"))
+    models = prepared.models
+    joint_coordinates = prepared.coords
+    if len(prepared.legs) == 2:
+        sub_names = tuple(joint_coordinates.subsystem_names)
+        q_sub = _unwrap_angles(np.asarray(joint_coordinates.subsystem_q, float), sub_names)
+        derivatives = differentiate(prepared.time, q_sub, method=prepared.settings.derivative,
+                                    **prepared.settings.derivative_options())
+        q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
+                   np.asarray(derivatives.acceleration))
     else:
-        sub_names, q, v, a = tuple(jc.subsystem_names), P.q, P.v, P.a
+        sub_names, q, v, a = tuple(joint_coordinates.subsystem_names), prepared.q, prepared.v, prepared.a
     from mocap_id.dynamics.inverse import SocketKinematics
 
     sock = SocketKinematics(q[:, :3], v[:, :3], a[:, :3])
-    lc = _load_cell(trial, P.sl, P.time, P.deriv_settings)
-    n = P.time.size
-    plate_on = (P.foot_loads.loaded(side) & ~P.foot_loads.shared) if P.foot_loads is not None else np.zeros(n, bool)
+    lc = _load_cell(trial, prepared.frames, prepared.time, prepared.deriv_settings)
+    n = prepared.time.size
+    foot_loads = prepared.foot_loads
+    plate_on = (foot_loads.loaded(side) & ~foot_loads.shared) if foot_loads is not None else np.zeros(n, bool)
     if not plate_on.any() and lc is None:
         raise MissingFieldError(f"trial '{trial.source}': the prosthesis-only analysis needs the prosthesis foot's "
                                 "ground reaction (a force plate under it) or a socket load cell "
                                 f"({', '.join(LOAD_CELL_CHANNELS)}); neither was found")
-    if P.domains is not None:
-        stance = np.asarray(P.domains.state[side]) == "stance"
+    if prepared.domains is not None:
+        stance = np.asarray(prepared.domains.state[side]) == "stance"
     else:  # single leg: no second foot to find events with, so stance is what the sensors say
-        stance = plate_on | (foot_near_floor(P.feet[side]) if lc is not None else False)
+        stance = plate_on | (foot_near_floor(prepared.feet[side]) if lc is not None else False)
     stance = stance | plate_on
     # per frame: the plate where the foot is on one; the load cell elsewhere; in swing nothing acts on the foot
     zero = PlanarWrench(np.zeros((n, 2)), np.full((n, 2), np.nan), np.zeros(n))
     # the plate's filtered wrench is kept whole (also the filter's spill just before a strike and after a foot-off:
     # cutting it would undo the consistent filtering); ``plate_on`` only decides which sensor a frame uses
-    grf = P.grf[side] if side in P.grf else zero
+    grf = prepared.grf[side] if side in prepared.grf else zero
     by_grf = subsystem_id(models.sub, sock, q[:, 3:], v[:, 3:], a[:, 3:], grf=grf)
     source = np.where(plate_on, "plate", np.where(stance, "no sensor", "swing"))
     sub = by_grf
@@ -555,10 +567,10 @@ def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None
                       "neither a plate nor a load cell; their torques are NaN", stacklevel=2)
     counts = {k: int((source == k).sum()) for k in ("plate", "load cell", "swing", "no sensor")}
     source_text = ", ".join(f"{k}: {v} frames" for k, v in counts.items() if v)
-    md = _metadata(trial, P, analysis="prosthesis only (equivalent subsystem, no human model)",
+    md = _metadata(trial, prepared, analysis="prosthesis only (equivalent subsystem, no human model)",
                    subsystem_source=counts, load_cell=None if lc is None else lc[1])
-    return ProsthesisResult(trial=trial.source, time=P.time, names=sub_names, q=q, v=v, a=a, sub=sub,
-                            source=source_text, events=P.events, metadata=md, frame_source=source)
+    return ProsthesisResult(trial=trial.source, time=prepared.time, names=sub_names, q=q, v=v, a=a, sub=sub,
+                            source=source_text, events=prepared.events, metadata=md, frame_source=source)
 
 
 def _merge_subsystem(mask: np.ndarray, a: SubsystemID, b: SubsystemID) -> SubsystemID:
@@ -579,7 +591,7 @@ def _socket_to_world(F_socket: np.ndarray, phi: np.ndarray) -> np.ndarray:
                             F_socket[:, 2]])
 
 
-def _load_cell(trial: Trial, sl: slice, time: np.ndarray, deriv_settings: Mapping[str, Any]):
+def _load_cell(trial: Trial, frames: slice, time: np.ndarray, deriv_settings: Mapping[str, Any]):
     """The socket load cell (SPEC §10) at the marker rate, block-averaged then filtered like the kinematics:
     (n, 3) in socket axes (Fx anterior, Fy along the pylon, Mz), and what the file said."""
     ch = dict(trial.analogs)
@@ -589,7 +601,7 @@ def _load_cell(trial: Trial, sl: slice, time: np.ndarray, deriv_settings: Mappin
     raw = np.column_stack([np.asarray(ch[c], float) for c in LOAD_CELL_CHANNELS])
     # the plates' bins (centred on the marker frames, half-open, edge samples to the upper bin): both analog
     # signals are resampled alike
-    k_of = kp.bin_index(ta, kp.block_edges(time))
+    k_of = bin_index(ta, block_edges(time))
     inside = (k_of >= 0) & (k_of < time.size)
     count = np.bincount(k_of[inside], minlength=time.size)
     if (count == 0).any():
@@ -636,7 +648,7 @@ def analyze_file(path: str | Path, subject: Subject | str | Path | None = None,
                  prosthesis: Prosthesis | str | Path | None = None, settings: AnalysisSettings | None = None, *,
                  static: str | Path | None = None, spec: str | None = None) -> AnalysisResult:
     """Read a trial (and an optional static trial) from disk and :func:`analyze_trial` it."""
-    st = settings or AnalysisSettings()
-    trial = read_trial(path, spec=spec, channel_map=st.channel_map)
-    stat = read_trial(static, spec=spec, channel_map=st.channel_map) if static is not None else None
-    return analyze_trial(trial, subject, prosthesis, st, static=stat)
+    settings = settings or AnalysisSettings()
+    trial = read_trial(path, spec=spec, channel_map=settings.channel_map)
+    static_trial = read_trial(static, spec=spec, channel_map=settings.channel_map) if static is not None else None
+    return analyze_trial(trial, subject, prosthesis, settings, static=static_trial)
