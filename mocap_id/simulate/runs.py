@@ -3,18 +3,18 @@
 * **Run 1**: the full-system law u(x) (paper eqs. 2, 23; phase from the state in both domains) on every joint.
 * **Run 2**: its human part u_r plus the separable subsystem law ū_s(𝒳) (eqs. 10, 24) on the prosthesis, with
   the load-cell wrench F_f and (pw) τ̈ closed exactly by one affine solve per evaluation (theorem mode,
-  :func:`mocap_id.control.feedback.theorem_mode_inputs`; separable-control-math §5). Every evaluation logs the
+  :func:`mocap_id.control.theorem_mode.theorem_mode_inputs`; separable-control-math §5). Every evaluation logs the
   pointwise theorem difference max |u_s(x) − ū_s(𝒳)| (SPEC §9 row 3: ≤ 1e-9 N·m).
 
 Both controllers use the constrained dynamics *without* the Baumgarte term (eq. 17 with the plain J̇q̇): they
 are pure functions of (q, v, domain), as the recorder requires, and the two runs differ only in the algebra of
 the loop closure, so their states agree to the integrator's tolerance. The plant is
 :func:`~mocap_id.simulate.hybrid.simulate` (Baumgarte-stabilised KKT flow). For speed they evaluate through a
-:class:`~mocap_id.control.feedback.ControlWorkspace` per domain (constants built once for *these* models) and,
+:class:`~mocap_id.control.workspace.ControlWorkspace` per domain (constants built once for *these* models) and,
 when the flow hands them its :class:`~mocap_id.simulate.domains.FlowContext`, reuse its mass matrix, bias,
 constraint Jacobian and KKT factorization through the context's Baumgarte-free columns (``kkt_free``) instead of recomputing them; called without a context they compute the same quantities
-themselves. Either way u equals :func:`~mocap_id.control.feedback.full_system_law` /
-:func:`~mocap_id.control.feedback.theorem_mode_inputs` at (q, v, domain) to rounding (≤ 1e-12 relative to
+themselves. Either way u equals :func:`~mocap_id.control.full_system.full_system_law` /
+:func:`~mocap_id.control.theorem_mode.theorem_mode_inputs` at (q, v, domain) to rounding (≤ 1e-12 relative to
 max |u|, tests/test_control_fast.py); t and the Baumgarte state never enter u.
 
 Per step: duration, step length (anchor to anchor), the output jumps at the impact (outputs of the new domain
@@ -34,13 +34,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mocap_id.control.feedback import ControlWorkspace, full_system_law, theorem_mode_inputs
+from mocap_id.control.full_system import full_system_law
 from mocap_id.control.gait import Gait
 from mocap_id.control.outputs import SEPARABLE, evaluate_outputs, output_map
 from mocap_id.control.states import gait_state
+from mocap_id.control.theorem_mode import theorem_mode_inputs
+from mocap_id.control.workspace import ControlWorkspace
 from mocap_id.dynamics.sensitivity import with_scaled_human
 from mocap_id.model.build import SystemModels
-from mocap_id.simulate.domains import Domain, domain
+from mocap_id.simulate.domains import Controller, Domain, FlowContext, domain
 from mocap_id.simulate.hybrid import SimulationResult, StepRecord, simulate
 
 #: Mass added to the human in the paper's Model 2 (Sec. V), kg.
@@ -76,7 +78,7 @@ class _WorkspaceController:
 
 
 class FullSystemController(_WorkspaceController):
-    """Run 1: ``u(x)`` of :func:`~mocap_id.control.feedback.full_system_law`, phase from the state.
+    """Run 1: ``u(x)`` of :func:`~mocap_id.control.full_system.full_system_law`, phase from the state.
 
     Parameters
     ----------
@@ -84,15 +86,16 @@ class FullSystemController(_WorkspaceController):
     gait : Gait
     """
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain, context=None) -> np.ndarray:
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain,
+                 context: FlowContext | None = None) -> np.ndarray:
         return self.workspace(d.name).full_law(q, v, _usable(context, d))
 
     def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
-        """The same u through the public, validated :func:`~mocap_id.control.feedback.full_system_law`."""
+        """The same u through the public, validated :func:`~mocap_id.control.full_system.full_system_law`."""
         return full_system_law(self.models.full, q, v, d.name, self.gait).u
 
 
-def _usable(context, d: Domain):
+def _usable(context: FlowContext | None, d: Domain) -> FlowContext | None:
     """The flow context if it carries the Baumgarte-free drift columns of this walking domain, else None."""
     if context is None or getattr(context, "kkt_free", None) is None or context.domain.name != d.name:
         return None
@@ -100,7 +103,7 @@ def _usable(context, d: Domain):
 
 
 class TheoremModeController(_WorkspaceController):
-    """Run 2: (u_r, ū_s) from :func:`~mocap_id.control.feedback.theorem_mode_inputs` (F_f and, in pw, τ̈ closed
+    """Run 2: (u_r, ū_s) from :func:`~mocap_id.control.theorem_mode.theorem_mode_inputs` (F_f and, in pw, τ̈ closed
     exactly). The returned torque is a pure function of (q, v, domain); as a side record, every call appends
     (t, domain, max|u − u(x)|) to ``log`` (the loop's u against the full law's at the same state).
 
@@ -115,13 +118,14 @@ class TheoremModeController(_WorkspaceController):
         super().__init__(models, gait)
         self.log: list[tuple[float, str, float]] = []
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain, context=None) -> np.ndarray:
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain,
+                 context: FlowContext | None = None) -> np.ndarray:
         u, diff = self.workspace(d.name).theorem_mode(q, v, _usable(context, d))
         self.log.append((float(t), d.name, diff))
         return u
 
     def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
-        """The same u through the public, validated :func:`~mocap_id.control.feedback.theorem_mode_inputs` (not
+        """The same u through the public, validated :func:`~mocap_id.control.theorem_mode.theorem_mode_inputs` (not
         logged)."""
         return theorem_mode_inputs(self.models, q, v, d.name, self.gait).u
 
@@ -261,16 +265,17 @@ class RunResult:
         return {k: float(max(s.max_abs_u[k] for s in self.summaries)) for k in keys}
 
 
-def run(models: SystemModels, gait: Gait, controller="full", *, steps: int = 4, domain0: str = "pt",
-        tau0: float = 0.0, y_offset=None, y2_dot_offset=None, label: str | None = None, **sim_kw) -> RunResult:
+def run(models: SystemModels, gait: Gait, controller: str | Controller = "full", *, steps: int = 4,
+        domain0: str = "pt", tau0: float = 0.0, y_offset=None, y2_dot_offset=None, label: str | None = None,
+        **sim_kw) -> RunResult:
     """Simulate ``steps`` domains from the gait's state at ``tau0`` (optionally off it) under run 1
-    (``controller="full"``), run 2 (``"theorem"``) or any controller object (``controller(t, q, v, domain)``).
+    (``controller="full"``), run 2 (``"theorem"``) or any :class:`~mocap_id.simulate.domains.Controller`.
 
     Parameters
     ----------
     models : SystemModels
     gait : Gait
-    controller : {"full", "theorem"} or callable
+    controller : {"full", "theorem"} or Controller
     label : str, optional
         The result's label (default: the controller's name, or ``"custom"`` for a controller object).
     steps : int
@@ -445,7 +450,7 @@ class ReplayResult:
 def _recorded_signals(models: SystemModels, controller, step: StepRecord, anchor_flow, t: float):
     """What the prosthesis sensors read at time t of a recorded step (dense output): 𝒳 with the applied F_f,
     the phase 𝒯 with τ̈ of the applied motion, and the reference subsystem state."""
-    from mocap_id.control.feedback import subsystem_inputs_from_full
+    from mocap_id.control.subsystem import subsystem_inputs_from_full
     from mocap_id.control.outputs import PhaseSignal, phase_from_state
 
     full = models.full
@@ -453,7 +458,7 @@ def _recorded_signals(models: SystemModels, controller, step: StepRecord, anchor
     x = step.state(t)
     q, v = x[:n], x[n:]
     ctx = anchor_flow.context(t, q, v)
-    u = controller(t, q, v, step.domain)
+    u = controller(t, q, v, step.domain, context=None)  # no flow context: the controller computes its dynamics
     F = ctx.F(u)
     X0 = subsystem_inputs_from_full(full, q, v, np.zeros(3))
     c, s = np.cos(X0.socket_pose[2]), np.sin(X0.socket_pose[2])
@@ -489,7 +494,7 @@ def replay_subsystem(models: SystemModels, gait: Gait, recorded: RunResult, *, s
     """
     from scipy.integrate import solve_ivp
 
-    from mocap_id.control.feedback import SubsystemInputs, subsystem_inputs_from_full, subsystem_law
+    from mocap_id.control.subsystem import SubsystemInputs, subsystem_inputs_from_full, subsystem_law
     from mocap_id.dynamics.subsystem_constrained import subsystem_terms
     from mocap_id.simulate.domains import DomainFlow
 
