@@ -90,8 +90,8 @@ def analysis_lines(entry: Mapping[str, Any], metadata: Mapping[str, Any]) -> lis
         lines.append(f"kinematics: {kin['layout']}" + (f", socket {kin['socket']}" if kin.get("socket") else ""))
     d = md.get("derivatives") or {}
     if d:
-        params = [f"{k} {_num(d[k])}" for k in ("window_s", "window_samples", "cutoff_hz", "polyorder")
-                  if k in d]
+        params = [f"{k} {_num(d[k])}" for k in ("window_s", "savgol_window_s", "window_samples", "cutoff_hz",
+                                                "savgol_order") if k in d]
         if d.get("sample_rate_hz") is not None:
             params.append(f"at {_num(d['sample_rate_hz'], '.4g')} Hz")
         lines.append(f"filter/derivatives: {d.get('method')}" + (f" ({', '.join(params)})" if params else "")

@@ -311,7 +311,7 @@ def test_savgol_exact_on_a_cubic_including_ends():
     t = np.arange(120) * 0.01 + 0.5
     x = np.column_stack([1.0 - 2.0 * t + 0.5 * t**2 - 0.8 * t**3, t**2])
     d = differentiate(t, x, method="savgol")
-    assert (d.settings["window_samples"], d.settings["polyorder"]) == (11, 3)
+    assert (d.settings["window_samples"], d.settings["savgol_order"]) == (11, 3)
     v_true = np.column_stack([-2.0 + t - 2.4 * t**2, 2 * t])
     a_true = np.column_stack([1.0 - 4.8 * t, np.full_like(t, 2.0)])
     # A cubic is in the span of the order-3 fit, so value and derivatives are exact (ends too, mode='interp');
@@ -363,7 +363,7 @@ def test_smooth_like_butterworth_same_cutoff_at_the_force_rate():
 def test_smooth_like_savgol():
     t = np.arange(300) * 0.002
     x = np.sin(15 * t)
-    kin = differentiate(t, x, method="savgol", window_s=0.04, polyorder=2)
+    kin = differentiate(t, x, method="savgol", savgol_window_s=0.04, savgol_order=2)
     out = smooth_like(t, x, kin.settings)
     np.testing.assert_array_equal(out.values, signal.savgol_filter(x, 21, 2, mode="interp"))
 
@@ -454,8 +454,8 @@ def test_window_that_does_not_average_is_refused():
         ({"method": "window", "cutoff_hz": 6.0}, r"unknown option\(s\) \['cutoff_hz'\] for method='window'"),
         ({"window_s": -0.05}, "window_s must be a positive finite number in s, got -0.05"),
         ({"method": "butterworth", "order": 2.5}, "order must be an integer >= 1, got 2.5"),
-        ({"method": "savgol", "polyorder": 1}, "polyorder must be an integer >= 2, got 1"),
-        ({"method": "savgol", "window_s": 0.03}, "holds 3 samples at 100 Hz; .*polyorder 3 needs at least 4"),
+        ({"method": "savgol", "savgol_order": 1}, "savgol_order must be an integer >= 2, got 1"),
+        ({"method": "savgol", "savgol_window_s": 0.03}, "holds 3 samples at 100 Hz; .*order 3 needs at least 4"),
     ],
 )
 def test_bad_settings(kwargs, pattern):
@@ -500,7 +500,7 @@ def test_settings_say_what_was_done():
             "initial_conditions",
             "uniform_rtol",
         },
-        "savgol": {"window_s", "window_samples", "polyorder", "uniform_rtol"},
+        "savgol": {"savgol_window_s", "window_samples", "savgol_order", "uniform_rtol"},
     }
     for method, keys in expected.items():
         assert set(differentiate(t, np.sin(t), method=method).settings) == common | keys

@@ -29,7 +29,7 @@ from mocap_id.kinematics.events import (
     merge_events,
 )
 from mocap_id.kinematics.plates import FootLandmarks, PlateAssignmentWarning, assign_plates
-from mocap_id.kinematics.strides import (
+from mocap_id.kinematics.gait_cycles import (
     PARAMETERS,
     Stride,
     domains,
@@ -564,7 +564,7 @@ def test_normalize_strides_sine_within_interpolation_error_and_bad_inputs():
 
 
 def test_events_modules_import_no_io():
-    code = ("import sys; import mocap_id.kinematics.events, mocap_id.kinematics.strides\n"
+    code = ("import sys; import mocap_id.kinematics.events, mocap_id.kinematics.gait_cycles\n"
             "bad = [m for m in ('ezc3d', 'typer', 'matplotlib', 'mocap_id.io', 'mocap_id.cli')"
             " if m in sys.modules]\n"
             "print('BAD=' + ','.join(bad))")

@@ -44,7 +44,7 @@ from mocap_id.kinematics.derivatives import differentiate, smooth_like
 from mocap_id.kinematics.events import events_from_kinematics, events_from_plates, map_file_events, merge_events
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
 from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, assign_plates, bin_index, block_edges
-from mocap_id.kinematics.strides import domains, spatiotemporal, strides
+from mocap_id.kinematics.gait_cycles import domains, spatiotemporal, strides
 from mocap_id.model.build import SystemModels, build_models
 from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
 from mocap_id.model.prosthesis import Prosthesis

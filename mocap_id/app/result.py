@@ -14,7 +14,8 @@ import pandas as pd
 
 from mocap_id._plain import plain
 from mocap_id.dynamics.inverse import FullSystemID, PlanarWrench, SubsystemID
-from mocap_id.kinematics.strides import normalize_strides
+from mocap_id.kinematics.defaults import PLATE_DEFAULTS
+from mocap_id.kinematics.gait_cycles import normalize_strides
 
 #: Version of the results-folder layout (``summary.json`` ``schema_version``).
 SCHEMA_VERSION = "1.0"
@@ -116,7 +117,7 @@ class AnalysisResult:
             "Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N", "Fy_socket_N", "Mz_socket_Nm"])
         out["residuals"] = pd.DataFrame(sw.residual, index=idx, columns=["Fx_N", "Fy_N", "Mz_Nm"])
         cols = {}
-        thr = float(self.metadata.get("ground_reactions", {}).get("threshold_N", 20.0))
+        thr = float(self.metadata.get("ground_reactions", {}).get("threshold_N", PLATE_DEFAULTS["threshold_N"]))
         for s, w in self.grf.items():
             cop = cop_of(w, thr)
             cols.update({f"{s}_Fx_N": w.force[:, 0], f"{s}_Fy_N": w.force[:, 1], f"{s}_cop_x_m": cop[:, 0],

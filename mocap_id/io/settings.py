@@ -21,8 +21,8 @@ from typing import Any, Mapping
 from mocap_id._validate import reject_unknown
 from mocap_id.io.toml import read_toml
 from mocap_id.errors import ValidationError
+from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS, DERIVATIVE_METHODS, MAX_GAP_FRAMES, PLATE_DEFAULTS
 
-DERIVATIVE_METHODS = ("window", "butterworth", "savgol")
 
 
 @dataclass(frozen=True)
@@ -55,13 +55,13 @@ class AnalysisSettings:
         TOML file renaming the SPEC §10 sensor channels for this lab.
     """
 
-    derivative: str = "window"
-    window_s: float = 0.05
-    cutoff_hz: float = 6.0
-    savgol_window_s: float = 0.1
-    savgol_order: int = 3
-    plate_threshold_N: float = 20.0
-    max_gap: int = 10
+    derivative: str = DERIVATIVE_METHODS[0]
+    window_s: float = DERIVATIVE_DEFAULTS["window"]["window_s"]
+    cutoff_hz: float = DERIVATIVE_DEFAULTS["butterworth"]["cutoff_hz"]
+    savgol_window_s: float = DERIVATIVE_DEFAULTS["savgol"]["savgol_window_s"]
+    savgol_order: int = DERIVATIVE_DEFAULTS["savgol"]["savgol_order"]
+    plate_threshold_N: float = PLATE_DEFAULTS["threshold_N"]
+    max_gap: int = MAX_GAP_FRAMES
     marker_map: str | None = None
     vertical: str | None = None
     forward: str | None = None
@@ -85,11 +85,9 @@ class AnalysisSettings:
             raise ValidationError(f"settings: unknown event source(s) {sorted(bad)} in event_precedence")
 
     def derivative_options(self) -> dict[str, Any]:
-        if self.derivative == "window":
-            return {"window_s": self.window_s}
-        if self.derivative == "butterworth":
-            return {"cutoff_hz": self.cutoff_hz}
-        return {"window_s": self.savgol_window_s, "polyorder": self.savgol_order}
+        """The chosen derivative method's options, by the names the settings and the method share (the
+        settings fields that are not options of the method, such as ``order``, keep the method's default)."""
+        return {k: getattr(self, k) for k in DERIVATIVE_DEFAULTS[self.derivative] if hasattr(self, k)}
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)

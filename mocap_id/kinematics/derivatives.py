@@ -12,7 +12,7 @@ Three methods, one entry point :func:`differentiate` (SPEC §3 item 4, §8 "deri
     cut-off correction, so that the whole filter is -3 dB at ``cutoff_hz = 6`` Hz; then central differences
     of the filtered signal. Needs uniform sampling.
 ``"savgol"``
-    Savitzky-Golay fit (``window_s = 0.1`` s, ``polyorder = 3``); position, velocity and acceleration are the
+    Savitzky-Golay fit (``savgol_window_s = 0.1`` s, ``savgol_order = 3``); position, velocity and acceleration are the
     value and derivatives of the local polynomial. Needs uniform sampling.
 
 Every method returns a :class:`Derivatives` whose ``settings`` dict records exactly what was done (plain
@@ -34,6 +34,7 @@ import numpy as np
 from scipy import signal
 
 from mocap_id._validate import positive_number
+from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS, DERIVATIVE_METHODS
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
 
 __all__ = [
@@ -49,17 +50,9 @@ __all__ = [
     "winter_correction",
 ]
 
-METHODS = ("window", "butterworth", "savgol")
-
-#: Default options per method (SPEC §8). ``uniform_rtol`` is the largest allowed deviation of a time step
-#: from the median step, relative to the median step, for the methods that assume uniform sampling. 5 %
-#: accepts time stamps printed with 4 decimals (TRC/MOT files) up to 200 Hz (at 120 Hz: 1.2 %; 5 decimals:
-#: 0.12 %) and refuses any dropped frame (100 %).
-DEFAULTS: Mapping[str, Mapping[str, Any]] = {
-    "window": {"window_s": 0.05},
-    "butterworth": {"cutoff_hz": 6.0, "order": 2, "uniform_rtol": 0.05},
-    "savgol": {"window_s": 0.1, "polyorder": 3, "uniform_rtol": 0.05},
-}
+#: Derivative methods and their default options (:mod:`mocap_id.kinematics.defaults`).
+METHODS = DERIVATIVE_METHODS
+DEFAULTS: Mapping[str, Mapping[str, Any]] = DERIVATIVE_DEFAULTS
 
 _MIN_SAMPLES = 4  # the one-sided second-derivative stencil at each end uses 4 samples
 _CENTRAL = (
@@ -85,7 +78,7 @@ class Derivatives:
     settings : dict
         What was done, for result metadata: ``method``, the method's options (``window_s``; ``cutoff_hz``,
         ``order``, ``passes``, ``winter_correction``, ``cutoff_per_pass_hz``, ``padding``, ``pad_samples``;
-        ``polyorder``; ``window_samples``: samples per window, the median for ``"window"``),
+        ``savgol_window_s``, ``savgol_order``; ``window_samples``: samples per window, the median for ``"window"``),
         ``sample_rate_hz``, ``n_samples``, ``differentiation``, ``edges``.
         JSON-serialisable; treat as read-only.
 
@@ -303,7 +296,7 @@ def central_differences(t: Any, x: Any) -> tuple[np.ndarray, np.ndarray]:
     return _central(tt, _check_samples(tt, x))
 
 
-def window_average(t: Any, x: Any, window_s: float = 0.05) -> np.ndarray:
+def window_average(t: Any, x: Any, window_s: float = DERIVATIVE_DEFAULTS["window"]["window_s"]) -> np.ndarray:
     """Centred moving average over a time window, on the real time stamps.
 
     Sample ``i`` becomes the mean of all samples ``j`` with ``|t[j] - t[i]| <= window_s / 2`` (boundary
@@ -447,7 +440,9 @@ def _butterworth(t: np.ndarray, x: np.ndarray, cutoff_hz: float, order: int, rto
 
 
 def zero_lag_butterworth(
-    t: Any, x: Any, cutoff_hz: float = 6.0, *, order: int = 2, uniform_rtol: float = 0.05
+    t: Any, x: Any, cutoff_hz: float = DERIVATIVE_DEFAULTS["butterworth"]["cutoff_hz"], *,
+    order: int = DERIVATIVE_DEFAULTS["butterworth"]["order"],
+    uniform_rtol: float = DERIVATIVE_DEFAULTS["butterworth"]["uniform_rtol"]
 ) -> np.ndarray:
     """Low-pass Butterworth run forward and backward, Winter-corrected so the whole filter is -3 dB at
     ``cutoff_hz``.
@@ -514,28 +509,30 @@ def _savgol_length(window_s: float, dt: float) -> int:
     return 2 * math.floor(window_s / (2 * dt) + 1e-9) + 1
 
 
-def _savgol(t: np.ndarray, x: np.ndarray, window_s: float, polyorder: int, rtol: float, *, derivs: bool):
+def _savgol(t: np.ndarray, x: np.ndarray, window_s: float, order: int, rtol: float, *, derivs: bool):
+    """Savitzky–Golay over ``window_s`` (the ``savgol_window_s`` option) with polynomial ``order``
+    (``savgol_order``)."""
     dt = _uniform_step(t, "savgol", rtol)
     length = _savgol_length(window_s, dt)
-    if length <= polyorder:
+    if length <= order:
         raise ValidationError(
-            f"window_s = {window_s:.6g} s holds {length} samples at {1 / dt:.6g} Hz; a Savitzky-Golay fit of "
-            f"polyorder {polyorder} needs at least {polyorder + 1} (window_s >= {polyorder * dt:.4g} s)"
+            f"savgol_window_s = {window_s:.6g} s holds {length} samples at {1 / dt:.6g} Hz; a Savitzky-Golay fit "
+            f"of order {order} needs at least {order + 1} (savgol_window_s >= {order * dt:.4g} s)"
         )
     if length > t.size:
         raise DataQualityError(
             f"the Savitzky-Golay window of {window_s:.6g} s holds {length} samples but the data have only "
-            f"{t.size}; record longer or shorten window_s"
+            f"{t.size}; record longer or shorten savgol_window_s"
         )
     out = [
-        signal.savgol_filter(x, length, polyorder, deriv=d, delta=dt, axis=0, mode="interp")
+        signal.savgol_filter(x, length, order, deriv=d, delta=dt, axis=0, mode="interp")
         for d in ((0, 1, 2) if derivs else (0,))
     ]
     settings = {
         "method": "savgol",
-        "window_s": window_s,
+        "savgol_window_s": window_s,
         "window_samples": length,
-        "polyorder": polyorder,
+        "savgol_order": order,
         "sample_rate_hz": 1.0 / dt,
         "uniform_rtol": rtol,
         "edges": f"the polynomial fitted to the first/last {length} samples is evaluated there "
@@ -557,14 +554,15 @@ def _options(method: Any, options: Mapping[str, Any]) -> dict[str, Any]:
             f"unknown option(s) {unknown} for method={method!r}; allowed: {sorted(DEFAULTS[method])}"
         )
     opts = {**DEFAULTS[method], **options}
-    if "window_s" in opts:
-        opts["window_s"] = _positive(opts["window_s"], "window_s", "s")
+    for key in ("window_s", "savgol_window_s"):
+        if key in opts:
+            opts[key] = _positive(opts[key], key, "s")
     if "cutoff_hz" in opts:
         opts["cutoff_hz"] = _positive(opts["cutoff_hz"], "cutoff_hz", "Hz")
     if "order" in opts:
         opts["order"] = _int_at_least(opts["order"], "order", 1)
-    if "polyorder" in opts:
-        opts["polyorder"] = _int_at_least(opts["polyorder"], "polyorder", 2)  # 2: acceleration is not zero
+    if "savgol_order" in opts:
+        opts["savgol_order"] = _int_at_least(opts["savgol_order"], "savgol_order", 2)  # 2: acceleration is not 0
     if "uniform_rtol" in opts:
         opts["uniform_rtol"] = _positive(opts["uniform_rtol"], "uniform_rtol", "fraction of the step")
     return opts
@@ -608,10 +606,10 @@ def differentiate(t: Any, x: Any, method: str = "window", **options: Any) -> Der
     ``method="butterworth"`` (options ``cutoff_hz=6.0``, ``order=2``, ``uniform_rtol=0.05``):
         ``position`` = :func:`zero_lag_butterworth` of ``x``; velocity and acceleration by
         :func:`central_differences` of the filtered signal (no further averaging).
-    ``method="savgol"`` (options ``window_s=0.1``, ``polyorder=3``, ``uniform_rtol=0.05``):
+    ``method="savgol"`` (options ``savgol_window_s=0.1``, ``savgol_order=3``, ``uniform_rtol=0.05``):
         ``position``, ``velocity``, ``acceleration`` are the value and first two derivatives of the local
         least-squares polynomial (``scipy.signal.savgol_filter`` with ``deriv=0, 1, 2``), window of the
-        samples within ``+-window_s/2``.
+        samples within ``+-savgol_window_s/2``.
 
     Parameters
     ----------
@@ -668,7 +666,7 @@ def differentiate(t: Any, x: Any, method: str = "window", **options: Any) -> Der
         v, a = _central(tt, p)
     else:
         (p, v, a), settings = _savgol(
-            tt, xx, opts["window_s"], opts["polyorder"], opts["uniform_rtol"], derivs=True
+            tt, xx, opts["savgol_window_s"], opts["savgol_order"], opts["uniform_rtol"], derivs=True
         )
     settings["differentiation"] = (
         "analytic derivatives of the local Savitzky-Golay polynomial" if method == "savgol" else _CENTRAL
@@ -688,7 +686,8 @@ def smooth_like(t: Any, x: Any, settings: Mapping[str, Any]) -> Smoothed:
     - ``"window"``: :func:`window_average` over the same ``window_s`` (the paper: ground reactions averaged
       over the same window); the window is truncated at the ends in the same way.
     - ``"butterworth"``: :func:`zero_lag_butterworth` with the same ``cutoff_hz`` and ``order``.
-    - ``"savgol"``: the Savitzky-Golay smoothing (``deriv=0``) with the same ``window_s`` and ``polyorder``.
+    - ``"savgol"``: the Savitzky-Golay smoothing (``deriv=0``) with the same ``savgol_window_s`` and
+      ``savgol_order``.
 
     Parameters
     ----------
@@ -752,6 +751,7 @@ def smooth_like(t: Any, x: Any, settings: Mapping[str, Any]) -> Smoothed:
     elif method == "butterworth":
         y, new = _butterworth(tt, xx, opts["cutoff_hz"], opts["order"], opts["uniform_rtol"])
     else:
-        (y,), new = _savgol(tt, xx, opts["window_s"], opts["polyorder"], opts["uniform_rtol"], derivs=False)
+        (y,), new = _savgol(tt, xx, opts["savgol_window_s"], opts["savgol_order"], opts["uniform_rtol"],
+                            derivs=False)
     new["n_samples"] = int(tt.size)
     return Smoothed(time=tt, values=y, settings=new)

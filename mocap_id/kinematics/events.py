@@ -21,7 +21,7 @@ SPEC §3 item 5. Events come from three sources, merged with a configurable prec
 
 Time conventions: all times in s on the trial's clock; sides ``"l"``/``"r"``; kinds ``"strike"``/``"off"``.
 Strides, support domains, spatiotemporal parameters and per-stride normalization, built from these events, are
-in :mod:`mocap_id.kinematics.strides`. Every function here is pure (numpy, scipy, pandas); the math core reads
+in :mod:`mocap_id.kinematics.gait_cycles`. Every function here is pure (numpy, scipy, pandas); the math core reads
 no files.
 
 References
@@ -485,7 +485,7 @@ def merge_events(
     source not in ``precedence`` are dropped (``precedence=("file",)`` uses the file only). Then, per side,
     where two consecutive events have the same kind (two strikes without a foot off between), the one from
     the lower-precedence source is dropped; if both come from the same source both are kept (and
-    :func:`~mocap_id.kinematics.strides.strides` warns).
+    :func:`~mocap_id.kinematics.gait_cycles.strides` warns).
 
     Parameters
     ----------

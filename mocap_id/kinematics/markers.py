@@ -27,6 +27,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from mocap_id.kinematics.defaults import MAX_GAP_FRAMES
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
 from mocap_id.kinematics.frame import SagittalFrame, normalize_label
 
@@ -349,7 +350,7 @@ def fill_gaps(
     x: Any,
     *,
     name: str = "marker",
-    max_gap: int = 10,
+    max_gap: int = MAX_GAP_FRAMES,
     rate: float | None = None,
     source: str = "",
     method: str = "cubic",
@@ -496,7 +497,7 @@ def landmarks(
     *,
     names: Sequence[str] | None = None,
     frame: SagittalFrame | None = None,
-    max_gap: int = 10,
+    max_gap: int = MAX_GAP_FRAMES,
     rate: float | None = None,
     source: str = "",
     interpolation: str = "cubic",

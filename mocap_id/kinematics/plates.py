@@ -62,6 +62,7 @@ import numpy as np
 import pandas as pd
 
 from mocap_id.dynamics.inverse import PlanarWrench
+from mocap_id.kinematics.defaults import PLATE_DEFAULTS
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
 
 __all__ = [
@@ -83,15 +84,8 @@ __all__ = [
 #: Foot sides, as in the rest of the package ("l", "r").
 SIDES = ("l", "r")
 
-#: Defaults of :func:`assign_plates` (recorded in :attr:`FootLoads.settings`).
-DEFAULTS: Mapping[str, float] = {
-    "threshold_N": 20.0,  # SPEC §3 item 5
-    "min_duration_s": 0.05,  # shortest contact; real stance lasts > 0.2 s even in running
-    "min_gap_s": 0.02,  # dips shorter than this inside a contact are bridged
-    "tolerance_m": 0.15,  # COP to sole segment
-    "still_speed_m_s": 0.5,  # a stance foot's heel or toe moves slower; a swing foot's both faster
-    "shared_min_s": 0.02,  # evidence of two feet on one plate must last this long
-}
+#: Defaults of :func:`assign_plates` (recorded in :attr:`FootLoads.settings`; :mod:`mocap_id.kinematics.defaults`).
+DEFAULTS: Mapping[str, float] = PLATE_DEFAULTS
 
 
 class PlateAssignmentWarning(UserWarning):

@@ -1,0 +1,33 @@
+"""The analysis defaults, written once: what the derivative methods, the plate assignment and the marker-gap
+filling use when nothing else is said. ``mocap_id.io.settings`` builds its settings' defaults from these, and the
+functions of this floor take them as their default arguments (docs/FORMATS.md §Defaults).
+
+A module of plain constants, with no imports, so that reading settings loads no numerical library.
+"""
+
+#: Derivative methods: the paper's window average, zero-lag Butterworth, Savitzky–Golay.
+DERIVATIVE_METHODS = ("window", "butterworth", "savgol")
+
+#: Default options per derivative method: ``window_s`` the paper's 0.05 s window; ``cutoff_hz`` and ``order``
+#: the Butterworth cut-off and order per pass; ``savgol_window_s`` and ``savgol_order`` the Savitzky–Golay window
+#: and polynomial order. ``uniform_rtol`` is the largest allowed deviation of a time step from the median step,
+#: relative to it, for the methods that assume uniform sampling: 5 % accepts time stamps printed with 4 decimals
+#: (TRC/MOT files) up to 200 Hz (at 120 Hz: 1.2 %; 5 decimals: 0.12 %) and refuses any dropped frame (100 %).
+DERIVATIVE_DEFAULTS = {
+    "window": {"window_s": 0.05},
+    "butterworth": {"cutoff_hz": 6.0, "order": 2, "uniform_rtol": 0.05},
+    "savgol": {"savgol_window_s": 0.1, "savgol_order": 3, "uniform_rtol": 0.05},
+}
+
+#: Defaults of the force-plate assignment to feet.
+PLATE_DEFAULTS = {
+    "threshold_N": 20.0,  # vertical load below which a plate is unloaded (no COP)
+    "min_duration_s": 0.05,  # shortest contact; real stance lasts > 0.2 s even in running
+    "min_gap_s": 0.02,  # dips shorter than this inside a contact are bridged
+    "tolerance_m": 0.15,  # COP to sole segment
+    "still_speed_m_s": 0.5,  # a stance foot's heel or toe moves slower; a swing foot's both faster
+    "shared_min_s": 0.02,  # evidence of two feet on one plate must last this long
+}
+
+#: Longest marker gap (frames) that is interpolated; a longer one is refused with its frame range.
+MAX_GAP_FRAMES = 10
