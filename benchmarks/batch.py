@@ -1,4 +1,5 @@
-"""Parallel speed-up of ``mocap_id.app.batch.run_batch``: the same trials with 1 and with 2 worker processes (SPEC §11).
+"""Parallel speed-up of ``mocap_id.app.batch.run_batch``: the same trials with 1 and with 2 worker processes
+(docs/FORMATS.md §Benchmarks).
 
 Not a test. Run ``python benchmarks/batch.py [--trials N]`` (default 40 copies of the embedded sample Gait.c3d,
 spread over 4 subjects, in a temporary folder). The last line of stdout is ``speedup_2_workers=<x>`` (``%.4g``):

@@ -1,6 +1,7 @@
-"""Start-up cost of the CLI (SPEC §11; issue 5): ``mocap-id --help`` against ``python -c pass``, both as fresh
-processes in this run. Not a test. The last stdout line is ``ratio_vs_python=<x>`` (``%.4g``, median over repeats);
-exits 0 whatever the ratio. Goal: ≤ 10 (lazy imports: --help must not load pinocchio, numpy or pandas).
+"""Start-up cost of the CLI (docs/FORMATS.md §Benchmarks; issue 5): ``mocap-id --help`` against
+``python -c pass``, both as fresh processes in this run. Not a test. The last stdout line is
+``ratio_vs_python=<x>`` (``%.4g``, median over repeats); exits 0 whatever the ratio. Goal: ≤ 10 (lazy imports:
+--help must not load pinocchio, numpy or pandas).
 
 Run: ``python benchmarks/cli_startup.py [--repeats N]``.
 """

@@ -1,4 +1,4 @@
-"""Gait optimization cost and validity (SPEC §11; issue 6).
+"""Gait optimization cost and validity (docs/FORMATS.md §Benchmarks; issue 6).
 
 Not a test. Run ``python benchmarks/gait_optimize.py [--speed V] [--start FILE] [--steps N] [--max-iter K]``.
 The last line of stdout is ``ratio_vs_step_sim=<x> max_violation=<v>`` (``%.4g``); the script exits 0 whether

@@ -1,4 +1,5 @@
-"""Throughput of the project's full-system + subsystem inverse dynamics against two baselines (SPEC §11).
+"""Throughput of the project's full-system + subsystem inverse dynamics against two baselines
+(docs/FORMATS.md §Benchmarks).
 
 Not a test. Run ``PYTHONPATH=. python benchmarks/id_throughput.py [--frames N] [--repeats R]``. The last line
 of stdout is ``ratio_vs_rnea=<x> ratio_vs_opensim=<y>`` (``%.4g``; ``nan`` when OpenSim is not installed); the

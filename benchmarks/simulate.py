@@ -1,5 +1,5 @@
-"""Cost of the walking simulation (SPEC §11): 100 steps of runs 1 and 2, and one closed-loop dynamics
-evaluation of run 2 against one bare ``pinocchio.aba`` on the same model and state.
+"""Cost of the walking simulation (docs/FORMATS.md §Benchmarks): 100 steps of runs 1 and 2, and one
+closed-loop dynamics evaluation of run 2 against one bare ``pinocchio.aba`` on the same model and state.
 
 Not a test. Run ``python benchmarks/simulate.py [--steps N] [--batch B] [--batches K] [--profile]``. The last
 line of stdout is ``seconds_100_steps=<s> ratio_vs_aba=<x>`` (``%.4g``); the script exits 0 whether or not the

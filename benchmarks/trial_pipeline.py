@@ -1,13 +1,14 @@
-"""Cost of analyzing one C3D trial end to end against reading it bare with ezc3d (SPEC §11).
+"""Cost of analyzing one C3D trial end to end against reading it bare with ezc3d
+(docs/FORMATS.md §Benchmarks).
 
 Not a test. Run ``python benchmarks/trial_pipeline.py [--seconds S] [--repeats R] [--profile]``. The last line of
 stdout is ``ratio_vs_read=<x>`` (``%.4g``); the script exits 0 whether or not the goal (ratio_vs_read <= 3) is met.
 
 Trial: :func:`mocap_id.synthetic.trials.synthetic_trial` of the default model (paper subject, right transfemoral,
 AMPRO3-informed prosthesis), ``S`` = 10 s at 100 Hz, analogs at 1000 Hz, two type-2 force plates under two
-footfalls, the SPEC §10 load-cell channels, Plug-in-Gait-style markers (map ``plugin_gait_prosthesis``: the
-shipped ``plugin_gait`` has no socket or prosthesis markers), written with :func:`mocap_id.io.c3d.write_c3d` to a
-temporary folder.
+footfalls, the load-cell channels of docs/FORMATS.md §Sensor channels, Plug-in-Gait-style markers (map
+``plugin_gait_prosthesis``: the shipped ``plugin_gait`` has no socket or prosthesis markers), written with
+:func:`mocap_id.io.c3d.write_c3d` to a temporary folder.
 
 (A) ours — ``analyze_file(path, settings=AnalysisSettings(marker_map="plugin_gait_prosthesis"))``: the guarded
     load (header/parameter pre-pass, ezc3d in the persistent reader worker, conversion to an SI Trial), sagittal

@@ -1,7 +1,7 @@
 """How much a command prints: ``--quiet`` / ``--verbose`` (``-q`` / ``-v``), reusable by every command.
 
-Three levels (SPEC §7: stdout carries the result, everything else goes to stderr, so ``--json`` keeps stdout to
-exactly one JSON object at every level):
+Three levels (docs/FORMATS.md §Command line: stdout carries the result, everything else goes to stderr, so
+``--json`` keeps stdout to exactly one JSON object at every level):
 
 - **quiet**: errors only (they are printed by :func:`mocap_id.cli.app.main`, one line, exit 1). No result text,
   no warnings, no progress bar; with ``--json`` still the one JSON object on stdout.
@@ -73,7 +73,8 @@ class Output:
     def open(cls, quiet: bool = False, verbose: bool = False, *, as_json: bool = False) -> "Output":
         """The output of a command given its ``--quiet`` / ``--verbose`` flags (both: a usage error, exit 2)."""
         if quiet and verbose:
-            # BadParameter is a click UsageError: click prints the usage line and exits 2 (SPEC §7)
+            # BadParameter is a click UsageError: click prints the usage line and
+            # exits 2 (docs/FORMATS.md §Command line)
             raise typer.BadParameter("cannot be used together", param_hint="'--quiet' / '--verbose'")
         return cls(QUIET if quiet else VERBOSE if verbose else NORMAL, as_json=as_json)
 

@@ -1,9 +1,10 @@
 """``mocap-id``: the typer application.
 
 Each command parses its arguments, calls exactly one library function, prints, and returns an exit code
-(SPEC §7): 0 success; 1 a problem with the user's data or files (any :class:`mocap_id.MocapIdError`, printed as
-one line on stderr, never a traceback); 2 a usage error (typer/click's own). Heavy modules (pinocchio, numpy,
-pandas) are imported inside the commands so that ``mocap-id --help`` answers fast.
+(docs/FORMATS.md §Command line): 0 success; 1 a problem with the user's data or files (any
+:class:`mocap_id.MocapIdError`, printed as one line on stderr, never a traceback); 2 a usage error
+(typer/click's own). Heavy modules (pinocchio, numpy, pandas) are imported inside the commands so that
+``mocap-id --help`` answers fast.
 """
 
 from __future__ import annotations
@@ -177,7 +178,7 @@ def model_check(
     seed: int = typer.Option(0, "--seed", help="Random seed for the states."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
-    """Numerical checks of the paper's identities on random states (SPEC §9 bounds)."""
+    """Numerical checks of the paper's identities on random states (docs/FORMATS.md §Tolerances)."""
     from mocap_id.app.models import check_model
 
     report = check_model(subject=subject, prosthesis=prosthesis, n_states=states, seed=seed)

@@ -2,9 +2,9 @@
 
 Every problem with a user's data or files is raised once, at the public boundary, as a subclass of
 :class:`MocapIdError` that says *what* was wrong, *where* (file, field, frames) and *what was expected*.
-The CLI turns any :class:`MocapIdError` into a one-line message and exit code 1 (SPEC §7).
-Subclasses also derive from the matching built-in (``ValueError``, ``KeyError``, ``FileNotFoundError``) so
-that generic ``except ValueError`` code keeps working.
+The CLI turns any :class:`MocapIdError` into a one-line message and exit
+code 1 (docs/FORMATS.md §Command line). Subclasses also derive from the matching built-in (``ValueError``,
+``KeyError``, ``FileNotFoundError``) so that generic ``except ValueError`` code keeps working.
 """
 
 from __future__ import annotations

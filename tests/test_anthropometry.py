@@ -369,7 +369,8 @@ def test_unknown_columns_warn_but_load(tmp_path):
 
 
 def test_default_set_is_the_spec_default_for_the_paper_subject():
-    """SPEC §8 for the paper's female subject: numbers straight from the tables, provenance recorded."""
+    """docs/FORMATS.md §Defaults for the paper's female subject: numbers straight from the tables, provenance
+    recorded."""
     s = sagittal_segment_set()
     assert isinstance(s, SagittalSegmentSet) and s.preset == "paper" and s.sex == "female"
     expected = {  # mass, com, rg, length

@@ -100,7 +100,8 @@ def test_a_corrupted_file_is_one_recorded_failure_and_the_rest_finish(uninterrup
 
     cohort = pd.read_csv(out / "cohort.csv")
     assert list(cohort["subject_id"]) == ["S01"] * 3 + ["S02"] * 3 + ["S03"]
-    # SPEC §9 row 1: the equivalence holds in every trial (sum of ~1e-13 terms; 1e-9 is the SPEC bound)
+    # docs/FORMATS.md §Tolerances row 1: the equivalence holds in every trial (sum of ~1e-13 terms; 1e-9 is
+    # that row's bound)
     assert cohort["equivalence_max_abs_Nm"].max() <= 1e-9
     assert {"hip_r_max_Nm_per_kg", "speed_m_s_l_mean", "stride_length_m_si_pct"} <= set(cohort.columns)
     # different body masses: the same torques in N·m, scaled per kg by each subject's mass

@@ -585,14 +585,14 @@ def test_writer_refuses_what_it_cannot_write(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------------------------
-# SPEC §10 sensor channels
+# docs/FORMATS.md §Sensor channels
 # ------------------------------------------------------------------------------------------------------------
 
 
 def _sensor_file(tmp_path) -> Path:
     extra = {
         "Thigh.Angle": (lambda t: 30.0 * np.sin(t), "deg"),  # degrees in the file, rad once read
-        "SOCKET_MZ": (lambda t: 5000.0 * np.cos(t), "Nmm"),  # found under its SPEC name, N·mm -> N·m
+        "SOCKET_MZ": (lambda t: 5000.0 * np.cos(t), "Nmm"),  # found under its canonical name (docs/FORMATS.md §Sensor channels), N·mm -> N·m
     }
     return write_c3d(tmp_path / "sensors.c3d", synthetic_trial(extra_analogs=extra))
 

@@ -1,4 +1,5 @@
-"""The CLI contract (SPEC §7): exit codes 0/1/2, one JSON object on stdout with --json, one-line errors."""
+"""The CLI contract (docs/FORMATS.md §Command line): exit codes 0/1/2, one JSON object on stdout with --json,
+one-line errors."""
 
 from __future__ import annotations
 
@@ -52,7 +53,7 @@ def test_model_check_json_reports_the_three_identities(tmp_path):
     assert d["g3_block_rel_max"] <= 1e-10
     assert d["id_equivalence_max_abs_Nm"] <= 1e-9
     assert d["constraint_decomposition_max_abs_N"] <= 1e-8
-    # Theorems 1 and 2 on the walking law of the shipped gait (SPEC §9 row 3)
+    # Theorems 1 and 2 on the walking law of the shipped gait (docs/FORMATS.md §Tolerances row 3)
     assert d["theorem1_max_abs_Nm"] <= 1e-9 and d["theorem2_max_abs_Nm"] <= 1e-9
     assert d["theorem_check"]["n_states"] > 0 and "gait_optimized" in d["theorem_check"]["gait"]
     assert d["passed"] is True
@@ -98,7 +99,8 @@ def test_export_urdf_writes_a_file_pinocchio_reads(tmp_path):
 
 
 def test_help_is_fast_because_imports_are_lazy():
-    """`mocap-id --help` must not import pinocchio, numpy or pandas (SPEC §7: lazy imports)."""
+    """`mocap-id --help` must not import pinocchio, numpy or pandas (docs/FORMATS.md §Command line: lazy
+    imports)."""
     code = ("import sys, runpy; sys.argv=['mocap-id','--help']\n"
             "from mocap_id.cli import app\n"
             "try:\n    app.main()\nexcept SystemExit:\n    pass\n"

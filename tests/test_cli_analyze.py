@@ -27,7 +27,7 @@ def test_analyze_with_no_arguments_uses_the_embedded_sample(tmp_path):
     s = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert s["schema_version"] and s["software"]["name"] == "mocap_id"
     assert set(s["equivalence_max_abs_Nm"]) == {"knee_r", "ankle_r"}
-    assert max(s["equivalence_max_abs_Nm"].values()) <= 1e-9  # SPEC §9 row 1
+    assert max(s["equivalence_max_abs_Nm"].values()) <= 1e-9  # docs/FORMATS.md §Tolerances row 1
     # it has a socket load cell: the measured-F_f subsystem is reported, keyed the same way
     assert set(s["load_cell_torque_diff_max_abs_Nm"]) == {"knee_r", "ankle_r"}
     assert (out / "tables" / "torques.csv").stat().st_size > 0 and (out / "torques.sto").exists()

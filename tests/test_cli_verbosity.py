@@ -1,4 +1,5 @@
-"""`--quiet` / `--verbose` (issue 5): how much the long-running commands print, and where (SPEC §7).
+"""`--quiet` / `--verbose` (issue 5): how much the long-running commands print, and where
+(docs/FORMATS.md §Command line).
 
 quiet: errors only (still one JSON object with --json); default: one summary line per trial on stdout, warnings
 one line each on stderr; verbose: also what was detected and decided, on stderr. Both flags: usage error, exit 2.

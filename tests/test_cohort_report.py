@@ -132,7 +132,7 @@ def test_cohort_html_tables_equal_cohort_csv(batch):
     for _, c in df.iterrows():
         r = eq[(c["subject_id"], c["trial"])]
         assert r["max |u_s − ū| N·m"] == f"{c['equivalence_max_abs_Nm']:.3e}"
-        assert r["≤ 1e-09 N·m"] == "yes"  # SPEC §9: the equivalence holds in every trial
+        assert r["≤ 1e-09 N·m"] == "yes"  # docs/FORMATS.md §Tolerances: the equivalence holds in every trial
         for col in [k for k in df.columns if k.startswith("equivalence_") and k != "equivalence_max_abs_Nm"]:
             j = col[len("equivalence_"):-len("_max_abs_Nm")]
             want = "–" if pd.isna(c[col]) else f"{c[col]:.3e}"
@@ -149,7 +149,8 @@ def test_cohort_html_tables_equal_cohort_csv(batch):
             assert r["intact (other side)"] == f"{c[f'{key}_{ins}_mean']:.3g}"
             assert r["prosthetic (virtual socket side)"] == f"{c[f'{key}_{ps}_mean']:.3g}"
             assert r["SI %"] == f"{c[f'{key}_si_pct']:.3g}"
-            # the symmetry index is intact vs prosthetic, as SPEC and the per-trial report define it
+            # the symmetry index is intact vs prosthetic, as docs/FORMATS.md §Result tables and the per-trial
+            # report define it
             i, q = c[f"{key}_{ins}_mean"], c[f"{key}_{ps}_mean"]
             assert c[f"{key}_si_pct"] == pytest.approx(100 * (i - q) / ((i + q) / 2), rel=1e-6)
 

@@ -1,6 +1,6 @@
 """Walking controllers (paper Sec. IV-B/C): Bézier algebra, outputs in this project's conventions, the
-full-system law's closed-loop error dynamics, Theorems 1 and 2 (SPEC §9 row 3), the F_f–u loop, and the
-subsystem law's independence from the human model."""
+full-system law's closed-loop error dynamics, Theorems 1 and 2 (docs/FORMATS.md §Tolerances row 3), the F_f–u
+loop, and the subsystem law's independence from the human model."""
 
 from __future__ import annotations
 
@@ -329,8 +329,9 @@ def test_pt_law_depends_on_tau_ddot_through_A(m, gait):
 
 
 def test_row_scaling_conditions_A(m, gait):
-    """cond(A) ~ 5e3–4e4 (m/s² next to rad/s² rows, math notes §8.11); row equilibration lowers it at least
-    5× (seen ~20–60×) without changing u (same solution within SPEC §9 row 3, 1e-9 N·m)."""
+    """cond(A) ~ 5e3–4e4 (m/s² next to rad/s² rows, docs/THEORY.md §Pitfalls 11); row equilibration lowers it
+    at least 5× (seen ~20–60×) without changing u (same solution within
+    docs/FORMATS.md §Tolerances row 3, 1e-9 N·m)."""
     rng = np.random.default_rng(6)
     for domain in ("pt", "pw"):
         q, v = random_gait_state(m, domain, gait, rng)
@@ -346,8 +347,8 @@ def test_row_scaling_conditions_A(m, gait):
 
 @pytest.mark.parametrize("variant", [DEFAULT, LEFT])
 def test_theorems_1_and_2_hold_in_both_domains(variant):
-    """SPEC §9 row 3: u_s(x) = u_ssc(x) (Theorem 1) and u_s(x) = ū_s(T(x)) (Theorem 2) to ≤ 1e-9 N·m on
-    random consistent states near the gait, both domains (seen: ~1e-12)."""
+    """docs/FORMATS.md §Tolerances row 3: u_s(x) = u_ssc(x) (Theorem 1) and u_s(x) = ū_s(T(x)) (Theorem 2) to
+    ≤ 1e-9 N·m on random consistent states near the gait, both domains (seen: ~1e-12)."""
     mm = variant_models(variant)
     g = walking_gait(mm.full)
     r = theorem_report(mm, g, n_states=15, seed=2)
@@ -425,9 +426,10 @@ def test_subsystem_dynamics_reproduce_the_full_prosthesis_motion(m, gait, domain
 
 @pytest.mark.parametrize("domain,measured", [("pt", False), ("pw", False), ("pw", True)])
 def test_theorem_mode_closes_the_loop_exactly(m, gait, domain, measured):
-    """u_r, ū_s, F_f (and τ̈) from one linear solve equal the full-system law (SPEC §9 row 3: 1e-9 N·m; in pt
-    the F_f–ū loop gain has an eigenvalue ≈ 0.995, which amplifies rounding ~200×: seen ≤ 1.2e-10); F_f is what
-    the full dynamics produce under that u, and in pw τ̈ is the one the motion produces."""
+    """u_r, ū_s, F_f (and τ̈) from one linear solve equal the full-system law
+    (docs/FORMATS.md §Tolerances row 3: 1e-9 N·m; in pt the F_f–ū loop gain has an eigenvalue ≈ 0.995, which
+    amplifies rounding ~200×: seen ≤ 1.2e-10); F_f is what the full dynamics produce under that u, and in pw
+    τ̈ is the one the motion produces."""
     rng = np.random.default_rng(12)
     full = m.full
     om = output_map(full, domain)

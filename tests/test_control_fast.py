@@ -2,11 +2,11 @@
 against the public, validated laws (:func:`full_system_law`, :func:`theorem_mode_inputs`), with and without the
 flow's context, and its per-model caches (nominal model vs the paper's Model 2).
 
-Tolerance (SPEC §9 row 3 is the physical bound, ≤ 1e-9 N·m): the two paths do the same algebra in a different
-order (``computeAllTerms`` vs ``crba``/``nonLinearEffects``, one product association, no condition numbers), so
-they differ by rounding amplified by cond(A) ≲ 1e4: ~1e-16 · 1e4 · max|u|. Measured ≤ 5e-14 · max|u| (8.7e-11
-N·m at |u| ≈ 2e3 N·m on the random states below, which carry large output errors); bound 1e-12 · max|u|, and
-never above the SPEC's 1e-9 N·m.
+Tolerance (docs/FORMATS.md §Tolerances row 3 is the physical bound, ≤ 1e-9 N·m): the two paths do the same
+algebra in a different order (``computeAllTerms`` vs ``crba``/``nonLinearEffects``, one product association,
+no condition numbers), so they differ by rounding amplified by cond(A) ≲ 1e4: ~1e-16 · 1e4 · max|u|. Measured
+≤ 5e-14 · max|u| (8.7e-11 N·m at |u| ≈ 2e3 N·m on the random states below, which carry large output errors);
+bound 1e-12 · max|u|, and never above the 1e-9 N·m of docs/FORMATS.md §Tolerances.
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
-"""Landmarks → model coordinates (SPEC §2, §6): exact round trips through Pinocchio's forward kinematics for
-every layout and side, the SPEC §6 signs on hand-built poses, single-leg trials, static calibration, and the
-real files: Gait.c3d's gait pattern and leg2d's known-answer angles (refresults.mat)."""
+"""Landmarks → model coordinates (docs/THEORY.md §Model, docs/NOTATION.md §Conventions): exact round trips
+through Pinocchio's forward kinematics for every layout and side, the docs/NOTATION.md signs on hand-built
+poses, single-leg trials, static calibration, and the real files: Gait.c3d's gait pattern and leg2d's
+known-answer angles (refresults.mat)."""
 
 from __future__ import annotations
 
@@ -100,7 +101,7 @@ def test_socket_world_pose_matches_pinocchio(kind, side):
         th = np.arctan2(M.rotation[1, 0], M.rotation[0, 0])
         np.testing.assert_allclose(jc.socket_world[i], [M.translation[0], M.translation[1], th], atol=EXACT)
     s = spec.side
-    for c in sub.coordinate_names[3:]:  # the subsystem's joints are the full system's, same names (SPEC §6)
+    for c in sub.coordinate_names[3:]:  # the subsystem's joints are the full system's, same names (docs/NOTATION.md §Conventions)
         np.testing.assert_array_equal(jc.column(c), jc.q[:, spec.coordinate_names.index(c)])
         assert c.endswith(f"_{s}")
 
@@ -125,7 +126,7 @@ def test_foot_offset_is_subtracted(side):
 
 
 # ------------------------------------------------------------------------------------------------------------
-# signs on hand-built poses (SPEC §6)
+# signs on hand-built poses (docs/NOTATION.md §Conventions)
 
 
 def _pose(

@@ -1,5 +1,5 @@
-"""Inverse dynamics both ways: the paper's identities (SPEC §9 bounds), simulate-then-recover, the
-over-determined consistency residual, and the human-parameter sensitivity argument."""
+"""Inverse dynamics both ways: the paper's identities (docs/FORMATS.md §Tolerances), simulate-then-recover,
+the over-determined consistency residual, and the human-parameter sensitivity argument."""
 
 from __future__ import annotations
 
@@ -24,8 +24,8 @@ def _loads(rng, n, sides=("l", "r")):
 
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_model_check_identities_hold_for_every_variant(variant):
-    """SPEC §9 rows 1-2: full vs subsystem ID ≤ 1e-9 N·m (rounding only: same recursion on the same subtree)
-    and the unconstrained ĝ₃ʳ block ≤ 1e-10 relative (structural zero)."""
+    """docs/FORMATS.md §Tolerances rows 1-2: full vs subsystem ID ≤ 1e-9 N·m (rounding only: same recursion on
+    the same subtree) and the unconstrained ĝ₃ʳ block ≤ 1e-10 relative (structural zero)."""
     r = check_models(models(variant), n_states=40, seed=7)
     assert r.id_equivalence_max_abs_Nm <= BOUND_ID_EQUIVALENCE_NM, r.id_equivalence_by_mode_Nm
     assert r.g3_block_rel_max <= BOUND_G3_REL
@@ -39,7 +39,7 @@ def test_model_check_identities_hold_for_every_variant(variant):
        amplitude=st.floats(0.1, 3.0), load_scale=st.floats(0.0, 3.0))
 def test_equivalence_property_over_random_states(seed, variant, amplitude, load_scale):
     """Property: for any consistent state and any foot loads, ū = u_s and the subsystem's F_f equals the full
-    system's (SPEC §9 row 1, ≤ 1e-9 N·m)."""
+    system's (docs/FORMATS.md §Tolerances row 1, ≤ 1e-9 N·m)."""
     m = models(variant)
     rng = np.random.default_rng(seed)
     q, v, a = (x * amplitude for x in random_states(m, 8, rng))
@@ -157,9 +157,9 @@ def test_constraint_forces_are_affine_in_u():
 
 @pytest.mark.parametrize("factor", [0.8, 1.2])
 def test_human_parameter_errors_reach_only_the_full_system_in_prosthesis_stance(factor):
-    """The paper's argument (SPEC §1): ±20 % human masses and inertias change the full-system prosthesis
-    torques in prosthesis stance (contact wrench solved from the human model) and not in swing; the subsystem
-    fed the true F_f equals the truth (≤ 1e-9 N·m)."""
+    """The paper's argument (docs/THEORY.md §Overview): ±20 % human masses and inertias change the full-system
+    prosthesis torques in prosthesis stance (contact wrench solved from the human model) and not in swing; the
+    subsystem fed the true F_f equals the truth (≤ 1e-9 N·m)."""
     m = models("right-ampro3")
     rng = np.random.default_rng(9)
     n = 60

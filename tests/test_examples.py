@@ -21,7 +21,7 @@ def test_sensitivity_example_shows_the_papers_argument():
     assert len(rows) == 2, r.stdout
     for full_st, full_sw, sub_st, sub_sw in rows:
         assert float(full_st) > 1.0  # the wrong human model shows in prosthesis stance
-        assert float(full_sw) <= 1e-9 and float(sub_st) <= 1e-9 and float(sub_sw) <= 1e-9  # SPEC §9 row 1
+        assert float(full_sw) <= 1e-9 and float(sub_st) <= 1e-9 and float(sub_sw) <= 1e-9  # docs/FORMATS.md §Tolerances row 1
 
 
 @pytest.mark.slow
@@ -31,5 +31,5 @@ def test_api_tour_runs_and_reports_the_identities(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "model check: passed" in r.stdout
     eq = float(re.search(r"equivalence on 50 random states: ([0-9.e+-]+)", r.stdout).group(1))
-    assert eq <= 1e-9  # SPEC §9 row 1
+    assert eq <= 1e-9  # docs/FORMATS.md §Tolerances row 1
     assert "contact violations 0" in r.stdout and (tmp_path / "simulate" / "summary.json").is_file()

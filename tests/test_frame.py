@@ -1,7 +1,7 @@
-"""Lab → sagittal frame detection (SPEC §3 item 2, §6): real files with Z-up and Y-up labs walking ±X, a
-planar text trial, treadmill and static fallbacks, reversals, and synthetic relabellings of one real trial to
-every lab orientation, which the detected frame must undo exactly (a signed permutation: no rounding at
-all)."""
+"""Lab → sagittal frame detection (docs/THEORY.md §Pipeline item 2, docs/NOTATION.md §Conventions): real files
+with Z-up and Y-up labs walking ±X, a planar text trial, treadmill and static fallbacks, reversals, and
+synthetic relabellings of one real trial to every lab orientation, which the detected frame must undo exactly
+(a signed permutation: no rounding at all)."""
 
 from __future__ import annotations
 
@@ -73,7 +73,8 @@ def test_real_c3d_files_detected_and_walker_faces_world_x(request, name, vertica
     assert frame.method["forward"].startswith("net displacement of pelvis markers")
     assert not frame.progression_reverses and frame.reversal_frames == ()
     w = frame.markers_to_world(trial.markers)
-    # world z = x × y points to the walker's right: the right ASIS is on the +z side of the left one (SPEC §6)
+    # world z = x × y points to the walker's right: the right ASIS is on the +z side of the left one
+    # (docs/NOTATION.md §Conventions)
     assert _median_world(frame, trial.markers, right)[2] > _median_world(frame, trial.markers, left)[2] + 0.15
     # the pelvis moves forward (+x) overall and sits ~0.8-1 m above the floor (world y)
     pel = w[right]
@@ -271,7 +272,7 @@ def test_not_enough_evidence():
 
 
 def test_frame_module_imports_no_io_or_toml():
-    """STYLE: the math core imports no file I/O, CLI or plotting, and reads no TOML."""
+    """docs/ARCHITECTURE.md: the math core imports no file I/O, CLI or plotting, and reads no TOML."""
     code = (
         "import sys\nimport mocap_id.kinematics.frame\n"
         "bad = [m for m in ('ezc3d', 'typer', 'matplotlib', 'mocap_id.io', 'tomllib', 'mocap_id._toml') "

@@ -43,7 +43,7 @@ def test_shipped_gait_re_simulated_keeps_contact_and_limits_at_every_sample(mode
 
 def test_shipped_gait_is_hybrid_invariant_in_closed_loop(resim):
     # y2 and ẏ2 are continuous across both impacts to integration accuracy (rtol 1e-8 over ~1 s steps);
-    # a data-fitted gait jumps by ~2 rad/s (math notes §8.10)
+    # a data-fitted gait jumps by ~2 rad/s (docs/THEORY.md §Pitfalls 10)
     for s in resim.summaries:
         assert np.max(np.abs(s.y2_jump)) < 1e-6 and np.max(np.abs(s.y2_dot_jump)) < 1e-5
 

@@ -1,7 +1,8 @@
-"""OpenSim IK coordinates → model coordinates (SPEC §3 item 3, §6): exact synthetic round trips through an
-independent inverse mapping for every layout and side, the pelvis_tilt / hip / knee / ankle senses against
-OpenSim's own forward kinematics on a code-built gait2392-like model, a real round trip through a .mot file
-in degrees read with the shipped gait2392 map, single-leg trials and the errors for missing columns."""
+"""OpenSim IK coordinates → model coordinates (docs/THEORY.md §Pipeline item 3,
+docs/NOTATION.md §Conventions): exact synthetic round trips through an independent inverse mapping for every
+layout and side, the pelvis_tilt / hip / knee / ankle senses against OpenSim's own forward kinematics on a
+code-built gait2392-like model, a real round trip through a .mot file in degrees read with the shipped
+gait2392 map, single-leg trials and the errors for missing columns."""
 
 from __future__ import annotations
 

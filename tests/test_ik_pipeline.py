@@ -70,7 +70,7 @@ def test_ik_and_grf_files_give_the_torques_of_the_motion(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = analyze_ik(ipath, gpath, subj, settings=st)
-    assert max(r.equivalence_max_abs_Nm.values()) <= 1e-9  # SPEC §9 row 1
+    assert max(r.equivalence_max_abs_Nm.values()) <= 1e-9  # docs/FORMATS.md §Tolerances row 1
     np.testing.assert_allclose(r.q, q, atol=1e-9)  # the coordinates come back exactly (repr() in degrees)
     inner = slice(10, -10)  # the 0.05 s window shrinks at the ends (one-sided there)
     for j in ("hip_l", "knee_l", "ankle_l", "hip_r", "knee_r", "ankle_r"):

@@ -1,6 +1,6 @@
-"""Marker maps and landmarks (SPEC §3 item 3): shipped maps, the Harrington hip-joint-centre regression
-against a hand computation, alternatives, gap handling (cubic fill, long/leading/trailing gaps, all-NaN),
-missing markers, TOML validation, and the real Gait.c3d / leg2d files."""
+"""Marker maps and landmarks (docs/THEORY.md §Pipeline item 3): shipped maps, the Harrington hip-joint-centre
+regression against a hand computation, alternatives, gap handling (cubic fill, long/leading/trailing gaps,
+all-NaN), missing markers, TOML validation, and the real Gait.c3d / leg2d files."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Model construction: names and order (SPEC §6), mass bookkeeping (SPEC §8), frame conventions, bad input."""
+"""Model construction: names and order (docs/NOTATION.md §Conventions), mass bookkeeping
+(docs/FORMATS.md §Defaults), frame conventions, bad input."""
 
 from __future__ import annotations
 
@@ -64,8 +65,8 @@ def test_amputee_mass_bookkeeping_follows_spec8():
 
 
 def test_zero_configuration_geometry_and_signs():
-    """SPEC §6: at zero the limbs hang straight and the soles are level; hip flexion moves the knee forward,
-    knee flexion moves the ankle back, ankle dorsiflexion raises the toe."""
+    """docs/NOTATION.md §Conventions: at zero the limbs hang straight and the soles are level; hip flexion
+    moves the knee forward, knee flexion moves the ankle back, ankle dorsiflexion raises the toe."""
     m = load_models()
     rm = m.full
     d = rm.data()

@@ -1,8 +1,8 @@
 """Independent engines: OpenSim (Simbody) and biorbd (RBDL) on the model generated from the same ModelSpec.
 
-Tolerance: SPEC §9 row "independent engines" — ≤ 1e-8 N·m / N. Three different recursions in double precision
-on forces up to ~1e3 N and moments ~1e2 N·m give ~1e-12 (seen); a wrong sign, frame or ordering shows up at
-O(1..1e3).
+Tolerance: docs/FORMATS.md §Tolerances row "independent engines" — ≤ 1e-8 N·m / N. Three different recursions
+in double precision on forces up to ~1e3 N and moments ~1e2 N·m give ~1e-12 (seen); a wrong sign, frame or
+ordering shows up at O(1..1e3).
 
 Variants: the default subject (right transfemoral, AMPRO3-informed prosthesis), a left-side amputee, the
 Open-Source Leg prosthesis, able-bodied subjects with virtual sockets at the right hip, right mid-thigh and
@@ -29,7 +29,7 @@ from mocap_id.model.rigid import PlanarInertia
 from mocap_id.model.spec import subsystem_spec
 from mocap_id.model.subject import Subject, VirtualSocket, able_bodied_subject
 
-BOUND = 1e-8  # SPEC §9 "independent engines"
+BOUND = 1e-8  # docs/FORMATS.md §Tolerances "independent engines"
 N_STATES = 100
 
 

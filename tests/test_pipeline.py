@@ -24,7 +24,8 @@ def gait():
 
 
 def test_gait_c3d_equivalence_is_exact(gait):
-    """SPEC §9 row 1: full system vs subsystem fed the full system's F_f, ≤ 1e-9 N·m (seen ~5e-14)."""
+    """docs/FORMATS.md §Tolerances row 1: full system vs subsystem fed the full system's F_f, ≤ 1e-9 N·m (seen
+    ~5e-14)."""
     assert set(gait.equivalence_max_abs_Nm) == {"knee_r", "ankle_r"}
     assert max(gait.equivalence_max_abs_Nm.values()) <= 1e-9
 
@@ -48,7 +49,7 @@ def test_gait_c3d_ankle_moment_to_vertical_force_ratio_is_plausible(gait, side, 
     moment ÷ peak vertical ground reaction of that foot, while on its plate, between 0.09 and 0.18 m (typical
     walking ≈ 0.14 m: the COP under the forefoot at push-off)."""
     on = gait.support[side] == "plate"
-    plantar = -gait.torque(f"ankle_{side}")[on].min()  # plantarflexor moments are negative (SPEC §6)
+    plantar = -gait.torque(f"ankle_{side}")[on].min()  # plantarflexor moments are negative (docs/NOTATION.md §Conventions)
     fy = gait.grf[side].force[on, 1].max()
     ratio = plantar / fy
     assert 0.09 <= ratio <= 0.18, (plantar, fy)
@@ -141,11 +142,12 @@ INNER = slice(30, 271)
 
 
 def test_leg2d_joint_angles_match(leg2d):
-    """Angles: ours (SPEC §6: hip and knee flexion +, ankle dorsiflexion + from the level-sole foot) vs leg2d
-    (hip, knee flexion +; ankle plantarflexion + from the heel-MT5 line, so ankle = −leg2d − π/2).
-    Bounds 0.8° / 2.2° / 3.0° (seen 0.57° / 1.82° / 2.69°): the reference's filter is not the 6 Hz it states
-    in the interior — it integrates a non-prewarped continuous Butterworth (our prewarped 4 Hz filter matches its
-    angles to 0.06° / 0.2° / 0.3°) — so the distal angles, built on more differentiated markers, differ most."""
+    """Angles: ours (docs/NOTATION.md §Conventions: hip and knee flexion +, ankle dorsiflexion + from the
+    level-sole foot) vs leg2d (hip, knee flexion +; ankle plantarflexion + from the heel-MT5 line, so ankle =
+    −leg2d − π/2). Bounds 0.8° / 2.2° / 3.0° (seen 0.57° / 1.82° / 2.69°): the reference's filter is not
+    the 6 Hz it states in the interior — it integrates a non-prewarped continuous Butterworth (our
+    prewarped 4 Hz filter matches its angles to 0.06° / 0.2° / 0.3°) — so the distal angles, built on more
+    differentiated markers, differ most."""
     r, ref = leg2d
     ours = np.column_stack([r.q[:, 3], r.q[:, 4], -r.q[:, 5] - np.pi / 2])
     err = np.degrees(np.abs(ours[INNER] - ref[INNER, :3]).max(axis=0))

@@ -1,5 +1,6 @@
-"""The vectorized planar recursion against Pinocchio, frame by frame (SPEC §9 row "independent engines": a
-different implementation of the same recursion in double precision, ≤ 1e-8; seen ~1e-12)."""
+"""The vectorized planar recursion against Pinocchio, frame by frame
+(docs/FORMATS.md §Tolerances row "independent engines": a different implementation of the same recursion in
+double precision, ≤ 1e-8; seen ~1e-12)."""
 
 from __future__ import annotations
 

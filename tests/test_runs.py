@@ -1,6 +1,7 @@
 """Closed-loop runs 1 (full-system law) and 2 (human law + separable ū_s, loop closed exactly) on the gait fitted
-to Gait.c3d (issue 4 item 5): completion, the pointwise theorem bound (SPEC §9 row 3), run 1 vs run 2 states,
-the ε decay of the output errors, and the contact / torque-limit report of a fitted flat-foot gait."""
+to Gait.c3d (issue 4 item 5): completion, the pointwise theorem bound (docs/FORMATS.md §Tolerances row 3),
+run 1 vs run 2 states, the ε decay of the output errors, and the contact / torque-limit report of a fitted
+flat-foot gait."""
 
 from __future__ import annotations
 
@@ -88,7 +89,7 @@ def test_output_errors_decay_at_rate_eps(models, gait, domain):
 
 def test_the_fitted_flat_foot_gait_violates_contact_validity_and_says_so(run1):
     v = run1.contact_violations()
-    # math notes §8.9: a constant hip-velocity target on a flat foot drives the CoP out of the sole
+    # docs/THEORY.md §Pitfalls 9: a constant hip-velocity target on a flat foot drives the CoP out of the sole
     assert v["n_cop_outside"] > 0
     total = sum(s.contact.n_cop_outside for s in run1.sim.steps)
     assert v["n_cop_outside"] == total
@@ -106,11 +107,12 @@ def test_impact_jumps_are_reported(run1):
     assert np.abs(s0.y2_dot_jump).max() > 0.5
 
 
-# Model 2 (SPEC §4; paper Fig. 6): the human 24.9 kg heavier, the human law on Model 2's true dynamics, ū_s from
-# the unchanged subsystem model. Inside every domain the prosthesis outputs follow the closed-loop ε law from
-# their post-impact values to integration error (same bound as the decay test, measured ≤ 2e-10 in both models,
-# the 4th step's larger values included); their RMS over the run stays at Model 1's level (measured within
-# 25 % per output, the difference coming from the human-dependent impact transients, not from ū_s).
+# Model 2 (docs/THEORY.md §Simulation; paper Fig. 6): the human 24.9 kg heavier, the human law on Model 2's
+# true dynamics, ū_s from the unchanged subsystem model. Inside every domain the prosthesis outputs follow the
+# closed-loop ε law from their post-impact values to integration error (same bound as the decay test, measured
+# ≤ 2e-10 in both models, the 4th step's larger values included); their RMS over the run stays at Model 1's
+# level (measured within 25 % per output, the difference coming from the human-dependent impact transients,
+# not from ū_s).
 def test_model2_prosthesis_tracking_stays_at_model1_level(models, gait, run2):
     from mocap_id.simulate.runs import human_mass, model2, separable_tracking
 

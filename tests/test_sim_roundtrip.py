@@ -1,4 +1,4 @@
-"""Simulate → write C3D → read → analyze recovers the *simulated* controller torques (issue 4 item 6; STYLE habit 9).
+"""Simulate → write C3D → read → analyze recovers the *simulated* controller torques (issue 4 item 6; docs/ARCHITECTURE.md §Habits).
 
 Run 1 (full-system law) of the shipped optimized gait, 4 steps, default subject + AMPRO3, made into a trial by
 :func:`mocap_id.synthetic.from_simulation.trial_from_simulation` (markers on the model's landmarks and the socket/prosthesis,
@@ -8,9 +8,10 @@ markers were placed for.
 
 How the tolerances are derived
 ------------------------------
-* **Consistency of the generator** (SPEC §9 row 1 sizes): the load-cell signal is the simulation's socket
-  constraint rows; full-system inverse dynamics of the run's own (q, v, θ̈) with the stance foot constrained must
-  give the same F_f and u up to rounding of a 12×12 solve on ~10³ N loads: ≤ 1e-9 relative.
+* **Consistency of the generator** (docs/FORMATS.md §Tolerances row 1 sizes): the load-cell signal is the
+  simulation's socket constraint rows; full-system inverse dynamics of the run's own (q, v, θ̈) with the
+  stance foot constrained must give the same F_f and u up to rounding of a 12×12 solve on ~10³ N loads:
+  ≤ 1e-9 relative.
 * **Torques (a)**: the window method (central differences, accelerations and ground reactions averaged over
   0.05 s) low-passes the torques; an impact's velocity jump cannot be represented by sampled data, so frames
   within ±50 ms of an impact (the 5-frame average plus the ±1-frame difference stencils, ±35 ms, with margin)
@@ -19,7 +20,7 @@ How the tolerances are derived
   of each prosthesis joint (measured: ~0.4 % knee, ~0.6 % ankle).
 * **Load cell (b)**: stored as 32-bit floats (analog scale 1, offset 0): |δ| ≤ 2^-24 |x| ≤ 6e-8 max|x|;
   LOADCELL_RTOL = 1.2e-7 of each channel's largest magnitude (one float32 ulp of it).
-* **Equivalence (c)**: SPEC §9 row 1, ≤ 1e-9 N·m.
+* **Equivalence (c)**: docs/FORMATS.md §Tolerances row 1, ≤ 1e-9 N·m.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ IMPACT_WINDOW_S = 0.05  # frames this close to an impact are left out of (a) (mo
 EDGE = 3  # frames at each end with truncated windows / one-sided stencils
 RMS_OF_PEAK = 0.02  # the issue's bound for (a)
 LOADCELL_RTOL = 1.2e-7  # float32 storage, relative to the channel's largest magnitude
-EQUIV_TOL = 1e-9  # N·m, SPEC §9 row 1
+EQUIV_TOL = 1e-9  # N·m, docs/FORMATS.md §Tolerances row 1
 GEN_RTOL = 1e-9  # generator self-consistency, relative
 
 
@@ -132,7 +133,7 @@ def test_prosthesis_torques_recovered(rt):
 
 
 def test_load_cell_and_imu_read_back(rt):
-    """(b) the SPEC §10 channels read back equal the simulated signals to float32 precision."""
+    """(b) the docs/FORMATS.md §Sensor channels read back equal the simulated signals to float32 precision."""
     tr, back = rt.truth, rt.back
     np.testing.assert_allclose(back.analog_time, tr.analog_time, atol=1e-9)
     for k, ch in enumerate(LOAD_CELL):
@@ -160,7 +161,7 @@ def test_plates_read_back(rt):
 
 
 def test_equivalence(rt):
-    """(c) SPEC §9 row 1."""
+    """(c) docs/FORMATS.md §Tolerances row 1."""
     assert max(rt.res.equivalence_max_abs_Nm.values()) <= EQUIV_TOL
 
 

@@ -1,4 +1,4 @@
-"""Hybrid simulation (mocap_id.simulate): physics identities, not snapshots (STYLE habits 8, 9).
+"""Hybrid simulation (mocap_id.simulate): physics identities, not snapshots (docs/ARCHITECTURE.md §Habits).
 
 Controllers here are test fixtures written for the purpose: zero input, a joint PD that holds a pose, and a
 computed-torque tracker of a hand-made step (it uses the flow's context, as a feedback-linearizing law would).

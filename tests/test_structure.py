@@ -205,3 +205,41 @@ def test_installed_package_exposes_cli_and_sample_under_mocap_id():
     assert r.returncode == 0, r.stderr
     # nothing installs a top-level module named `cli`
     assert r.stdout.strip() == "None"
+
+
+#: Citations of documents the repository does not contain (the project's planning notes lived beside it).
+_OUTSIDE = re.compile(r"\bSPEC\b(?! ?=)|SPEC\.md|separable-control-math|\bSTYLE\b(?:\.md| habit|:)|"
+                      r"reference/[\w-]+\.(?:md|tex)|\.\./shared/(?!data\b)")
+
+
+def test_no_file_cites_a_document_the_repository_does_not_contain():
+    """Code, docs, reports and data notes cite the paper and docs/ only. Reading test data from ../shared/data
+    is data, not a citation, and stays allowed."""
+    try:
+        listed = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True, timeout=60,
+                                check=True).stdout.split()
+        files = [REPO / f for f in listed]
+    except (OSError, subprocess.CalledProcessError):  # not a git checkout: every file under the root
+        files = [p for p in REPO.rglob("*") if p.is_file() and ".git" not in p.parts]
+    bad = []
+    for p in files:
+        if p.resolve() == Path(__file__).resolve():  # this checker's own patterns and examples
+            continue
+        if p.suffix not in (".py", ".md", ".toml", ".txt", ".cff", ".cfg", ".html", ".csv", "") or not p.is_file():
+            continue
+        try:
+            text = p.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            continue
+        for n, line in enumerate(text.splitlines(), 1):
+            if _OUTSIDE.search(line):
+                bad.append(f"{p.relative_to(REPO)}:{n}: {line.strip()[:100]}")
+    assert not bad, "citations of documents outside the repository:\n" + "\n".join(bad)
+
+
+def test_the_citation_check_catches_what_it_is_for():
+    for line in ("see SPEC §6", "(SPEC §§8, 9)", "separable-control-math §5", "STYLE habit 9", "reference/paper.tex",
+                 "../shared/SPEC.md"):
+        assert _OUTSIDE.search(line), line
+    for line in ('SHARED = REPO.parent / "shared" / "data"', "../shared/data/leg2d", "CSV_SPEC = 1", "SPECIAL"):
+        assert not _OUTSIDE.search(line), line

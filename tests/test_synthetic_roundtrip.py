@@ -1,4 +1,4 @@
-"""Simulate → write C3D → read → analyze recovers the truth (STYLE habit 9), for the default amputee (right
+"""Simulate → write C3D → read → analyze recovers the truth (docs/ARCHITECTURE.md §Habits), for the default amputee (right
 transfemoral, AMPRO3-informed) and an able-bodied subject with a virtual socket at mid-thigh.
 
 How the tolerances are derived
@@ -21,7 +21,7 @@ How the tolerances are derived
   The file's result must equal the prediction up to storage: the rounding of the positions (observed, <=
   ANGLE_TOL) propagated worst-case — velocity <= δq/h, acceleration <= 4 δq/h² (stencil weight sums), times
   the per-frame sensitivities of the torques (exact: the torques are affine in the accelerations).
-* **Identities**: SPEC §9 row 1 (equivalence <= 1e-9 N·m).
+* **Identities**: docs/FORMATS.md §Tolerances row 1 (equivalence <= 1e-9 N·m).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ from mocap_id.synthetic.trials import synthetic_trial
 MAX_COORD_M = 3.0  # the walk is centred on the lab origin: every marker coordinate is within ±3 m
 EPS = 2.0 ** -24 * MAX_COORD_M  # m, float32 rounding of such a coordinate (1.8e-7 m; module docstring)
 ANGLE_TOL = 1e-5  # rad (~40 EPS = 7e-6 rad per joint angle, see the module docstring)
-EQUIV_TOL = 1e-9  # N·m, SPEC §9 row 1
+EQUIV_TOL = 1e-9  # N·m, docs/FORMATS.md §Tolerances row 1
 EDGE = 3  # frames at each end where the window method uses truncated windows / one-sided stencils
 
 
@@ -222,7 +222,7 @@ def test_synthetic_truth_is_consistent_and_gait_like(amp):
     W = st.models.full.spec.total_mass * st.models.full.spec.gravity
     # exactly consistent: the contact wrenches explain the motion (base residual at rounding, ~1e-12 N)
     assert np.abs(st.tau[:, :3]).max() < 1e-9 * W
-    # the truth obeys Theorem 1/2 (SPEC §9 row 1)
+    # the truth obeys Theorem 1/2 (docs/FORMATS.md §Tolerances row 1)
     idx = st.models.full.indices(st.subsystem_joints)
     stance = st.stance[st.models.side]
     sub = subsystem_id(st.models.sub, socket_kinematics(st.models.full, st.q, st.v, st.a), st.q[:, idx],

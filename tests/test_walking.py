@@ -29,7 +29,7 @@ def test_simulate_writes_the_summary_the_issue_names(tmp_path):
     for k in REQUIRED:
         assert k in summary, k
     assert summary["steps_completed"] == 2 and printed["steps_completed"] == 2
-    assert summary["theorem_max_abs_Nm"] <= 1e-9  # SPEC §9 row 3
+    assert summary["theorem_max_abs_Nm"] <= 1e-9  # docs/FORMATS.md §Tolerances row 3
     # runs 1 and 2 differ only in the loop-closure algebra: states agree far inside the integrator tolerance
     assert max(summary["run1_run2_state_max_abs"].values()) < 100 * summary["integrator_rtol"]
     assert summary["contact_violations"] == {"n_tension": 0, "n_slip": 0, "n_cop_outside": 0, "n_penetration": 0}
@@ -78,7 +78,7 @@ def test_gait_fit_writes_the_data_gait_and_says_it_is_not_valid(tmp_path):
     r = _cli("gait", "fit", "--out", str(out), "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
-    # math notes §8.9: a data-fitted flat-foot gait is far outside the limits, and the file says so
+    # docs/THEORY.md §Pitfalls 9: a data-fitted flat-foot gait is far outside the limits, and the file says so
     assert d["max_violation"] > 1.0 and d["worst_constraints"]
     doc = read_gait_document(out)
     assert doc["design"]["max_violation"] == pytest.approx(d["max_violation"])

@@ -26,7 +26,7 @@ print("1. analyze:", result.metadata["model"], "|", len(torques), "frames | equi
 print("   peak right-knee torque", f"{torques['knee_r'].abs().max():.1f} N·m")
 
 # 2. The model and the paper's identities (mocap-id model show / check)
-models = mi.load_models()  # default subject (SPEC §8) + AMPRO3-informed prosthesis
+models = mi.load_models()  # default subject (docs/FORMATS.md §Defaults) + AMPRO3-informed prosthesis
 chk = mi.check_model(n_states=20)
 print("2. model check:", "passed" if chk.passed else "FAILED", f"| Theorem 2 {chk.theorems['theorem2_max_abs_Nm']:.1e} N·m")
 

@@ -1,4 +1,5 @@
-"""Why a prosthesis controller should use the subsystem (the paper's argument, SPEC §1), in numbers.
+"""Why a prosthesis controller should use the subsystem (the paper's argument, docs/THEORY.md §Overview), in
+numbers.
 
 Consistent data are generated with the true human-prosthesis model; then the human's segment masses and
 inertias are taken 20 % off. Full-system inverse dynamics in contact-constraint mode (no force plate under the

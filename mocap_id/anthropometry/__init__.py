@@ -4,9 +4,9 @@ The tables are CSV files in ``mocap_id/anthropometry/data/`` whose ``#`` header 
 the numbers were found, the units (fractions of total body mass, of segment length, of stature) and the known
 flags. :func:`load_table` reads one of them, or a user CSV of the same form, and validates it.
 :func:`sagittal_segment_set` turns tables into the HAT / thigh / shank / foot fractions the sagittal model is
-scaled with (SPEC §8 defaults: Plagenhoef masses and limb COMs, Winter HAT COM, Winter radii of gyration as a
-stand-in for the unavailable Erdmann table, Winter / Drillis & Contini lengths), each number with its source
-and the set with the notes every report shows.
+scaled with (docs/FORMATS.md §Defaults: Plagenhoef masses and limb COMs, Winter HAT COM, Winter radii of
+gyration as a stand-in for the unavailable Erdmann table, Winter / Drillis & Contini lengths), each number
+with its source and the set with the notes every report shows.
 
 References
 ----------

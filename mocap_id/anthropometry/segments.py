@@ -3,7 +3,7 @@
 Every number carries where it came from (table, row, line, or the derivation), and the set carries ``notes``
 that every report shows: which table stands in for what, what was derived, what was assumed.
 
-Conventions of the model segments (SPEC §2, §6):
+Conventions of the model segments (docs/THEORY.md §Model, docs/NOTATION.md §Conventions):
 
 ========  ==========================  ==========================================================
 segment   ``com_fraction`` measured   ``length_fraction`` is
@@ -74,12 +74,12 @@ _PRESET_TABLES: Mapping[str, Mapping[str, TableChoice]] = MappingProxyType(
     }
 )
 PRESETS: tuple[str, ...] = tuple(_PRESET_TABLES)
-"""``"paper"`` (SPEC §8 default), ``"winter2009"`` and ``"deleva1996"`` (each self-consistent)."""
+"""``"paper"`` (docs/FORMATS.md §Defaults), ``"winter2009"`` and ``"deleva1996"`` (each self-consistent)."""
 
 _PRESET_NOTES = {
     "paper": (
-        "Preset 'paper' (SPEC §8 default, the paper's approach): Plagenhoef et al. (1983) segment masses and "
-        "limb COMs by sex; HAT mass = Whole Trunk + 2 × Total Arm (derived); HAT COM 0.626 from the hip from "
+        "Preset 'paper' (docs/FORMATS.md §Defaults, the paper's approach): Plagenhoef et al. (1983) segment masses "
+        "and limb COMs by sex; HAT mass = Whole Trunk + 2 × Total Arm (derived); HAT COM 0.626 from the hip from "
         "Winter (2009), because Plagenhoef's trunk COM by sex is unknown; radii of gyration Winter (2009); "
         "lengths Winter (2009) / Drillis & Contini height fractions (the paper takes lengths from "
         "Plagenhoef, whose length fractions are low confidence and give no HAT length)."
@@ -480,11 +480,11 @@ def sagittal_segment_set(
     ----------
     sex : {"female", "male", "average"}
         Which columns of the tables to use; a table without a row for that sex falls back to its ``average``
-        row, and the notes say so. Default female (the paper's subject, SPEC §8).
+        row, and the notes say so. Default female (the paper's subject, docs/FORMATS.md §Defaults).
     preset : {"paper", "winter2009", "deleva1996"}
-        ``"paper"`` (default, SPEC §8): Plagenhoef 1983 masses and limb COMs, HAT mass = Whole Trunk + 2 ×
-        Total Arm, HAT COM 0.626 from Winter 2009, radii of gyration Winter 2009 (stand-in for Erdmann's,
-        which are not available), lengths Winter 2009 / Drillis & Contini. ``"winter2009"`` and
+        ``"paper"`` (default, docs/FORMATS.md §Defaults): Plagenhoef 1983 masses and limb COMs, HAT mass =
+        Whole Trunk + 2 × Total Arm, HAT COM 0.626 from Winter 2009, radii of gyration Winter 2009 (stand-in
+        for Erdmann's, which are not available), lengths Winter 2009 / Drillis & Contini. ``"winter2009"`` and
         ``"deleva1996"`` are self-consistent single-source sets (de Leva's HAT is a parallel-axis composite of
         head, trunk and arms).
     mass_table, com_table, rg_table, length_table : str, path-like, SegmentTable or mapping, optional
@@ -518,7 +518,7 @@ def sagittal_segment_set(
 
     Examples
     --------
-    >>> s = sagittal_segment_set()                      # the paper's subject: female, SPEC §8 tables
+    >>> s = sagittal_segment_set()                      # the paper's subject: female, the default tables
     >>> round(s.hat.mass_fraction, 4), s.hat.com_fraction, s.thigh.rg_fraction, s.shank.length_fraction
     (0.6314, 0.626, 0.323, 0.246)
     >>> any("Erdmann" in n for n in s.notes)

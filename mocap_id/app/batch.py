@@ -1,5 +1,6 @@
 """Many trials at once: a manifest of subjects and trials, analyzed in a local process pool or on a Dask cluster,
-resumable, with failures isolated and a cohort table across trials and subjects (SPEC §5, §7).
+resumable, with failures isolated and a cohort table across trials and subjects
+(docs/FORMATS.md §Batch output, §Command line).
 
 Output, under ``out``::
 

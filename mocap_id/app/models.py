@@ -38,7 +38,8 @@ class ModelDescription:
     def to_text(self) -> str:
         spec = self.models.full.spec
         md = spec.metadata
-        lines = [f"model: {spec.name}", "sagittal plane only; SI units; x forward, y up, z to the right (SPEC §6)",
+        lines = [f"model: {spec.name}", "sagittal plane only; SI units; x forward, y up, z to the right"
+                 " (docs/NOTATION.md §Conventions)",
                  f"coordinates (12): {' '.join(spec.coordinate_names)}",
                  f"  θ_l {' '.join(spec.group_names('l'))} | θ_f {' '.join(spec.group_names('f'))} | "
                  f"θ_s {' '.join(spec.group_names('s'))}",

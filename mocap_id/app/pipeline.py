@@ -1,14 +1,14 @@
 """From a motion-capture trial to torques both ways: ``analyze_trial(trial, subject, prosthesis, settings)``.
 
-Steps (SPEC §3), each recorded in the result's metadata:
+Steps (docs/THEORY.md §Pipeline), each recorded in the result's metadata:
 
 1. **Sagittal frame**: detect the lab's vertical axis and direction of progression (or take the overrides).
 2. **Landmarks** from the marker map (gaps ≤ ``max_gap`` frames interpolated with a warning), trimmed to the
    frames where every needed marker is seen.
 3. **Segment lengths** from a static trial when given, else from the trial's own landmarks (mean distances),
-   else height fractions (SPEC §8); then the models are built.
-4. **Joint coordinates** q in the model's order and SPEC §6 signs; **derivatives** on the real time stamps
-   (default: the paper's 0.05 s window-averaged accelerations).
+   else height fractions (docs/FORMATS.md §Defaults); then the models are built.
+4. **Joint coordinates** q in the model's order and docs/NOTATION.md signs; **derivatives** on the real time
+   stamps (default: the paper's 0.05 s window-averaged accelerations).
 5. **Ground reactions**: plates projected to the sagittal plane, assigned to the feet (COP near the sole,
    20 N threshold), resampled to the marker rate (impulse-conserving block averages) and then filtered exactly
    like the kinematics (consistent filtering prevents spiky moments at heel strike).
@@ -211,7 +211,7 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     landmarks = markers.landmarks(markers_in_frames, mmap, names=needed, frame=frame, max_gap=settings.max_gap,
                                   rate=rate, source=src)
 
-    # segment lengths: static trial > this trial's markers > height fractions (SPEC §8)
+    # segment lengths: static trial > this trial's markers > height fractions (docs/FORMATS.md §Defaults)
     length_source = "height fractions (no marker lengths)"
     measured: dict[str, float] = {}
     if static is not None:
@@ -507,9 +507,10 @@ def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None
                        prosthesis: Prosthesis | str | Path | None = None,
                        settings: AnalysisSettings | None = None, *, legs: tuple[str, ...] | None = None,
                        static: Trial | None = None) -> ProsthesisResult:
-    """Prosthesis-only analysis (separable-control-math §1): the equivalent subsystem driven by the socket's
-    pose from markers (differentiated like any coordinate) and either the prosthesis foot's measured ground
-    reaction (→ ū and F_f, **no human model at all**) or a socket load cell (→ ū and the foot reaction).
+    """Prosthesis-only analysis (docs/THEORY.md §Subtree equivalence): the equivalent subsystem driven by the
+    socket's pose from markers (differentiated like any coordinate) and either the prosthesis foot's measured
+    ground reaction (→ ū and F_f, **no human model at all**) or a socket load cell (→ ū and the foot
+    reaction).
 
     ``legs`` restricts the landmarks to one leg (e.g. ``("r",)`` for a single-leg trial such as leg2d with a
     virtual socket at the hip: the subsystem is then the whole leg)."""
@@ -592,8 +593,9 @@ def _socket_to_world(F_socket: np.ndarray, phi: np.ndarray) -> np.ndarray:
 
 
 def _load_cell(trial: Trial, frames: slice, time: np.ndarray, deriv_settings: Mapping[str, Any]):
-    """The socket load cell (SPEC §10) at the marker rate, block-averaged then filtered like the kinematics:
-    (n, 3) in socket axes (Fx anterior, Fy along the pylon, Mz), and what the file said."""
+    """The socket load cell (docs/FORMATS.md §Sensor channels) at the marker rate, block-averaged then
+    filtered like the kinematics: (n, 3) in socket axes (Fx anterior, Fy along the pylon, Mz), and what the
+    file said."""
     ch = dict(trial.analogs)
     if not all(c in ch for c in LOAD_CELL_CHANNELS):
         return None

@@ -23,7 +23,7 @@ SCHEMA_VERSION = "1.0"
 
 @dataclass(frozen=True)
 class AnalysisResult:
-    """Everything computed for one trial: plain data, no plotting. SI units; SPEC §6 names and signs.
+    """Everything computed for one trial: plain data, no plotting. SI units; docs/NOTATION.md names and signs.
 
     Attributes
     ----------
@@ -168,7 +168,7 @@ class AnalysisResult:
         return out
 
     def summary(self) -> dict[str, Any]:
-        """The ``summary.json`` content (SPEC §5/§7)."""
+        """The ``summary.json`` content (docs/FORMATS.md §summary.json)."""
         md = dict(self.metadata)
         md["equivalence_max_abs_Nm"] = dict(self.equivalence_max_abs_Nm)
         if self.load_cell_torque_diff_max_abs_Nm is not None:

@@ -16,7 +16,8 @@ from typing import Any
 from mocap_id._plain import plain
 from mocap_id.errors import InputFileError, ValidationError
 
-#: The optimized gait shipped for the default subject (SPEC §8) and prosthesis: the simulation default.
+#: The optimized gait shipped for the default subject (docs/FORMATS.md §Defaults) and prosthesis: the
+#: simulation default.
 DEFAULT_GAIT = "gait_optimized.toml"
 
 
@@ -106,7 +107,7 @@ def optimize_gait_file(subject=None, prosthesis=None, *, speed=None, step_length
         raise InputFileError(f"gait output '{out_path}' must end in .toml")
     design = optimize_gait(models, g0, limits=lim, request=req, progress=progress)
     prov = {"software": f"mocap-id {__version__}", "model": models.full.spec.name, "start": start_text,
-            "subject": str(subject) if subject is not None else "default (SPEC §8)",
+            "subject": str(subject) if subject is not None else "default (docs/FORMATS.md §Defaults)",
             "prosthesis": str(prosthesis) if prosthesis is not None else "ampro3",
             "method": "zero-dynamics manifold, SLSQP (docs/GAIT_OPTIMIZATION.md)"}
     report = design.report()
@@ -336,8 +337,8 @@ def fit_gait_file(trial=None, trial_subject=None, subject=None, prosthesis=None,
               "max_violation": ev.max_violation, "worst_constraints": [g.to_dict() for g in worst],
               "constraints": [g.to_dict() for g in ev.groups()],
               "note": "a gait fitted to data is not impact invariant and, on a flat foot with a constant hip-velocity "
-                      "target, drives the centre of pressure out of the sole (math notes §8.9): the optimizer's "
-                      "starting point, not a gait to walk"}
+                      "target, drives the centre of pressure out of the sole (docs/THEORY.md §Pitfalls 9): the "
+                      "optimizer's starting point, not a gait to walk"}
     write_gait(out_path, fit.gait, provenance={"software": f"mocap-id {__version__}", "fitted_to": str(src),
                                                "model": models.full.spec.name},
                design=plain(report))

@@ -6,7 +6,7 @@ row-equilibrated solves every law uses.
 (:func:`affine_dynamics`, formed by one KKT solve).
 
 **Conditioning.** A control law's decoupling matrix A mixes a velocity output (m/s²) with angle outputs
-(rad/s²): cond(A) ≈ 5e3 (pt) to 2e4–4e4 (pw) on states near a gait (separable-control-math §8.11), badly
+(rad/s²): cond(A) ≈ 5e3 (pt) to 2e4–4e4 (pw) on states near a gait (docs/THEORY.md §Pitfalls 11), badly
 scaled, not singular. Every solve equilibrates the rows (each row of [A | r] divided by the row's 2-norm of A),
 which brings cond to ≈ 3e2–8e2; both are reported (:func:`scaled_solve`). Measured against an exact rational
 solve, the scaled and unscaled LU solves of the same A are equally accurate here (~5e-12 N·m; partial pivoting

@@ -1,7 +1,7 @@
 """Bézier virtual constraints: evaluation, derivatives in τ and coefficient fitting.
 
 Desired relative-degree-2 outputs are Bézier polynomials of degree M in the phase τ (paper Sec. IV-B; FROST
-``DesiredFunction["Bezier"]``; reference/prosthesis-and-controllers.md §2)::
+``DesiredFunction["Bezier"]``; docs/THEORY.md §Controller conventions)::
 
     y_d(τ, α) = Σ_{k=0..M} α_k · C(M, k) · τ^k (1 − τ)^(M − k),      α ∈ R^(M+1) per output.
 
@@ -10,7 +10,7 @@ The r-th derivative is again a Bézier polynomial, of degree M − r, on the r-t
     dʳy_d/dτʳ = M!/(M − r)! · Σ_{k=0..M−r} (Δʳα)_k · C(M − r, k) τ^k (1 − τ)^(M − r − k).
 
 Nothing here clamps τ to [0, 1]: the polynomial is evaluated (and differentiated) wherever τ is, because after
-an early touchdown τ starts slightly below 0 (separable-control-math §8.10). Everything is linear in α, so
+an early touchdown τ starts slightly below 0 (docs/THEORY.md §Pitfalls 10). Everything is linear in α, so
 every value and derivative is a basis matrix times α (:func:`bernstein_basis`), which is also what the fit uses.
 
 Units: τ is dimensionless; α carries the unit of its output (rad here), derivatives are per unit τ.

@@ -5,7 +5,7 @@ amputee model first (intact-side angles on the intact leg, the other side's on t
 knee/ankle; :mod:`mocap_id.app.sample_gait` does it for the bundled sample) and cuts the stride into the two domains:
 pt from a prosthesis-side strike to the next intact strike, pw from there to the next prosthesis strike.
 
-Per domain (separable-control-math §6 and §8 lessons 4–7):
+Per domain (docs/THEORY.md §Impacts and flat foot and §Pitfalls 4–7):
 
 1. **Flat stance foot.** The model's stance foot is flat, a real one is not (heel strike, heel off). Each
    sample's stance ankle is changed by the stance foot's world pitch so that the foot is level and every other
@@ -25,9 +25,9 @@ Per domain (separable-control-math §6 and §8 lessons 4–7):
    and derives the swing-ankle coefficients from φ's exactly.
 4. **v_hip** = (δp⁻ − δp⁺)/T, the data's mean forward hip speed over the domain (m/s).
 
-Nothing here makes the gait physically valid: it is not impact invariant and, as the math notes §8.9 predict,
-a flat-foot gait with a constant hip-velocity target drives the centre of pressure out of the sole. That is
-the gait optimizer's job; this fit is its starting point.
+Nothing here makes the gait physically valid: it is not impact invariant and, as
+docs/THEORY.md §Pitfalls 9 predicts, a flat-foot gait with a constant hip-velocity target drives the centre of
+pressure out of the sole. That is the gait optimizer's job; this fit is its starting point.
 """
 
 from __future__ import annotations
@@ -236,7 +236,7 @@ def fit_gait(full: RigidModel, samples: Mapping[str, tuple[np.ndarray, np.ndarra
         Per domain, sample times t (n,) in s and joint coordinates q (n, nv) of ``full`` (rad, m), from the
         domain's start impact to its end impact; socket columns are ignored.
     degree : int
-        Bézier degree M (default 6, SPEC §8).
+        Bézier degree M (default 6, docs/FORMATS.md §Defaults).
     eps : float
         Controller gain stored in the gait, 1/s.
     notes : str

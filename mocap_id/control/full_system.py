@@ -1,4 +1,4 @@
-"""The full-system feedback-linearizing law u(x) / u(x, 𝒯) (paper eqs. 2 and 23; SPEC §6 sign).
+"""The full-system feedback-linearizing law u(x) / u(x, 𝒯) (paper eqs. 2 and 23; docs/NOTATION.md sign).
 
 With the constraint wrenches substituted (eq. 17), θ̈ = a₀ + G u (:func:`~mocap_id.control.affine.affine_dynamics`).
 Stacking [ẏ1; ÿ2] = K θ̈ + b (:func:`mocap_id.control.outputs.output_dynamics`) gives [ẏ1; ÿ2] = L_f*y + A u

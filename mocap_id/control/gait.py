@@ -25,8 +25,8 @@ from mocap_id.errors import MissingFieldError, ValidationError
 N_Y2 = 5
 Y2_NAMES = ("stance_calf", "stance_hip", "nonstance_hip", "nonstance_knee", "nonstance_ankle")
 DOMAINS = ("pt", "pw")
-DEFAULT_DEGREE = 6   # SPEC §8: the paper's "6th order" Bézier
-DEFAULT_EPS = 10.0   # SPEC §8: FROST / DURUS ε, 1/s
+DEFAULT_DEGREE = 6   # docs/FORMATS.md §Defaults: the paper's "6th order" Bézier
+DEFAULT_EPS = 10.0   # docs/FORMATS.md §Defaults: FROST / DURUS ε, 1/s
 MIN_PHASE_SPAN_M = 1e-6  # |δp⁻ − δp⁺| below this makes τ = (δp − δp⁺)/(δp⁻ − δp⁺) meaningless
 
 
@@ -123,9 +123,9 @@ class Gait:
     pt, pw : DomainGait
         Prosthesis stance and prosthesis swing.
     degree : int
-        Bézier degree M of every output (default 6, SPEC §8).
+        Bézier degree M of every output (default 6, docs/FORMATS.md §Defaults).
     eps : float
-        ε of μ = −[ε y1; 2ε ẏ2 + ε² y2] (poles at −ε), 1/s; default 10 (SPEC §8).
+        ε of μ = −[ε y1; 2ε ẏ2 + ε² y2] (poles at −ε), 1/s; default 10 (docs/FORMATS.md §Defaults).
     notes : str
         Provenance (optimizer, data fit, hand design).
     """

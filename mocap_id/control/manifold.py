@@ -2,14 +2,15 @@
 
 In a walking domain the stance foot is flat (3 holonomic constraints) and the socket rigid (3 more), leaving 6
 degrees of freedom for 6 actuators: the model is fully actuated. On the surface where every output is zero
-(y1 = 0, y2 = 0, ẏ2 = 0) the state is a function of the phase alone (separable-control-math §7; issue 6 item 4):
+(y1 = 0, y2 = 0, ẏ2 = 0) the state is a function of the phase alone (docs/THEORY.md §Periodic orbits;
+issue 6 item 4):
 
 * the five relative-degree-2 outputs give θ_sa, θ_sh, θ_nsh, θ_nsk, θ_nsa = y2ᵈ(τ) (rad);
 * the phase gives the stance knee through δp_hip(θ) = δp⁺ + τ(δp⁻ − δp⁺) (:mod:`mocap_id.control.outputs`);
 * y1 = 0 holds δṗ_hip = v_hip, so τ̇ = v_hip/(δp⁻ − δp⁺) is constant and τ̈ = 0;
 * the base follows from the flat stance foot at rest (its pitch is a fixed ±1 combination of the joint angles
   in a planar chain; its position, velocity and acceleration are the negatives of the sole point's with the
-  base translation zeroed, because the base translates along world axes first, SPEC §6).
+  base translation zeroed, because the base translates along world axes first, docs/NOTATION.md §Conventions).
 
 Inverse dynamics with the stance-foot wrench solved from the base rows (single support is exactly determined,
 :func:`mocap_id.dynamics.inverse.full_system_id`) then gives the torques, the ground reaction and its centre of
@@ -169,8 +170,9 @@ def manifold_trajectory(models: SystemModels, gait: Gait | DomainGait, domain: s
     q[:, bx], q[:, by] = x_sole - pose[:, 0], -pose[:, 1]
     v[:, bx], v[:, by] = -vel[:, 0], -vel[:, 1]
     a[:, bx], a[:, by] = -acc[:, 0], -acc[:, 1]
-    # the base translates along world axes before anything rotates (SPEC §6): every frame moves with it, so
-    # the placed kinematics are kin0's shifted by the base position and velocity (no second forward pass)
+    # the base translates along world axes before anything rotates (docs/NOTATION.md §Conventions): every
+    # frame moves with it, so the placed kinematics are kin0's shifted by the base position and velocity (no
+    # second forward pass)
     dp = np.column_stack([q[:, bx], q[:, by], np.zeros(n)])
     dv = np.column_stack([v[:, bx], v[:, by], np.zeros(n)])
 

@@ -1,8 +1,8 @@
 """Walking outputs of the two domains, phase variable and desired trajectories (paper Sec. IV-B, eq. 22).
 
 The paper writes its outputs in its own coordinates (z up, rotations about +y). Restated for this project's
-conventions (SPEC §6: hip flexion +, knee flexion + about −z, ankle dorsiflexion +; all-zero = limbs hanging
-straight, soles level; docs/NOTATION.md "Control outputs"):
+conventions (docs/NOTATION.md §Conventions: hip flexion +, knee flexion + about −z, ankle dorsiflexion +;
+all-zero = limbs hanging straight, soles level; docs/NOTATION.md "Control outputs"):
 
 For a domain with stance leg (hip θ_sh, knee θ_sk, ankle θ_sa) and non-stance leg (θ_nsh, θ_nsk, θ_nsa), the
 stance foot flat: the stance shank leans forward by θ_sa and the thigh by θ_sa − θ_sk, so the linearized forward
@@ -298,7 +298,7 @@ class OutputDynamics:
     Phase from the state (``measured`` False): τ̈ = ∂τ/∂θ θ̈ is folded into K (row of output i:
     ∂y2ᵃ_i/∂θ − ∂y2ᵈ_i/∂τ · ∂τ/∂θ) and ``b_tau`` is zero. Measured 𝒯: K holds the actual outputs' Jacobians
     only, ÿ2ᵈ enters b at the measured τ̈₀, and ``b_tau = −∂y2ᵈ/∂τ`` (0 for hip_velocity) is its sensitivity to
-    τ̈, for closing the τ̈–u loop (separable-control-math §5).
+    τ̈, for closing the τ̈–u loop (docs/THEORY.md §Algebraic loop).
 
     Attributes
     ----------
@@ -308,7 +308,7 @@ class OutputDynamics:
     b_tau : ndarray, shape (k,)
         ∂b/∂τ̈.
     mu : ndarray, shape (k,)
-        μ = −[ε y1; 2ε ẏ2 + ε² y2] (eq. 8, SPEC §6).
+        μ = −[ε y1; 2ε ẏ2 + ε² y2] (eq. 8, docs/NOTATION.md §Conventions).
     values : OutputValues
     measured : bool
     """

@@ -5,7 +5,7 @@ joint states, the socket wrench in world axes (eq. 9; paper Sec. III-B) — plus
 free, driven by F_f (:mod:`mocap_id.dynamics.subsystem_constrained`): θ̄̈ = ā₀ + Ḡ_u ū + Ḡ_F F_f, with the
 prosthesis-foot reaction F̄ eliminated in pt. So ū is affine in F_f (and in τ̈ in pw): ū = c + K_F F_f + k_τ τ̈
 (:class:`SubsystemLaw`), which is what a simulator needs to close the F_f–u loop exactly
-(:func:`~mocap_id.control.theorem_mode.theorem_mode_inputs`, separable-control-math §5).
+(:func:`~mocap_id.control.theorem_mode.theorem_mode_inputs`, docs/THEORY.md §Algebraic loop).
 :func:`subsystem_inputs_from_full` is the map 𝒳 = T(x) from a full-system state.
 """
 

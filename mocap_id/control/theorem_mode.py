@@ -1,5 +1,5 @@
 """Theorem mode: the prosthesis driven by the subsystem law ū_s(𝒳), the human by the full-system law, with the
-F_f–u (and τ̈–u) algebraic loop closed exactly (separable-control-math §5).
+F_f–u (and τ̈–u) algebraic loop closed exactly (docs/THEORY.md §Algebraic loop).
 
 The physics is driven by u = (u_r, ū_s); the load cell's F_f (eq. 17, socket rows) and, in pw with the phase
 from the state, τ̈ depend on that same u. The human rows of u(x, 𝒯) (eq. 23), the subsystem law (eq. 10 / 24,
@@ -33,7 +33,7 @@ from mocap_id.model.build import SystemModels
 
 @dataclass(frozen=True)
 class TheoremModeInputs:
-    """Solution of the stacked loop (u_r, ū_s, F_f, τ̈) at one state (separable-control-math §5).
+    """Solution of the stacked loop (u_r, ū_s, F_f, τ̈) at one state (docs/THEORY.md §Algebraic loop).
 
     Attributes
     ----------
@@ -94,7 +94,7 @@ def theorem_mode_inputs(models: SystemModels, q: np.ndarray, v: np.ndarray, doma
     Returns
     -------
     TheoremModeInputs
-        ``u`` equals the full-system law to rounding (Theorems 1–2; SPEC §9 row 3).
+        ``u`` equals the full-system law to rounding (Theorems 1–2; docs/FORMATS.md §Tolerances row 3).
     """
     full, sub = models.full, models.sub
     q, v = _state(full, q, v)

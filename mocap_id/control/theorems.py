@@ -1,4 +1,5 @@
-"""Theorems 1 and 2 of the paper checked on random consistent states near a gait (SPEC §9 row 3, ≤ 1e-9 N·m).
+"""Theorems 1 and 2 of the paper checked on random consistent states near a gait
+(docs/FORMATS.md §Tolerances row 3, ≤ 1e-9 N·m).
 
 Theorem 1: u_s(x) of the full-system law (:mod:`mocap_id.control.full_system`) vs u_ssc(x) built from the
 separable form of the full dynamics (eq. 16: rows θ_s of D⁻¹(−H + JᵀF) and the θ_s × u_s block of the
@@ -22,7 +23,8 @@ from mocap_id.control.subsystem import subsystem_inputs_from_full, subsystem_law
 from mocap_id.control.theorem_mode import theorem_mode_inputs
 from mocap_id.model.build import SystemModels
 
-# SPEC §9 row 3: Theorem 1/2 along a simulation, u_s(x) vs ū_s(X): exact algebra at cond(A) ~ 1e4.
+# docs/FORMATS.md §Tolerances row 3: Theorem 1/2 along a simulation, u_s(x) vs ū_s(X): exact algebra at
+# cond(A) ~ 1e4.
 BOUND_THEOREM_NM = 1e-9
 
 
@@ -40,7 +42,7 @@ class TheoremReport:
 
 
 # Spread of the random states about the gait (one standard deviation): output errors of a walking controller
-# recovering from an impact transient (separable-control-math §8.10 saw |ẏ2⁺| ≈ 2 rad/s at worst).
+# recovering from an impact transient (docs/THEORY.md §Pitfalls 10 saw |ẏ2⁺| ≈ 2 rad/s at worst).
 STATE_SPREAD = {"y1_m_s": 0.2, "y2_rad": 0.05, "y2_dot_rad_s": 0.5, "tau_margin": 0.1}
 
 
@@ -89,10 +91,11 @@ def theorem_report(models: SystemModels, gait: Gait, n_states: int = 20, seed: i
 
 def theorem1_max_abs_Nm(models: SystemModels, gait: Gait, n_states: int = 20, seed: int = 0) -> float:
     """max |u_s(x) − u_ssc(x)| over both domains and ``n_states`` random consistent states each, N·m
-    (Theorem 1; SPEC §9 row 3 bound 1e-9)."""
+    (Theorem 1; docs/FORMATS.md §Tolerances row 3 bound 1e-9)."""
     return max(theorem_report(models, gait, n_states, seed).theorem1_max_abs_Nm.values())
 
 
 def theorem2_max_abs_Nm(models: SystemModels, gait: Gait, n_states: int = 20, seed: int = 0) -> float:
-    """max |u_s(x) − ū_s(𝒳)| with 𝒳 = T(x) over both domains, N·m (Theorem 2; SPEC §9 row 3 bound 1e-9)."""
+    """max |u_s(x) − ū_s(𝒳)| with 𝒳 = T(x) over both domains, N·m (Theorem 2;
+    docs/FORMATS.md §Tolerances row 3 bound 1e-9)."""
     return max(theorem_report(models, gait, n_states, seed).theorem2_max_abs_Nm.values())

@@ -2,7 +2,7 @@
 
 Run 1 applies the full-system law u(x) (paper eq. 2, phase from the state); run 2 the theorem mode, the human
 rows of u(x, 𝒯) (eq. 23) with the subsystem law ū_s(𝒳) (eqs. 10, 24) and the F_f–u / τ̈–u loop closed exactly
-(separable-control-math §5). The workspace does the same algebra as :func:`~mocap_id.control.full_system.
+(docs/THEORY.md §Algebraic loop). The workspace does the same algebra as :func:`~mocap_id.control.full_system.
 full_system_law` and :func:`~mocap_id.control.theorem_mode.theorem_mode_inputs` with the constants built once
 per (models, domain, gait), the dynamics of eq. 17 from one KKT solve (or from the flow's context), LAPACK
 ``dgesv`` without numpy's wrapper and no argument validation or condition numbers. It serves both controllers,

@@ -1,4 +1,5 @@
-"""Numerical checks of the paper's identities on random states (``mocap-id model check``, SPEC §9).
+"""Numerical checks of the paper's identities on random states (``mocap-id model check``,
+docs/FORMATS.md §Tolerances).
 
 * ``g3_block_rel_max`` — the lower-left block ĝ₃ʳ of the **unconstrained** D⁻¹B (prosthesis rows, human-input
   columns), relative to max|D⁻¹B| (paper Sec. III-A, eq. 13). A free, unactuated socket joint transmits no
@@ -22,7 +23,7 @@ from mocap_id.dynamics.constrained import constrained_terms, kkt_forward_dynamic
 from mocap_id.dynamics.inverse import PlanarWrench, equivalence, subsystem_id
 from mocap_id.model.build import SystemModels
 
-# SPEC §9 bounds.
+# docs/FORMATS.md §Tolerances.
 BOUND_ID_EQUIVALENCE_NM = 1e-9
 BOUND_G3_REL = 1e-10
 # F (KKT) and λ_f + λ_g u are two algebraic routes through matrices of condition ~1e4 with forces O(1e3) N:

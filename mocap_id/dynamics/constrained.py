@@ -1,4 +1,4 @@
-"""Constrained dynamics with inputs (paper eqs. 11, 12, 17; separable-control-math §2).
+"""Constrained dynamics with inputs (paper eqs. 11, 12, 17; docs/THEORY.md §Constrained dynamics).
 
 ``D θ̈ + H = B u + Jᵀ F`` with ``J θ̈ + J̇ θ̇ = 0`` gives ``F = (J D⁻¹ Jᵀ)⁻¹ (J D⁻¹ (H − B u) − J̇ θ̇) = λ_f + λ_g u``
 (eq. 17). ``J`` stacks the flat stance-foot constraint (sole point x, y and foot angle: 3 rows) and the socket
@@ -39,7 +39,8 @@ class ConstrainedTerms:
 
 
 def mass_matrix(rm: RigidModel, data: pin.Data, q: np.ndarray) -> np.ndarray:
-    """Symmetrized joint-space inertia matrix D(θ) (crba may fill only the upper triangle: math notes §8.1)."""
+    """Symmetrized joint-space inertia matrix D(θ) (crba may fill only the upper triangle:
+    docs/THEORY.md §Pitfalls 1)."""
     M = pin.crba(rm.model, data, q)
     return np.triu(M) + np.triu(M, 1).T
 

@@ -7,8 +7,8 @@ moment that the measured external loads do not explain (dynamic inconsistency).
 
 Equivalent subsystem (18): ``D̄ θ̄̈ + H̄ = B̄ ū + J̄ᵀ F̄ + J̄_fᵀ F_f`` on a world-axis planar base at the socket.
 RNEA gives a joint's torque from the motion of its subtree and the external wrenches on it only
-(separable-control-math §1), so given the socket frame's world pose, velocity and acceleration and the same foot
-load, ``ū = u_s`` to rounding error and the base rows are ``F_f`` in world axes.
+(docs/THEORY.md §Subtree equivalence), so given the socket frame's world pose, velocity and acceleration and
+the same foot load, ``ū = u_s`` to rounding error and the base rows are ``F_f`` in world axes.
 
 Every function is vectorized over frames: arrays are ``(n_frames, k)``, SI units. Loads on a foot are planar
 wrenches *on the foot by the ground*: force (Fx, Fy) in world axes, applied at a point (the COP), plus a free
@@ -82,7 +82,7 @@ class FullSystemID:
         Coordinate names (columns of ``tau``).
     tau : ndarray, shape (n, 12)
         Generalized forces: base rows = residual (Fx, Fy in N, world; Mz in N·m about the base origin);
-        joint rows = net joint moments (N·m, SPEC §6 signs); socket rows = F_f in socket axes.
+        joint rows = net joint moments (N·m, docs/NOTATION.md signs); socket rows = F_f in socket axes.
     actuated : tuple of str
         Names of the actuated coordinates.
     F_f_socket, F_f_world : ndarray, shape (n, 3)
@@ -379,8 +379,9 @@ def subsystem_id(sub: RigidModel, socket: SocketKinematics, q_s: np.ndarray, v_s
     Returns
     -------
     SubsystemID
-        Cases (separable-control-math §1): grf only → ū and F_f; F_f in stance → ū and F̄; F_f in swing or
-        F_f with grf → ū, and the base-row residual as a consistency check (never least-squared away).
+        Cases (docs/THEORY.md §Subtree equivalence): grf only → ū and F_f; F_f in stance → ū and F̄; F_f in
+        swing or F_f with grf → ū, and the base-row residual as a consistency check (never least-squared
+        away).
     """
     if F_f_world is None and grf is None:
         raise ValidationError("subsystem inverse dynamics needs the socket wrench F_f or the prosthesis-foot "
@@ -436,7 +437,8 @@ def equivalence(models: SystemModels, q: np.ndarray, v: np.ndarray, a: np.ndarra
     """Full-system ID, then the subsystem fed the full system's socket kinematics and ``F_f`` (the equivalence,
     paper Fig. 1, Theorem 2). The prosthesis foot counts as in stance where it carries a measured load or a
     contact constraint; there F̄ is solved from F_f, elsewhere the base rows give the consistency residual.
-    Returns both results; ``max|full.torque(j) − sub.u_bar[:, j]|`` is ~1e-13 N·m (SPEC §9: ≤ 1e-9)."""
+    Returns both results; ``max|full.torque(j) − sub.u_bar[:, j]|`` is ~1e-13 N·m
+    (docs/FORMATS.md §Tolerances: ≤ 1e-9)."""
     full = full_system_id(models.full, q, v, a, loads=loads, contact=contact, share=share)
     s_idx = models.full.group("s")
     side = models.side

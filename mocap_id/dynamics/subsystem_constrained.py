@@ -7,7 +7,7 @@ reaction F̄ make it move; its acceleration is not an input. For that base, with
 
 In prosthesis stance the flat prosthesis foot adds J̄ θ̄̈ + J̄̇ θ̄̇ = 0 (eq. 19; sole point x, y and foot angle,
 world-aligned) and F̄ is eliminated exactly as in eq. 17, with F_f a known external wrench
-(separable-control-math §4)::
+(docs/THEORY.md §Subsystem law)::
 
     F̄  = (J̄ D̄⁻¹ J̄ᵀ)⁻¹ (J̄ D̄⁻¹ (H̄ − B̄ ū − J̄_fᵀ F_f) − J̄̇ θ̄̇)
     θ̄̈ = D̄⁻¹ (−H̄ + B̄ ū + J̄_fᵀ F_f + J̄ᵀ F̄)

@@ -1,5 +1,5 @@
-"""Inverse-dynamics results as pandas DataFrames (one row per frame, columns named per SPEC §6, units in the
-column names' attrs)."""
+"""Inverse-dynamics results as pandas DataFrames (one row per frame, columns named per
+docs/NOTATION.md §Conventions, units in the column names' attrs)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ def id_tables(full: FullSystemID, sub: SubsystemID | None = None, time: np.ndarr
     Returns
     -------
     dict of DataFrame
-        ``"torques"``: net joint moments, N·m (SPEC §6 signs: + flexor / dorsiflexor), columns = joint names;
+        ``"torques"``: net joint moments, N·m (docs/NOTATION.md signs: + flexor / dorsiflexor), columns =
+        joint names;
         ``"socket_wrench"``: F_f in world (Fx, Fy N, Mz N·m) and socket axes (Fx along x anterior, Fy along
         the pylon, Mz);
         ``"residual"``: base residual force (N) and moment (N·m);

@@ -70,19 +70,19 @@ class GaitLimits:
     Attributes
     ----------
     prosthesis_torque_Nm : float
-        |u| of the prosthesis joints (AMPRO3: 120 N·m, reference/prosthesis-and-controllers.md §1).
+        |u| of the prosthesis joints (AMPRO3: 120 N·m, docs/THEORY.md §Prosthesis parameters).
     human_torque_Nm : float
         |u| of the human joints. Default 150 N·m ≈ 2.3 N·m/kg for the default subject, above the ~1.6 N·m/kg
         peak ankle moment of normal walking (Winter 2009): a bound on nonsense, not a model of muscle.
     prosthesis_knee_deg, prosthesis_ankle_deg : (lo, hi)
         Prosthesis ranges (issue 6: knee 0–74°, ankle ±40°).
     human_hip_deg, human_knee_deg, human_ankle_deg : (lo, hi)
-        Human joint ranges (SPEC §6 signs): generous bounds of normal gait (hip −30…80°, knee 0…110°, ankle
-        ±30°); the knee's 0 forbids hyperextension, which a derived stance knee would otherwise use.
+        Human joint ranges (docs/NOTATION.md signs): generous bounds of normal gait (hip −30…80°, knee 0…110°,
+        ankle ±30°); the knee's 0 forbids hyperextension, which a derived stance knee would otherwise use.
     velocity_rad_s : float
         |θ̇| of every joint (issue 6: 5 rad/s).
     mu : float
-        Friction coefficient (SPEC §8: 0.6).
+        Friction coefficient (docs/FORMATS.md §Defaults: 0.6).
     min_normal_force_N : float
         Stance normal force floor (N). Default 50 N (~8 % of body weight): strictly positive with room.
     min_step_m : float
@@ -93,7 +93,7 @@ class GaitLimits:
         reserve like the ``*_margin`` fields: the dense check and the re-simulation check clearance ≥ 0.
     touchdown_velocity_m_s, liftoff_velocity_m_s : float
         The landing sole moves down at least this fast; the trailing heel and toe move up at least this fast
-        just after the impact (m/s) — a crossing, not a graze (math notes §8.7).
+        just after the impact (m/s) — a crossing, not a graze (docs/THEORY.md §Pitfalls 7).
     socket_axial_N, socket_moment_Nm : float or None
         Optional |F_f| bounds in the socket frame: along the pylon and about +z (the AMPRO3 3D design used
         700 N and 100 N·m).

@@ -115,7 +115,7 @@ def load_prosthesis_urdf(path: str | Path):
                                   "only translations in the x-y plane are supported")
     if axes != [-1, 1]:
         raise ValidationError(f"prosthesis URDF '{p}': the knee axis must be −z (flexion +) and the ankle axis +z "
-                              f"(dorsiflexion +), SPEC §6; got {axes}")
+                              f"(dorsiflexion +), docs/NOTATION.md §Conventions; got {axes}")
     frames = {f.name: f for f in model.frames}
     heel = [n for n in frames if "heel" in n.lower() and frames[n].parentJoint == 2]
     toe = [n for n in frames if "toe" in n.lower() and frames[n].parentJoint == 2]

@@ -12,7 +12,7 @@ Manifest, TOML (paths and globs relative to the manifest's folder)::
     residual_fraction = 0.5     # optional (amputee)
     prosthesis = "ampro3"       # optional: shipped name (ampro3, osl-v2) or a .toml/.urdf file
     trials = ["S01/walk*.c3d", "extra/S01_fast.c3d"]
-    [subjects.virtual_socket]   # optional, able-bodied subjects (SPEC §2)
+    [subjects.virtual_socket]   # optional, able-bodied subjects (docs/THEORY.md §Model)
     side = "right"
     segment = "thigh"
     fraction = 0.5

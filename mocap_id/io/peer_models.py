@@ -2,8 +2,8 @@
 
 Both are generated from the same :class:`~mocap_id.model.spec.ModelSpec` as the Pinocchio model
 (:mod:`mocap_id.model.build`), so the three engines see the same bodies, placements and gravity and must agree
-on inverse dynamics to rounding error (SPEC §9 row "independent engines": ≤ 1e-8 N·m). They serve as
-cross-checks of the project's dynamics (``tests/test_peers.py``) and as a baseline in
+on inverse dynamics to rounding error (docs/FORMATS.md §Tolerances row "independent engines": ≤ 1e-8 N·m).
+They serve as cross-checks of the project's dynamics (``tests/test_peers.py``) and as a baseline in
 ``benchmarks/id_throughput.py``; the ``.osim`` / ``.bioMod`` writers let OpenSim and biorbd users load the
 very model the tool used.
 
@@ -21,11 +21,11 @@ x / y axes, RZ rotates about +z, or about −z when ``axis_sign = −1``; every 
   PY both joint frames are turned by +90° about z so that x is the parent's y); biorbd ``translations x`` or
   ``translations y``.
 * **RZ about +z**: OpenSim ``PinJoint``; biorbd ``rotations z``.
-* **RZ about −z** (the knee, SPEC §6 "flexion +"): OpenSim ``PinJoint`` whose parent and child joint frames
-  are both turned by 180° about x, so the pin axis is the body's −z and the OpenSim coordinate *is* the
-  project's (same value, same sign, nothing to map); biorbd ``rotations z`` with the opposite sense: q, q̇, q̈
-  are negated on the way in and the generalized force on the way out (the ``// mocap_id dofs`` header line
-  records the sign).
+* **RZ about −z** (the knee, docs/NOTATION.md §Conventions "flexion +"): OpenSim ``PinJoint`` whose parent and
+  child joint frames are both turned by 180° about x, so the pin axis is the body's −z and the OpenSim
+  coordinate *is* the project's (same value, same sign, nothing to map); biorbd ``rotations z`` with the
+  opposite sense: q, q̇, q̈ are negated on the way in and the generalized force on the way out (the
+  ``// mocap_id dofs`` header line records the sign).
 
 Each spec joint's body gets mass, COM and inertia about the COM with Ixx = Iyy = Izz (as the Pinocchio model).
 Ground reactions on a foot (the body of joint ``ankle_<side>``) are planar wrenches by the ground in world
@@ -234,8 +234,8 @@ def to_opensim(spec: ModelSpec, foot_loads: bool = True, combine_planar: bool = 
     Returns
     -------
     opensim.Model
-        Not yet initialized. Coordinates carry the project's names (SPEC §6) and senses; bodies are named
-        after the spec's segments (``<joint>_link`` for massless links). Gravity (0, −g, 0).
+        Not yet initialized. Coordinates carry the project's names (docs/NOTATION.md §Conventions) and senses;
+        bodies are named after the spec's segments (``<joint>_link`` for massless links). Gravity (0, −g, 0).
     """
     osim = _import_opensim()
     groups = _groups(spec, combine_planar)

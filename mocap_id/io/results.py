@@ -7,7 +7,7 @@ holds no ``summary.json`` until the very end). Folder layout (schema ``SCHEMA_VE
 
     <out>/summary.json                   metadata, settings, detected axes/units/plates, equivalence, peaks
     <out>/tables/<name>.csv              one row per frame (index time_s) unless said otherwise
-    <out>/torques.sto                    full-system net joint moments, OpenSim Storage (N·m, SPEC §6 signs)
+    <out>/torques.sto                    full-system net joint moments, OpenSim Storage (N·m, signs as in NOTATION)
     <out>/subsystem_torques.sto          the subsystem's ū
     <out>/report.html                    self-contained offline report (format "html")
     <out>/report.pdf                     the same as PDF pages (format "pdf")
@@ -19,14 +19,14 @@ them (pyCGM2, Polygon, Mokka, btk/ezc3d scripts) can read it: ``LHipAngles`` ...
 POINT:ANGLE_UNITS "deg", MOMENT_UNITS "Nmm", POWER_UNITS "W" (Nexus's unit strings; its values, like ours, are
 per kg of body mass). Sagittal plane only: component X holds the flexion/extension value (Nexus's first
 component), Y and Z are 0 — except powers, whose total Nexus keeps in Z: our (sagittal = total) power is in both
-X and Z. Signs follow Nexus, not SPEC §6, where they differ: angles are the same (hip and knee flexion +, ankle
-dorsiflexion +), **moments are negated**: Nexus's X moment is + for hip extensor, knee extensor and ankle
-plantarflexor internal moments, SPEC §6's torques are + flexor / dorsiflexor. Powers are the same in both
-(+ generation). The subsystem's ū is added as ``<Side><Joint>MomentSubsystem`` (same units and signs). Frames
-outside the analyzed range, and NaN values, are written with residual -1. The group MOCAP_ID records the
-signs, units, body mass and software version. When the file already has points of these names (a Nexus file
-with Plug-in Gait outputs), every added label gets the suffix ``_mocap_id`` (pyCGM2's label-suffix style) and
-the originals are kept.
+X and Z. Signs follow Nexus, not docs/NOTATION.md §Conventions, where they differ: angles are the same (hip
+and knee flexion +, ankle dorsiflexion +), **moments are negated**: Nexus's X moment is + for hip extensor,
+knee extensor and ankle plantarflexor internal moments, the torques of docs/NOTATION.md are + flexor /
+dorsiflexor. Powers are the same in both (+ generation). The subsystem's ū is added as
+``<Side><Joint>MomentSubsystem`` (same units and signs). Frames outside the analyzed range, and NaN values,
+are written with residual -1. The group MOCAP_ID records the signs, units, body mass and software version.
+When the file already has points of these names (a Nexus file with Plug-in Gait outputs), every added label
+gets the suffix ``_mocap_id`` (pyCGM2's label-suffix style) and the originals are kept.
 """
 
 from __future__ import annotations
@@ -46,14 +46,16 @@ TABLE_FORMATS = ("csv", "parquet", "sto", "c3d")
 REPORT_FORMATS = ("html", "pdf")
 FORMATS = ("csv", "parquet", "sto", "html", "pdf", "c3d")
 
-#: SPEC §6 coordinate -> Nexus label stem of the joint
+#: docs/NOTATION.md coordinate -> Nexus label stem of the joint
 _NEXUS_JOINTS = {f"{j}_{s}": f"{s.upper()}{j.capitalize()}" for s in ("l", "r") for j in ("hip", "knee", "ankle")}
-#: Nexus's X moment is + extensor (hip, knee) / plantarflexor (ankle): the negative of SPEC §6's torques
+#: Nexus's X moment is + extensor (hip, knee) / plantarflexor (ankle): the negative of the torques of
+#: docs/NOTATION.md
 _NEXUS_MOMENT_SIGN = -1.0
 C3D_SIGNS = (
-    "angles: X = the SPEC 6 coordinate in deg (hip flexion +, knee flexion +, ankle dorsiflexion +), as in Nexus",
-    ("moments: X = -(SPEC 6 torque) in N.mm/kg: + hip extensor, + knee extensor, + ankle plantarflexor internal "
-     "moment, as in Nexus (mocap_id tables: + flexor / dorsiflexor)"),
+    ("angles: X = the docs/NOTATION.md coordinate in deg (hip flexion +, knee flexion +, ankle dorsiflexion +), "
+     "as in Nexus"),
+    ("moments: X = -(docs/NOTATION.md torque) in N.mm/kg: + hip extensor, + knee extensor, + ankle plantarflexor "
+     "internal moment, as in Nexus (mocap_id tables: + flexor / dorsiflexor)"),
     "powers: X = Z = torque x angular velocity in W/kg, + generation (Nexus keeps the total power in Z)",
     "the other components are 0: sagittal plane only")
 

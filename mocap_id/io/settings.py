@@ -50,9 +50,10 @@ class AnalysisSettings:
         Which event sources win: "file", "plate", "kinematics".
     kinematic_events : {"zeni", "velocity"}
     lengths_from_markers : bool
-        Take segment lengths from the trial's own landmarks when no static trial is given (SPEC §8).
+        Take segment lengths from the trial's own landmarks when no static trial is given
+        (docs/FORMATS.md §Defaults).
     channel_map : str or None
-        TOML file renaming the SPEC §10 sensor channels for this lab.
+        TOML file renaming the docs/FORMATS.md §Sensor channels for this lab.
     """
 
     derivative: str = DERIVATIVE_METHODS[0]

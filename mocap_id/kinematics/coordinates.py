@@ -1,10 +1,11 @@
-"""Landmarks (world sagittal plane) → the model's generalized coordinates q (SPEC §2, §6).
+"""Landmarks (world sagittal plane) → the model's generalized coordinates q (docs/THEORY.md §Model,
+docs/NOTATION.md §Conventions).
 
 Every revolute joint's coordinate is the difference between the world orientation of its segment frame and
 that of its parent, with the joint's sense (knee about −z): ``q_J = sign_J · (φ_J − φ_parent − placement_J)``.
 A segment frame's world orientation φ comes from two landmarks on it: the angle of the world vector a → b
 minus the angle the same vector has in the segment's own frame, taken from the :class:`ModelSpec` (its joint
-placements and frames). For the human segments that gives the SPEC §6 definitions:
+placements and frames). For the human segments that gives the docs/NOTATION.md definitions:
 
 * ``base_x, base_y``: hip joint centre (the mean of the ``hip_l``/``hip_r`` landmarks present; the model has
   one hip point);
@@ -63,7 +64,7 @@ class JointCoordinates:
     Attributes
     ----------
     names : tuple of str
-        ``ModelSpec.coordinate_names`` (SPEC §6 names, model order).
+        ``ModelSpec.coordinate_names`` (docs/NOTATION.md names, model order).
     q : ndarray, shape (n, len(names))
         m and rad; NaN in the ``missing`` columns.
     layout : {"human-prosthesis", "virtual-socket", "single-leg"}

@@ -1,6 +1,7 @@
 """Time derivatives of joint coordinates (and consistent smoothing of force data).
 
-Three methods, one entry point :func:`differentiate` (SPEC §3 item 4, §8 "derivatives"):
+Three methods, one entry point :func:`differentiate` (docs/THEORY.md §Pipeline item 4,
+docs/FORMATS.md §Defaults "derivatives"):
 
 ``"window"`` (default, the paper's method, Gehlhar, Reher & Ames, Sec. III-B)
     Velocities and discrete accelerations by three-point central differences on the **real time stamps**
@@ -677,7 +678,8 @@ def differentiate(t: Any, x: Any, method: str = "window", **options: Any) -> Der
 
 def smooth_like(t: Any, x: Any, settings: Mapping[str, Any]) -> Smoothed:
     """Filter a signal (e.g. ground reactions) consistently with kinematics differentiated by
-    :func:`differentiate` (SPEC §3 item 4: inconsistent filtering causes spiky moments at heel strike).
+    :func:`differentiate` (docs/THEORY.md §Pipeline item 4: inconsistent filtering causes spiky moments at
+    heel strike).
 
     Reads only the defining entries of ``settings`` (``method`` and its options); everything that depends on
     the sampling rate is recomputed for ``t``, so force data at 1000 Hz get the same filter in seconds and Hz

@@ -1,7 +1,7 @@
 """Gait events: foot strikes and foot offs from three sources, merged with a precedence.
 
-SPEC §3 item 5. Events come from three sources, merged with a configurable precedence (default
-``file > plate > kinematics``), and every event keeps its source:
+docs/THEORY.md §Pipeline item 5. Events come from three sources, merged with a configurable precedence
+(default ``file > plate > kinematics``), and every event keeps its source:
 
 ``"file"`` (:func:`map_file_events`)
     Events stored in the trial: labels such as ``"Foot Strike"`` / ``"Foot Off"`` with contexts ``"Left"`` /

@@ -1,10 +1,11 @@
-"""Lab frame → sagittal plane: detect the vertical axis and the direction of progression (SPEC §3 item 2, §6).
+"""Lab frame → sagittal plane: detect the vertical axis and the direction of progression
+(docs/THEORY.md §Pipeline item 2, docs/NOTATION.md §Conventions).
 
 Labs differ: Z-up or Y-up, walking along ±X or ±Y. :func:`detect_sagittal_frame` finds both axes from the
 markers themselves and says how (``SagittalFrame.method``), so a report can show it and a user can override it
-(``vertical="z"``, ``forward="-x"``). The result maps lab coordinates to the SPEC §6 world axes: x forward
-(direction of progression), y up, z = x × y (to the walker's right). The lab origin is kept; only the axes are
-relabelled, so the mapping is a signed permutation and exact in floating point.
+(``vertical="z"``, ``forward="-x"``). The result maps lab coordinates to the docs/NOTATION.md world axes: x
+forward (direction of progression), y up, z = x × y (to the walker's right). The lab origin is kept; only the
+axes are relabelled, so the mapping is a signed permutation and exact in floating point.
 
 Evidence, strongest first (each step records what it measured in ``SagittalFrame.evidence``):
 
@@ -188,7 +189,7 @@ def _nanmedian(a: np.ndarray, axis: int = 0) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SagittalFrame:
-    """Lab → world axes (SPEC §6: x forward, y up, z = x × y), and how they were found.
+    """Lab → world axes (docs/NOTATION.md §Conventions: x forward, y up, z = x × y), and how they were found.
 
     Attributes
     ----------

@@ -1,10 +1,11 @@
 """Strides, support domains, spatiotemporal parameters and per-stride normalization, from gait events.
 
-SPEC §3 item 5. The events (:mod:`mocap_id.kinematics.events`, each with its source) are cut into strides, foot
-strike to the next foot strike of the same side with one foot off between (:func:`strides`); per-frame support
-labels and the paper's two hybrid domains (:func:`domains`); spatiotemporal parameters per stride, their mean ±
-SD per side and the intact-vs-prosthesis symmetry index of Robinson et al. (1987) (:func:`spatiotemporal`,
-:func:`symmetry_index`); and signals resampled to 0–100 % of each stride (:func:`normalize_strides`).
+docs/THEORY.md §Pipeline item 5. The events (:mod:`mocap_id.kinematics.events`, each with its source) are cut
+into strides, foot strike to the next foot strike of the same side with one foot off between
+(:func:`strides`); per-frame support labels and the paper's two hybrid domains (:func:`domains`);
+spatiotemporal parameters per stride, their mean ± SD per side and the intact-vs-prosthesis symmetry index of
+Robinson et al. (1987) (:func:`spatiotemporal`, :func:`symmetry_index`); and signals resampled to 0–100 % of
+each stride (:func:`normalize_strides`).
 
 Time conventions: stance of a foot is ``[strike, off)``, swing ``[off, next strike)``. All times in s on the
 trial's clock; sides ``"l"``/``"r"``. Every function here is pure (numpy, pandas); the math core reads no files.

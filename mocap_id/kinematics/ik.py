@@ -1,8 +1,10 @@
-"""OpenSim inverse-kinematics coordinates → the model's generalized coordinates q (SPEC §3 item 3, §6).
+"""OpenSim inverse-kinematics coordinates → the model's generalized coordinates q
+(docs/THEORY.md §Pipeline item 3, docs/NOTATION.md §Conventions).
 
 An OpenSim IK result (``*_ik.mot``) already holds joint angles; what differs from the project's q is where the
 floating base is, what the trunk angle is relative to, and the zero of the foot. This module maps them
-explicitly, at the edge (SPEC §6), for the gait2392 and Rajagopal families of models:
+explicitly, at the edge (docs/NOTATION.md §Foreign conventions), for the gait2392 and Rajagopal families of
+models:
 
 * ``base_x, base_y`` — the model's base is the **hip joint centre**, OpenSim's ``pelvis_tx, pelvis_ty`` locate
   the pelvis origin (mid-ASIS level in these models, well above and ahead of the hips). The hip centre in

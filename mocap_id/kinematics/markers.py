@@ -9,7 +9,8 @@ one map serve labs that use RPSI/LPSI or a single sacral marker.
 
 :func:`landmarks` evaluates a map on a trial's markers: it finds the markers (exact label, else the label
 without a ``Subject:`` prefix, case-insensitive), fills short gaps, refuses long and leading/trailing ones,
-and returns each landmark as an ``(n, 3)`` array in world axes (x forward, y up, z right; SPEC §6).
+and returns each landmark as an ``(n, 3)`` array in world axes (x forward, y up, z right;
+docs/NOTATION.md §Conventions).
 
 Gap filling: a gap of at most ``max_gap`` frames is filled by a **cubic spline** (scipy ``CubicSpline``,
 not-a-knot ends) through all valid samples of that marker, evaluated at the gap frames only — linear when the

@@ -1,10 +1,10 @@
 """Force plates → feet: loaded intervals, assignment to a foot, resampling to the marker time base.
 
-SPEC §3 item 5 ("assign force plates to feet: COP near the foot, threshold ~20 N"). Everything here is already
-in the **sagittal world frame** (SPEC §6: x forward, y up; a plate's force is the force *on the body by the
-ground*, its COP lies on the plate surface, its free moment is about +z), each plate at its own analog rate
-and time stamps, the foot landmarks at the marker rate. This module is part of the math core: numpy only, no
-I/O.
+docs/THEORY.md §Pipeline item 5 ("assign force plates to feet: COP near the foot, threshold ~20 N").
+Everything here is already in the **sagittal world frame** (docs/NOTATION.md §Conventions: x forward, y up; a
+plate's force is the force *on the body by the ground*, its COP lies on the plate surface, its free moment is
+about +z), each plate at its own analog rate and time stamps, the foot landmarks at the marker rate. This
+module is part of the math core: numpy only, no I/O.
 
 Three steps, one entry point :func:`assign_plates`:
 
@@ -40,7 +40,8 @@ Three steps, one entry point :func:`assign_plates`:
    same way. Bins without any loaded sample of the foot have a NaN point (no load) and zero force and moment.
    Bins at the ends of the trial hold only the analog samples there are (C3D analogs start at the first
    frame's time, so the first bin holds about half a frame). To filter the loads consistently with
-   kinematics (SPEC §3 item 4), apply ``smooth_like`` to the marker-rate force and moment about a fixed point.
+   kinematics (docs/THEORY.md §Pipeline item 4), apply ``smooth_like`` to the marker-rate force and moment
+   about a fixed point.
 
 Foot contacts for gait events (:attr:`FootLoads.contacts`) are, per foot, the union of its assigned intervals
 (a foot rolling from one plate to the next keeps one contact); their ends are the sub-sample threshold

@@ -88,7 +88,7 @@ class RigidModel:
 
 
 def build(spec: ModelSpec) -> RigidModel:
-    """Build the Pinocchio model of ``spec`` (gravity along −y, SPEC §6)."""
+    """Build the Pinocchio model of ``spec`` (gravity along −y, docs/NOTATION.md §Conventions)."""
     m = pin.Model()
     m.name = spec.name
     m.gravity = pin.Motion(np.array([0.0, -spec.gravity, 0.0]), np.zeros(3))

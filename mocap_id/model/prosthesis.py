@@ -11,8 +11,9 @@ Shipped definitions (``mocap_id/model/prostheses/*.toml``):
 A prosthesis can also be read from a URDF (:func:`mocap_id.io.definitions.load_prosthesis_urdf`): a chain whose root link is the socket,
 with two revolute joints (knee, ankle) about ±z, projected onto the sagittal x–y plane.
 
-Frames (SPEC §6): the **socket frame** has x anterior and y along the pylon, up; at zero joint angles the pylon
-is vertical and the sole level. Knee flexion is + (the knee axis is −z), ankle dorsiflexion is + (axis +z).
+Frames (docs/NOTATION.md §Conventions): the **socket frame** has x anterior and y along the pylon, up; at zero
+joint angles the pylon is vertical and the sole level. Knee flexion is + (the knee axis is −z), ankle
+dorsiflexion is + (axis +z).
 
 TOML schema::
 

@@ -1,11 +1,12 @@
-"""Engine-independent description of the sagittal human–prosthesis model (paper Sec. IV, SPEC §2, §6).
+"""Engine-independent description of the sagittal human–prosthesis model (paper Sec. IV,
+docs/THEORY.md §Model, docs/NOTATION.md §Conventions).
 
 A :class:`ModelSpec` is a tree of planar joints (prismatic x, prismatic y, revolute ±z), each carrying one rigid
 body and a placement in its parent joint's frame. Pinocchio models (:mod:`mocap_id.model.build`), the URDF
 export and the OpenSim/biorbd cross-checks are all generated from it, so every engine sees the same numbers.
 
-Full system, generalized coordinates θ = (θ_l, θ_f, θ_s) in this order (12 coordinates, SPEC §6 names; right
-transfemoral shown)::
+Full system, generalized coordinates θ = (θ_l, θ_f, θ_s) in this order (12 coordinates, docs/NOTATION.md
+names; right transfemoral shown)::
 
     θ_l: base_x, base_y, base_rz          planar base at the hip joint centre, HAT attached (PX → PY → RZ)
          hip_l, knee_l, ankle_l           intact leg
@@ -46,7 +47,7 @@ class JointSpec:
     Attributes
     ----------
     name : str
-        Generalized-coordinate name (SPEC §6).
+        Generalized-coordinate name (docs/NOTATION.md §Conventions).
     kind : {"px", "py", "rz"}
         Translation along the parent frame's x / y axis, or rotation about z.
     axis_sign : {+1, -1}
@@ -147,8 +148,8 @@ class ModelSpec:
 class HumanSegments:
     """Scaled human segment parameters for one subject, before assembly (SI units).
 
-    ``mass_intact_kg`` is the estimated intact-body mass m_h / (1 − f_lost) (SPEC §8); for able-bodied subjects
-    it is the subject's mass.
+    ``mass_intact_kg`` is the estimated intact-body mass m_h / (1 − f_lost) (docs/FORMATS.md §Defaults); for
+    able-bodied subjects it is the subject's mass.
     """
 
     hat: PlanarInertia          # in the base (hip) frame
@@ -165,7 +166,8 @@ class HumanSegments:
 
 
 def human_segments(subject: Subject, prosthesis: Prosthesis | None) -> HumanSegments:
-    """Scale the body-segment table to ``subject`` (SPEC §8 mass bookkeeping for an amputee)."""
+    """Scale the body-segment table to ``subject`` (the mass bookkeeping of docs/THEORY.md §Model for an
+    amputee)."""
     from mocap_id.anthropometry import sagittal_segment_set
 
     sset = sagittal_segment_set(sex=subject.sex, **dict(subject.tables))
@@ -257,7 +259,8 @@ def _rz(name, parent, xy, body, group, actuated, segment, sign=+1):
 
 def _planar_base(prefix: str, parent: str | None, xy: tuple[float, float], body: PlanarInertia, group: str,
                  segment: str) -> list[JointSpec]:
-    """PX → PY → RZ chain (SPEC §6 floating bases): massless translations, the body on the rotation."""
+    """PX → PY → RZ chain (docs/NOTATION.md floating bases): massless translations, the body on the
+    rotation."""
     return [JointSpec(f"{prefix}_x", "px", 1, parent, (xy[0], xy[1], 0.0), _MASSLESS, group, False),
             JointSpec(f"{prefix}_y", "py", 1, f"{prefix}_x", (0.0, 0.0, 0.0), _MASSLESS, group, False),
             JointSpec(f"{prefix}_rz", "rz", 1, f"{prefix}_y", (0.0, 0.0, 0.0), body, group, False, segment)]
@@ -271,7 +274,7 @@ def _foot_frames(side: str, joint: str, heel: tuple[float, float], toe: tuple[fl
 def full_system_spec(subject: Subject, prosthesis: Prosthesis | None = None,
                      human: HumanSegments | None = None) -> ModelSpec:
     """The 12-coordinate full system for ``subject`` (amputee with ``prosthesis``, or able-bodied with a
-    virtual socket), SPEC §2 and §6."""
+    virtual socket), docs/THEORY.md §Model and docs/NOTATION.md §Conventions."""
     hs = human or human_segments(subject, prosthesis)
     L = hs.lengths
     sock = subject.socket
@@ -302,7 +305,8 @@ def full_system_spec(subject: Subject, prosthesis: Prosthesis | None = None,
         r = subject.residual_fraction
         Lr = r * L["thigh"]
         m_res = r * hs.thigh.mass
-        # Residual thigh: uniform density (SPEC §8): COM at mid-residual, uniform-rod inertia.
+        # Residual thigh: uniform density (docs/FORMATS.md §Defaults): COM at mid-residual, uniform-rod
+        # inertia.
         residual = PlanarInertia(m_res, (0.0, -0.5 * Lr), m_res * Lr ** 2 / 12.0)
         knee = prosthesis.knee if prosthesis.knee is not None else (0.0, -(L["thigh"] - Lr))
         joints.append(_rz(f"hip_{s}", "base_rz", (0.0, 0.0), residual, "l", True, f"residual_thigh_{s}"))

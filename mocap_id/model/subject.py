@@ -2,7 +2,7 @@
 
 A subject is read from a small TOML file (``mocap_id.io.definitions.load_subject``) or built in code. With no file the default is the
 paper's subject (Sec. V): female, 65.8 kg **including the prosthesis**, 1.73 m, right transfemoral amputation,
-residual limb 0.5 of the thigh (the fraction of the public Open-Source Leg model). SPEC §8.
+residual limb 0.5 of the thigh (the fraction of the public Open-Source Leg model). docs/FORMATS.md §Defaults.
 
 TOML schema (all lengths in m, masses in kg)::
 
@@ -21,7 +21,7 @@ TOML schema (all lengths in m, masses in kg)::
     ankle_height = 0.07        # ankle centre above the sole
     heel = 0.05                # ankle to heel, horizontal
 
-    [virtual_socket]           # able-bodied subjects: where the "subsystem" starts (SPEC §2)
+    [virtual_socket]           # able-bodied subjects: where the "subsystem" starts (docs/THEORY.md §Model)
     side = "right"
     segment = "thigh"          # hip | thigh | shank
     fraction = 0.5             # along the segment from its proximal end (ignored for hip)
@@ -50,7 +50,7 @@ TABLE_KEYS = {"preset", "mass_table", "com_table", "rg_table", "length_table", "
 
 @dataclass(frozen=True)
 class VirtualSocket:
-    """Where the subsystem starts on an able-bodied leg (SPEC §2).
+    """Where the subsystem starts on an able-bodied leg (docs/THEORY.md §Model).
 
     Attributes
     ----------
@@ -157,7 +157,7 @@ class Subject:
 
 
 def default_subject() -> Subject:
-    """The paper's subject (Sec. V), SPEC §8."""
+    """The paper's subject (Sec. V), docs/FORMATS.md §Defaults."""
     return Subject()
 
 

@@ -1,7 +1,7 @@
 """Reports of an analysis result: a self-contained offline HTML page and a PDF (matplotlib ``PdfPages``).
 
 Reads result types only (``tables()``, ``summary()`` and the result's arrays) and never recomputes dynamics
-(STYLE: ``report`` reads result types only). Figures are drawn on an explicit Agg canvas without ``pyplot``, so
+(docs/ARCHITECTURE.md: ``report`` only reads). Figures are drawn on an explicit Agg canvas without ``pyplot``, so
 no display is needed and no global matplotlib backend is switched.
 
 Public API

@@ -530,7 +530,7 @@ def _plan(data: CohortData, figures: Mapping[str, Figure] | None = None) -> list
     plan: list[tuple[str, Callable[[], Figure]]] = [
         ("Batch, settings and trials", lambda: _rows_page(
             f"{_pdf_title(data)}  (sagittal plane only)", [("Batch, settings and trials", title_rows(data))],
-            footer="Signs (SPEC §6): hip/knee + flexion, ankle + dorsiflexion; torques are internal net joint "
+            footer="Signs (docs/NOTATION.md): hip/knee + flexion, ankle + dorsiflexion; torques are internal net joint "
                    "moments, + flexor / + dorsiflexor."))]
     for anchor, title, header, rows, _, note in _sections(data):
         if anchor == "failed":

@@ -1,12 +1,12 @@
 """Report figures: one function per figure, each reading a result's tables/summary and returning a matplotlib
-``Figure`` (never recomputing dynamics, STYLE: ``report`` reads result types only).
+``Figure`` (never recomputing dynamics, docs/ARCHITECTURE.md: ``report`` only reads).
 
 Figures are built on ``matplotlib.figure.Figure`` with an explicit Agg canvas, never through ``pyplot``: nothing
 global is switched (a notebook's backend is left alone) and nothing needs a display. The same figures feed the
 HTML report (PNG, base64) and the PDF (vector pages).
 
-Sign conventions (SPEC §6) are written on every axis: "+ flexion" / "+ dorsiflexion" for angles,
-"+ flexor" / "+ dorsiflexor" moment for torques, "+ generation" for powers.
+Sign conventions (docs/NOTATION.md §Conventions) are written on every axis: "+ flexion" / "+ dorsiflexion" for
+angles, "+ flexor" / "+ dorsiflexor" moment for torques, "+ generation" for powers.
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ from matplotlib.lines import Line2D
 #: Lower display bound of the log-scale equivalence plot: exact zeros (|u_s − ū| = 0 in floating point) cannot be
 #: drawn on a log axis, so they are drawn at this floor and the caption says so.
 LOG_FLOOR_NM = 1e-17
-#: The bound SPEC §5 states for the equivalence (every ``equivalence_max_abs_Nm`` value ≤ this).
+#: The bound docs/FORMATS.md §Tolerances states for the equivalence (every ``equivalence_max_abs_Nm`` value ≤
+#: this).
 EQUIVALENCE_BOUND_NM = 1e-9
 
 PAGE_SIZE_IN = (11.69, 8.27)  # A4 landscape

@@ -81,7 +81,7 @@ def _title_page(result: Any, summary: Mapping[str, Any]) -> Figure:
         secs.append(("Key numbers", kn))
     name = Path(str(summary.get("trial", getattr(result, "trial", "trial")))).name
     return _rows_page(f"mocap_id report: {name}  (sagittal plane only)", secs,
-                      footer="Signs (SPEC §6): hip/knee + flexion, ankle + dorsiflexion; torques are internal net "
+                      footer="Signs (docs/NOTATION.md): hip/knee + flexion, ankle + dorsiflexion; torques are internal net "
                              "joint moments, + flexor / + dorsiflexor; power = torque × angular velocity.")
 
 

@@ -4,7 +4,8 @@
 Pages, in :func:`simulation_pdf_pages` order (the same sections in the HTML):
 
 * the study: model, gait, steps requested/completed, integrator settings, date, version (sagittal plane only);
-* key numbers from ``study.summary()`` with the bound or reference each is read against (SPEC §9 row 3);
+* key numbers from ``study.summary()`` with the bound or reference each is read against
+  (docs/FORMATS.md §Tolerances row 3);
 * **Fig. 4** (as the paper's): prosthesis knee and ankle torques of run 1 (full-system law u_s(x)) and run 2
   (subsystem law ū_s(𝒳)) overlaid over the first steps, and the pointwise theorem difference
   |u_s(x) − ū_s(𝒳)| of every run-2 controller evaluation on a log axis with the 1e-9 N·m bound;
@@ -19,7 +20,8 @@ Pages, in :func:`simulation_pdf_pages` order (the same sections in the HTML):
 
 The page list is fixed: what the study skipped (``run4``, ``run5``, ``replay``, ``fixed_point`` ``None``) is
 said in its panel instead of dropping the page. The report computes nothing: the outputs' errors at the
-recorded states and the torque limits come from :func:`mocap_id.simulate.study.report_data`. Torque axes carry their sign (SPEC §6): + flexor (knee), + dorsiflexor (ankle).
+recorded states and the torque limits come from :func:`mocap_id.simulate.study.report_data`. Torque axes carry
+their sign (docs/NOTATION.md §Conventions): + flexor (knee), + dorsiflexor (ankle).
 
 >>> # doctest: +SKIP
 >>> from mocap_id.report.simulation import render_simulation_report
@@ -157,7 +159,7 @@ def key_rows(study, torque_limits_Nm: dict[str, float]) -> list[list[str]]:
     rows: list[list[str]] = []
     th = s["theorem_max_abs_Nm"]
     rows.append(["Theorem 1/2: max |u_s(x) − ū_s(𝒳)|, run 2", f"{_fmt(th, '.3e')} N·m",
-                 f"≤ {EQUIVALENCE_BOUND_NM:g} N·m (SPEC §9)",
+                 f"≤ {EQUIVALENCE_BOUND_NM:g} N·m (docs/FORMATS.md §Tolerances)",
                  "–" if not np.isfinite(th) else ("ok" if th <= EQUIVALENCE_BOUND_NM else "EXCEEDS")])
     rows.append(["  controller evaluations logged", str(s["theorem_evaluations"]), "", ""])
     for d, v in s["run1_run2_state_max_abs"].items():
@@ -284,7 +286,7 @@ def fig4_torques(c: _Ctx) -> Figure:
         ax.semilogy(L[:, 0], np.maximum(e, LOG_FLOOR_NM), ".", ms=1.5, color="k", rasterized=True,
                     label=f"every controller evaluation of run 2 (max {np.max(e):.3g} N·m)")
         ax.axhline(EQUIVALENCE_BOUND_NM, color="#d62728", ls="--", lw=1.2,
-                   label=f"bound {EQUIVALENCE_BOUND_NM:g} N·m (SPEC §9)")
+                   label=f"bound {EQUIVALENCE_BOUND_NM:g} N·m (docs/FORMATS.md §Tolerances)")
         ax.set_ylim(max(LOG_FLOOR_NM / 3, min(np.min(np.maximum(e, LOG_FLOOR_NM)) / 10, 1e-12)),
                     max(1e-7, 10 * np.max(e)))
         ax.legend(fontsize=8.5, loc="upper right", markerscale=6)
@@ -489,7 +491,7 @@ def fig_contact(c: _Ctx) -> Figure:
 
 
 def fig_torque_limits(c: _Ctx) -> Figure:
-    """Run 1's joint torques against their per-joint limits (SPEC §6 signs)."""
+    """Run 1's joint torques against their per-joint limits (docs/NOTATION.md signs)."""
     st = c.study
     sim = st.run1.sim
     lim = c.data.torque_limits_Nm
@@ -590,12 +592,12 @@ NOTES = (
     "the separable subsystem law ū_s(𝒳), fed only the socket pose/velocity, the load-cell wrench F_f and (pw) the "
     "phase 𝒯 — Theorems 1 and 2 say the prosthesis torques are the same function of the state."),
     ("The theorem difference is logged at every controller evaluation of run 2 (the integrator's trial stages "
-    "included), at the same state for both laws; SPEC §9 bounds it by 1e-9 N·m."),
+    "included), at the same state for both laws; docs/FORMATS.md §Tolerances bounds it by 1e-9 N·m."),
     ("Runs 1 and 2 differ only in the algebra of the loop closure: their states agree to about the integrator "
     "tolerance."),
     ("Output errors are y = actual − desired with the phase from the state; the separable outputs are the "
     "prosthesis ones (pt: hip velocity and stance calf; pw: prosthesis knee and ankle)."),
-    "Signs (SPEC §6): knee + flexion / + flexor moment, ankle + dorsiflexion / + dorsiflexor moment.",
+    "Signs (docs/NOTATION.md): knee + flexion / + flexor moment, ankle + dorsiflexion / + dorsiflexor moment.",
 )
 
 
@@ -620,7 +622,7 @@ def _pdf_plan(c: _Ctx) -> list[tuple[str, Callable[[], Figure]]]:
             f"{_title(c.models)}  (sagittal plane only)",
             [(_TEXT_PAGES[0], _plain_rows(title_rows(c.study, c.models, c.gait))),
              ("How to read it", [(f"{i + 1}.", _plain(n)) for i, n in enumerate(NOTES)])],
-            footer="Signs (SPEC §6): knee + flexion / + flexor moment, ankle + dorsiflexion / + dorsiflexor moment; "
+            footer="Signs (docs/NOTATION.md): knee + flexion / + flexor moment, ankle + dorsiflexion / + dorsiflexor moment; "
                    "SI units.")),
         (_TEXT_PAGES[1], lambda: _key_page(c.study, c.data.torque_limits_Nm)),
     ]

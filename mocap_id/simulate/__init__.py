@@ -1,7 +1,8 @@
-"""Hybrid-system simulation of the walking amputee–prosthesis model (SPEC §4; paper Sec. IV-A).
+"""Hybrid-system simulation of the walking amputee–prosthesis model (docs/THEORY.md §Simulation; paper Sec.
+IV-A).
 
 Continuous dynamics (:mod:`.domains`), guard (:mod:`.guard`), reset (:mod:`.impact`) and contact validity
-(:mod:`.contact`) are separate functions, each testable alone (STYLE habit 8); :mod:`.hybrid` strings them
+(:mod:`.contact`) are separate functions, each testable alone (docs/ARCHITECTURE.md §Habits); :mod:`.hybrid` strings them
 together and :mod:`.poincare` studies the periodic orbit.
 """
 

@@ -1,4 +1,5 @@
-"""Contact validity of a flat-foot single-support simulation (math notes §6, §8.8).
+"""Contact validity of a flat-foot single-support simulation (docs/THEORY.md §Impacts and flat foot,
+§Pitfalls 8).
 
 The walking domains hold the stance foot with **two-sided** holonomic constraints, so the simulation never
 fails by itself: it will "walk" with the ground pulling the foot down, the centre of pressure far outside the
@@ -6,7 +7,7 @@ sole or the swing foot under the floor. These checks are the real pass/fail crit
 recorded sample and reported with counts and worst values — never clipped or hidden:
 
 - normal force of the stance foot ``F_y > 0`` (the ground can only push);
-- friction ``|F_x| ≤ μ F_y`` (μ = 0.6 by default, SPEC §8);
+- friction ``|F_x| ≤ μ F_y`` (μ = 0.6 by default, docs/FORMATS.md §Defaults);
 - centre of pressure inside the sole: ``COP = sole point + M_z / F_y`` along the ground, between the heel and
   toe x (else the foot would roll about its heel or toe);
 - swing-foot clearance: no point of the swing sole (heel, toe) below the ground.
@@ -22,7 +23,7 @@ import pinocchio as pin
 from mocap_id.model.build import SystemModels
 from mocap_id.simulate.domains import Domain
 
-FRICTION_DEFAULT = 0.6  # SPEC §8
+FRICTION_DEFAULT = 0.6  # docs/FORMATS.md §Defaults
 #: Depth (m) below which a swing-sole point counts as under the ground: far above constraint drift and event
 #: tolerances (~1e-9 m), far below a real scuff (mm).
 PENETRATION_TOL = 1e-6
@@ -131,7 +132,7 @@ def contact_validity(models: SystemModels, d: Domain, q: np.ndarray, F: np.ndarr
     ground_y : float
         Ground height (m).
     mu : float
-        Friction coefficient (default 0.6, SPEC §8).
+        Friction coefficient (default 0.6, docs/FORMATS.md §Defaults).
     penetration_tol : float
         Depth (m) tolerated before a swing-sole point counts as under the ground.
     """

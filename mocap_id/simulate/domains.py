@@ -1,12 +1,12 @@
 """Domains of the hybrid walking model and their constrained continuous dynamics (paper Sec. IV-A).
 
-Each walking domain is single support with a flat stance foot (SPEC §4): the stance sole point's position and
-the stance foot's angle are held at their *anchored* values, and the socket coordinates θ_f at zero
-(paper eq. 12, ``h_{g,v}`` and ``h_s``: 6 holonomic constraints). ``"pt"`` (prosthesis stance) stands on the
-prosthesis foot (``models.side``), ``"pw"`` (prosthesis swing) on the other foot. ``"flight"`` keeps only the
-socket rows: the free-floating body, used to check energy conservation (STYLE habit 9).
+Each walking domain is single support with a flat stance foot (docs/THEORY.md §Simulation): the stance sole
+point's position and the stance foot's angle are held at their *anchored* values, and the socket coordinates
+θ_f at zero (paper eq. 12, ``h_{g,v}`` and ``h_s``: 6 holonomic constraints). ``"pt"`` (prosthesis stance)
+stands on the prosthesis foot (``models.side``), ``"pw"`` (prosthesis swing) on the other foot. ``"flight"``
+keeps only the socket rows: the free-floating body, used to check energy conservation (docs/ARCHITECTURE.md §Habits).
 
-Continuous dynamics (eqs. 11, 12, 17; separable-control-math §2): ``D q̈ + H = B u + Jᵀ F`` with
+Continuous dynamics (eqs. 11, 12, 17; docs/THEORY.md §Constrained dynamics): ``D q̈ + H = B u + Jᵀ F`` with
 ``J q̈ + J̇ q̇ = −2ω J q̇ − ω² h`` — the exact constraint acceleration plus an optional **Baumgarte** term with
 one state gain ω (rad/s, critically damped: ``ḧ + 2ω ḣ + ω² h = 0``). With ω = 0 the constraint is enforced at
 the acceleration level only and ``h`` drifts with the integration error; the drift is always monitored
@@ -33,7 +33,7 @@ from mocap_id.model.build import RigidModel, SystemModels
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 DOMAIN_NAMES = ("pt", "pw", "flight")
 #: Default Baumgarte gain ω (rad/s): a 0.1 s time constant, slow next to the controllers' ε = 10 error dynamics
-#: (SPEC §8) and to a ~0.5 s step, so it corrects drift without stiffening the ODE.
+#: (docs/FORMATS.md §Defaults) and to a ~0.5 s step, so it corrects drift without stiffening the ODE.
 BAUMGARTE_DEFAULT = 10.0
 _TWO_PI = 2.0 * math.pi
 
@@ -86,7 +86,8 @@ def domain(models: SystemModels, name: str) -> Domain:
 
 
 def next_domain(models: SystemModels, d: Domain) -> Domain:
-    """The successor in the directed cycle pt → pw → pt (the paper's second edge is pw → pt, math notes §0)."""
+    """The successor in the directed cycle pt → pw → pt (the paper's second edge is pw → pt,
+    docs/THEORY.md §Equation numbers)."""
     if not d.has_contact:
         raise ValueError("the flight domain has no successor in the walking cycle")
     return domain(models, "pw" if d.name == "pt" else "pt")
@@ -95,7 +96,8 @@ def next_domain(models: SystemModels, d: Domain) -> Domain:
 @dataclass(frozen=True)
 class Anchor:
     """Pose at which a stance foot is held: sole point ``x``, ``y`` (m, world) and foot ``angle`` (rad, about +z,
-    0 = sole level). Anchored at the landed pose (math notes §8.7: the sole may be a few mrad off level)."""
+    0 = sole level). Anchored at the landed pose (docs/THEORY.md §Pitfalls 7: the sole may be a few mrad off
+    level)."""
 
     x: float
     y: float
@@ -323,7 +325,7 @@ class DomainFlow:
             q[self._bx] -= self._anchor_f[0]
         pin.computeAllTerms(model, data, q, v)  # M, nle, joint Jacobians, and data.a = bias acceleration (θ̈ = 0)
         D = data.M.copy()
-        D[self._il] = D.T[self._il]  # symmetrize: crba may fill only the upper triangle (math notes §8.1)
+        D[self._il] = D.T[self._il]  # crba fills the upper triangle only (docs/THEORY.md §Pitfalls 1)
         H = data.nle.copy()
         if nc == 6:
             fid = self._fid

@@ -1,4 +1,5 @@
-"""Guard of the walking domains: the swing foot reaches the ground (paper Sec. IV-A, math notes §6, §8.7).
+"""Guard of the walking domains: the swing foot reaches the ground (paper Sec. IV-A,
+docs/THEORY.md §Impacts and flat foot, §Pitfalls 7).
 
 The guard is the zero crossing, moving downward, of the swing **sole point**'s height above the ground, with
 the swing foot ahead of the stance foot. It is located by the integrator's event detection (``solve_ivp``

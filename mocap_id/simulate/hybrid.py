@@ -1,5 +1,5 @@
 """The hybrid walking simulation: flow in one domain until the guard, plastic impact, next domain
-(paper Sec. IV-A; SPEC §4).
+(paper Sec. IV-A; docs/THEORY.md §Simulation).
 
 Each domain is integrated with ``scipy.integrate.solve_ivp`` (dense output) until the gated touchdown guard
 (:mod:`~mocap_id.simulate.guard`) fires; the plastic impact map (:mod:`~mocap_id.simulate.impact`) resets the

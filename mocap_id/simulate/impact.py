@@ -1,19 +1,21 @@
 """Reset map of the walking cycle: a perfectly plastic flat-foot impact (paper Sec. IV-A "Guards and Reset
-Maps"; math notes §6; prosthesis-and-controllers §2, after FROST ``RigidImpact/calcDiscreteMap``).
+Maps"; docs/THEORY.md §Impacts and flat foot; docs/THEORY.md §Controller conventions, after FROST
+``RigidImpact/calcDiscreteMap``).
 
 ``[D −Jᵀ; J 0] [q̇⁺; Λ] = [D q̇⁻; 0]``, ``q⁺ = q⁻``, with ``J`` the holonomic-constraint Jacobian of the
 **post-impact** domain (new stance foot x, y, angle, and the socket).
 
 The ground is flat: a foot that lands level to within :data:`LEVEL_LANDING_TOL_RAD` is held **level** at its
 landed position (anchor angle 0; the flow's Baumgarte term removes the µrad remainder). Anchoring at the landed
-*angle* instead (math notes §8.7) keeps that tilt for the whole next step, the walker rotated with it, so the
-next touchdown comes early or late: on the shipped optimized gait the tilt was an unstable direction of the
-two-step map (|λ| = 1.84: integration-level landing errors grew ×1.8 every cycle and would end a 100-step run).
-A foot that lands visibly off level (a gait not designed for flat touchdown, e.g. the data fit) keeps its
-landed angle: pressing it flat would need the foot-rotation phase this flat-foot model does not have. ``Λ`` is the impulse of
-the constraint wrench over the impact (N·s, N·m·s): the ground's impulse on the landing foot (world axes, moment
-about its sole point) and the socket impulse. With a flat foot the impulse carries a moment, so angular
-momentum about the contact point is *not* conserved (it changes by exactly ``Λ[2]``).
+*angle* instead (docs/THEORY.md §Pitfalls 7) keeps that tilt for the whole next step, the walker rotated with
+it, so the next touchdown comes early or late: on the shipped optimized gait the tilt was an unstable
+direction of the two-step map (|λ| = 1.84: integration-level landing errors grew ×1.8 every cycle and would
+end a 100-step run). A foot that lands visibly off level (a gait not designed for flat touchdown, e.g. the
+data fit) keeps its landed angle: pressing it flat would need the foot-rotation phase this flat-foot model
+does not have. ``Λ`` is the impulse of the constraint wrench over the impact (N·s, N·m·s): the ground's
+impulse on the landing foot (world axes, moment about its sole point) and the socket impulse. With a flat foot
+the impulse carries a moment, so angular momentum about the contact point is *not* conserved (it changes by
+exactly ``Λ[2]``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Periodic orbits: the two-step Poincaré map, its fixed point and its eigenvalues (math notes §7).
+"""Periodic orbits: the two-step Poincaré map, its fixed point and its eigenvalues
+(docs/THEORY.md §Periodic orbits).
 
 The Poincaré map P takes the post-impact state of step k to the post-impact state of step k + 2 (one pt and one
 pw domain). The tools here are generic over any map ``P: R^n → R^n`` (:func:`fd_jacobian`,

@@ -3,8 +3,8 @@
 * **Run 1**: the full-system law u(x) (paper eqs. 2, 23; phase from the state in both domains) on every joint.
 * **Run 2**: its human part u_r plus the separable subsystem law ū_s(𝒳) (eqs. 10, 24) on the prosthesis, with
   the load-cell wrench F_f and (pw) τ̈ closed exactly by one affine solve per evaluation (theorem mode,
-  :func:`mocap_id.control.theorem_mode.theorem_mode_inputs`; separable-control-math §5). Every evaluation logs the
-  pointwise theorem difference max |u_s(x) − ū_s(𝒳)| (SPEC §9 row 3: ≤ 1e-9 N·m).
+  :func:`mocap_id.control.theorem_mode.theorem_mode_inputs`; docs/THEORY.md §Algebraic loop). Every evaluation
+  logs the pointwise theorem difference max |u_s(x) − ū_s(𝒳)| (docs/FORMATS.md §Tolerances row 3: ≤ 1e-9 N·m).
 
 Both controllers use the constrained dynamics *without* the Baumgarte term (eq. 17 with the plain J̇q̇): they
 are pure functions of (q, v, domain), as the recorder requires, and the two runs differ only in the algebra of
@@ -20,7 +20,7 @@ max |u|, tests/test_control_fast.py); t and the Baumgarte state never enter u.
 Per step: duration, step length (anchor to anchor), the output jumps at the impact (outputs of the new domain
 just after it minus those of the old domain just before), contact-validity counts (tension, slip, CoP outside
 the sole, swing-foot penetration) and samples above the torque limit (AMPRO3: 120 N·m). A fitted flat-foot gait
-*does* violate contact validity (math notes §8.9); the counts say by how much — nothing is clipped.
+*does* violate contact validity (docs/THEORY.md §Pitfalls 9); the counts say by how much — nothing is clipped.
 
 * **Run 3** (:func:`replay_subsystem`, paper Fig. 5): the prosthesis subsystem alone, integrated under ū_s and
   driven by run 1's recorded socket pose/velocity, F_f and 𝒯 (dense output), compared with run 1.
@@ -47,7 +47,7 @@ from mocap_id.simulate.hybrid import SimulationResult, StepRecord, simulate
 
 #: Mass added to the human in the paper's Model 2 (Sec. V), kg.
 MODEL2_ADDED_MASS_KG = 24.9
-#: AMPRO3 joint torque limit, N·m (reference/prosthesis-and-controllers.md §1; issue 4 item 3).
+#: AMPRO3 joint torque limit, N·m (docs/THEORY.md §Prosthesis parameters; issue 4 item 3).
 TORQUE_LIMIT_NM = 120.0
 #: Human joint torque bound for reports and gait design, N·m: ≈ 2.3 N·m/kg for the default subject, above the
 #: ~1.6 N·m/kg peak ankle moment of normal walking (Winter 2009) — a bound on nonsense, not a muscle model.
@@ -333,8 +333,8 @@ def human_mass(models: SystemModels) -> float:
 
 
 def model2(models: SystemModels, added_mass: float = MODEL2_ADDED_MASS_KG) -> tuple[SystemModels, float]:
-    """The paper's Model 2 (SPEC §4): every human segment mass and inertia × (m_h + added)/m_h, the prosthesis
-    and the subsystem model unchanged. Returns (models, factor).
+    """The paper's Model 2 (docs/THEORY.md §Simulation): every human segment mass and inertia × (m_h +
+    added)/m_h, the prosthesis and the subsystem model unchanged. Returns (models, factor).
 
     Running :func:`run` with ``controller="theorem"`` on it is the paper's experiment: the human part of the
     law uses Model 2's true dynamics, ū_s still uses ``models.sub`` (unchanged) fed by Model 2's F_f.
@@ -517,7 +517,8 @@ def replay_subsystem(models: SystemModels, gait: Gait, recorded: RunResult, *, s
             k = sub.nv
             qb, vb = xb[:k], xb[k:]
             # pt: the socket pose follows from the prosthesis joints and the flat foot (the paper's remark,
-            # math notes §4), i.e. the subsystem's own base state; pw: the thigh IMU (recorded socket signals)
+            # docs/THEORY.md §Subsystem law), i.e. the subsystem's own base state; pw: the thigh IMU (recorded
+            # socket signals)
             pose, vel = (qb[:3], vb[:3]) if stance else (X0.socket_pose, X0.socket_velocity)
             X = SubsystemInputs(socket_pose=pose, socket_velocity=vel, q_s=qb[3:], v_s=vb[3:], F_f=F_f)
             u_bar = subsystem_law(sub, om, gait, X, phase=phase).u_bar

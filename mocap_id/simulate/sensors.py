@@ -1,5 +1,5 @@
-"""Realistic (sampled-sensor) mode of the separable prosthesis controller (issue 4 item 3; SPEC §4;
-separable-control-math §5).
+"""Realistic (sampled-sensor) mode of the separable prosthesis controller (issue 4 item 3;
+docs/THEORY.md §Simulation; docs/THEORY.md §Algebraic loop).
 
 Theorem mode (:class:`~mocap_id.simulate.runs.TheoremModeController`) closes the F_f–u and τ̈–u algebraic loop
 exactly at every state. A real prosthesis cannot: its controller is digital. Here ū_s runs at a sensor rate

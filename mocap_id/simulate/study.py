@@ -121,7 +121,8 @@ class StudyResult:
     seconds: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
-        """The headline numbers (SPEC §9 row 3, issue 4 "What it must show"), plain types."""
+        """The headline numbers (docs/FORMATS.md §Tolerances row 3, issue 4 "What it must show"), plain
+        types."""
         def rms(tr: Tracking | None, which: str):
             if tr is None:
                 return None

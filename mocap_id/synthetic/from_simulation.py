@@ -1,5 +1,5 @@
 """A synthetic human–prosthesis C3D trial made from a *simulated* closed-loop walking run (issue 4 item 6):
-simulate → write C3D → analyze → compare (STYLE habit 9).
+simulate → write C3D → analyze → compare (docs/ARCHITECTURE.md §Habits).
 
 :mod:`mocap_id.synthetic.trials` prescribes the motion kinematically and solves the loads from it; here the motion is
 what the hybrid simulation (:func:`mocap_id.simulate.runs.run`) integrated under its controller, and every
@@ -20,19 +20,21 @@ measurement is read off the run's dense output on one clock:
    analog rate: the stance-foot constraint wrench F[:, :3] (Fx, Fy, Mz at the sole point, world axes, on the
    foot) as a force on the plate surface (the floor, y = ground height = 0) at its COP with zero free moment.
    Stance feet without a plate are "off-plate" (the pipeline then uses contact constraints).
-4. **Load cell** (SPEC §10): ``SOCKET_FX``, ``SOCKET_FY``, ``SOCKET_MZ`` = the socket rows F[:, 3:6] of the same
-   solve. These are the generalized forces of socket_x, socket_y, socket_rz: with no input on the socket rows
-   and the foot wrench applied explicitly, ``(Dθ̈ + H − J_cᵀ λ_c)_socket = λ_socket``, which is what
-   :func:`~mocap_id.dynamics.inverse.full_system_id` returns as ``F_f_socket`` (the wrench by the residual limb
-   on the prosthesis in socket axes: x anterior, y along the pylon; N, N·m) and what
-   :mod:`mocap_id.synthetic.trials` writes. The round-trip test checks the identity numerically.
-5. **Thigh IMU** (SPEC §10) at the socket frame origin: ``THIGH_ANGLE_Z`` (socket frame angle, world, rad),
-   ``THIGH_GYRO_Z`` (its angular velocity, rad/s), ``THIGH_ACC_X`` / ``THIGH_ACC_Y`` (specific force
-   a − g of the origin in socket axes, gravity included: standing still it reads +9.81 m/s² along the pylon).
+4. **Load cell** (docs/FORMATS.md §Sensor channels): ``SOCKET_FX``, ``SOCKET_FY``, ``SOCKET_MZ`` = the socket
+   rows F[:, 3:6] of the same solve. These are the generalized forces of socket_x, socket_y, socket_rz: with
+   no input on the socket rows and the foot wrench applied explicitly,
+   ``(Dθ̈ + H − J_cᵀ λ_c)_socket = λ_socket``, which is what :func:`~mocap_id.dynamics.inverse.full_system_id`
+   returns as ``F_f_socket`` (the wrench by the residual limb on the prosthesis in socket axes: x anterior, y
+   along the pylon; N, N·m) and what :mod:`mocap_id.synthetic.trials` writes. The round-trip test checks the
+   identity numerically.
+5. **Thigh IMU** (docs/FORMATS.md §Sensor channels) at the socket frame origin: ``THIGH_ANGLE_Z`` (socket
+   frame angle, world, rad), ``THIGH_GYRO_Z`` (its angular velocity, rad/s), ``THIGH_ACC_X`` / ``THIGH_ACC_Y``
+   (specific force a − g of the origin in socket axes, gravity included: standing still it reads +9.81 m/s²
+   along the pylon).
 6. **Events**: at each impact inside the trial, "Foot Strike" of the landing foot and "Foot Off" of the old
    stance foot at the same instant. The simulation's domains are single support with an instantaneous plastic
-   impact, so the trial has **0 % double support** (SPEC §3): a real walker's double support (~10 % of the
-   stride twice) is replaced by the impact.
+   impact, so the trial has **0 % double support** (docs/THEORY.md §Pipeline): a real walker's double support
+   (~10 % of the stride twice) is replaced by the impact.
 
 Everything is computed in numpy with the project's models; this module writes no file (callers use
 :func:`mocap_id.io.c3d.write_c3d`; :func:`write_sample` writes the embedded sample ``amputee_sim.c3d``).
@@ -86,7 +88,8 @@ _UNITS = {"SOCKET_FX": "N", "SOCKET_FY": "N", "SOCKET_MZ": "N.m", "THIGH_ANGLE_Z
 
 @dataclass(frozen=True)
 class SimulatedTrialTruth:
-    """What the simulation did, on the trial's clocks (SI units, SPEC §6 names and signs; trial time).
+    """What the simulation did, on the trial's clocks (SI units, docs/NOTATION.md names and signs; trial
+    time).
 
     Attributes
     ----------
@@ -397,7 +400,7 @@ def trial_from_simulation(models: SystemModels, sim: Any, *, gait: Any, controll
 
 
 _SUBJECT_TOML = """\
-# Subject for the embedded simulated sample amputee_sim.c3d: the project's default subject (SPEC §8, the paper's
+# Subject for the embedded simulated sample amputee_sim.c3d: the project's default subject (docs/FORMATS.md §Defaults, the paper's
 # Sec. V: female, 65.8 kg with the prosthesis, 1.73 m, right transfemoral, residual limb 0.5 of the thigh), with
 # the AMPRO3-informed prosthesis (the default --prosthesis). The trial was simulated with exactly this model, so
 # analyzing it with this file (and --markers plugin_gait_prosthesis) recovers the simulated torques.

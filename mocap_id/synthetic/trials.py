@@ -1,5 +1,5 @@
 """Synthetic walking trials that are exactly consistent with a model: simulate → write C3D → analyze → compare
-(STYLE habit 9).
+(docs/ARCHITECTURE.md §Habits).
 
 :func:`synthetic_trial` prescribes the motion kinematically and makes every measurement from it:
 
@@ -28,8 +28,8 @@
    motion evaluated analytically there and the contacts solved there: the force on the body, the COP on the
    plate surface, zero free moment. Footfalls without a plate are "off-plate" (the pipeline then uses contact
    constraints).
-5. **Load cell** (SPEC §10): ``SOCKET_FX``, ``SOCKET_FY``, ``SOCKET_MZ`` = the full system's socket wrench F_f in
-   socket axes at the analog rate, N and N·m.
+5. **Load cell** (docs/FORMATS.md §Sensor channels): ``SOCKET_FX``, ``SOCKET_FY``, ``SOCKET_MZ`` = the full
+   system's socket wrench F_f in socket axes at the analog rate, N and N·m.
 6. **Events**: "Foot Strike" / "Foot Off" with contexts "Left" / "Right" at the exact times (placed at least a
    tenth of a frame away from every frame, so no storage rounding moves a frame across an event).
 
@@ -59,8 +59,8 @@ SIDES = ("l", "r")
 _SIDE_WORD = {"l": "Left", "r": "Right"}
 _PHASE0 = {"r": 0.0, "l": 0.5}  # stride fraction at which each foot strikes (gait time τ = 0: right strike)
 
-#: Joint templates: (percent of the stride from the foot's own strike, degrees), SPEC §6 signs (hip flexion,
-#: knee flexion, ankle dorsiflexion +). A periodic cubic spline through the keys, truncated to
+#: Joint templates: (percent of the stride from the foot's own strike, degrees), docs/NOTATION.md signs (hip
+#: flexion, knee flexion, ankle dorsiflexion +). A periodic cubic spline through the keys, truncated to
 #: ``_JOINT_HARMONICS`` harmonics. Shapes only resemble gait; they are not measured data.
 _TEMPLATES = {
     "hip": ((0, 22.0), (20, 10.0), (50, -14.0), (62, -10.0), (85, 25.0)),
@@ -483,8 +483,8 @@ class Footfall:
 
 @dataclass(frozen=True)
 class SyntheticTrial:
-    """A synthetic trial and its ground truth (SI units; SPEC §6 names and signs; marker-rate arrays are
-    time-first over ``time``).
+    """A synthetic trial and its ground truth (SI units; docs/NOTATION.md names and signs; marker-rate arrays
+    are time-first over ``time``).
 
     Attributes
     ----------
@@ -702,7 +702,7 @@ def synthetic_trial(models: SystemModels | None = None, *, duration_s: float = 4
         prosthesis-side (socket-side) footfall nearest the middle of the trial and the ``plates − 1`` footfalls
         after it.
     load_cell : bool
-        Add the SPEC §10 analog channels SOCKET_FX, SOCKET_FY, SOCKET_MZ.
+        Add the docs/FORMATS.md §Sensor channels SOCKET_FX, SOCKET_FY, SOCKET_MZ.
     lab_forward, lab_vertical : str
         Lab axes of the walking direction and of up, e.g. "+x" and "+z" (default: Z-up lab, walking along +X),
         "-y" and "+y" ...: to exercise the sagittal-frame detection.

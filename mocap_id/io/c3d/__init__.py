@@ -14,8 +14,8 @@ Reading happens in three steps:
    becomes an ``InputFileError`` ("ezc3d crashed (signal 11, SIGSEGV) reading ...") and the next call starts
    a new worker. ``isolate=False`` reads in-process, for trusted files.
 3. **Conversion** to :class:`~mocap_id.io.trial.Trial` in the caller: SI units, NaN for invalid marker
-   samples, force on the body by the ground, COP NaN below a load threshold, events, SPEC §10 sensor
-   channels, and metadata recording what the file said.
+   samples, force on the body by the ground, COP NaN below a load threshold, events,
+   docs/FORMATS.md §Sensor channels, and metadata recording what the file said.
 
 Force-platform conventions (checked against ezc3d's ``src/modules/ForcePlatforms.cpp``, c3d.org's
 FORCE_PLATFORM:ORIGIN page and the files in ``../shared/data``):

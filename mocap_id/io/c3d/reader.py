@@ -39,7 +39,7 @@ class C3DWarning(UserWarning):
     """A recoverable problem in a C3D file (duplicate labels, corrected plate origin, guessed unit, ...)."""
 
 
-#: SPEC §10 sensor channels and the SI unit each is expected in once read.
+#: docs/FORMATS.md §Sensor channels and the SI unit each is expected in once read.
 SENSOR_CHANNELS: dict[str, str] = {
     "SOCKET_FX": "N",
     "SOCKET_FY": "N",
@@ -60,7 +60,7 @@ SENSOR_CHANNELS: dict[str, str] = {
 
 
 def load_channel_map(channel_map: Mapping[str, str] | str | os.PathLike | None) -> dict[str, str]:
-    """Validate a SPEC §10 channel map: ``{canonical name: label in the file}``.
+    """Validate a channel map (docs/FORMATS.md §Channel map): ``{canonical name: label in the file}``.
 
     Parameters
     ----------
@@ -79,7 +79,7 @@ def load_channel_map(channel_map: Mapping[str, str] | str | os.PathLike | None) 
     InputFileError
         The TOML file cannot be parsed.
     ValidationError
-        A key is not a SPEC §10 channel or a value is not a non-empty string.
+        A key is not a channel of docs/FORMATS.md §Sensor channels or a value is not a non-empty string.
     """
     if channel_map is None:
         return {}
@@ -108,8 +108,8 @@ def load_channel_map(channel_map: Mapping[str, str] | str | os.PathLike | None) 
         canonical = str(key).strip().upper()
         if canonical not in SENSOR_CHANNELS:
             raise ValidationError(
-                f"unknown sensor channel '{key}' in {source}; SPEC §10 channels are "
-                f"{', '.join(SENSOR_CHANNELS)}")
+                f"unknown sensor channel '{key}' in {source}; the channels of docs/FORMATS.md §Sensor channels "
+                f"are {', '.join(SENSOR_CHANNELS)}")
         if not isinstance(value, str) or not value.strip():
             raise ValidationError(f"{source}: {key} must map to a channel label (a non-empty string), "
                                   f"got {value!r}")
@@ -499,7 +499,7 @@ def _build_trial(path: Path, layout: _Layout, raw: Mapping[str, Any], channel_ma
                 notes.append(f"'{name}': {pname} has {100 * frac:.0f} % of its loaded samples pulling the "
                              f"body down; check the plate's sign convention")
 
-    # --- sensor channels (SPEC §10)
+    # --- sensor channels (docs/FORMATS.md §Sensor channels)
     found: dict[str, str] = {}
     missing_mapped: list[str] = []
     lower = {k.strip().lower(): k for k in analog_data}
@@ -522,7 +522,7 @@ def _build_trial(path: Path, layout: _Layout, raw: Mapping[str, Any], channel_ma
             analog_units[canonical] = analog_units.pop(key)
         if analog_units[canonical] != SENSOR_CHANNELS[canonical]:
             notes.append(f"'{name}': sensor channel {canonical} ('{key}') is in {analog_units[canonical]!r}; "
-                         f"SPEC §10 expects {SENSOR_CHANNELS[canonical]}; kept as is")
+                         f"docs/FORMATS.md §Sensor channels expects {SENSOR_CHANNELS[canonical]}; kept as is")
 
     # --- events
     events: list[Event] = []
@@ -631,9 +631,10 @@ def read_c3d(
     path : str or path-like
         The C3D file.
     channel_map : mapping, TOML path or None
-        SPEC §10 sensor channels as ``{canonical: label in the file}``, e.g. ``{"SOCKET_FX": "LoadCell.Fx"}``;
-        channels not mapped are looked for under their canonical names (case-insensitive). Found channels
-        appear in ``analogs`` under the canonical name; ``metadata["sensor_channels"]`` says which.
+        docs/FORMATS.md §Sensor channels as ``{canonical: label in the file}``, e.g.
+        ``{"SOCKET_FX": "LoadCell.Fx"}``; channels not mapped are looked for under their canonical names
+        (case-insensitive). Found channels appear in ``analogs`` under the canonical name;
+        ``metadata["sensor_channels"]`` says which.
     plate_threshold_N : float
         N. Below this vertical load the COP is NaN and the free moment 0 (the force is kept as measured).
     timeout_s : float or None
@@ -752,7 +753,8 @@ def require_markers(trial: Trial, names: Sequence[str] | None = None) -> Mapping
 
 
 def require_channels(trial: Trial, names: Sequence[str]) -> dict[str, np.ndarray]:
-    """Return the named analog channels (e.g. SPEC §10 ``SOCKET_FX``), or raise ``MissingFieldError``."""
+    """Return the named analog channels (e.g. docs/FORMATS.md §Sensor channels ``SOCKET_FX``), or raise
+    ``MissingFieldError``."""
     absent = [n for n in names if n not in trial.analogs]
     if absent:
         raise MissingFieldError(

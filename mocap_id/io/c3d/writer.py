@@ -29,7 +29,7 @@ def _set_int_parameter(c: Any, group: str, name: str, values: Sequence[int] | np
     """Store an INT parameter (C3D type 2) in an ``ezc3d.c3d`` object.
 
     ``c.add_parameter`` turns Python ints into floats, which readers refuse for FORCE_PLATFORM:USED, TYPE, ...
-    (see reference/ezc3d-notes.md). This goes through ezc3d's low-level Parameter (``ezc3d.ezc3d``) and the
+    (see docs/FORMATS.md §C3D input). This goes through ezc3d's low-level Parameter (``ezc3d.ezc3d``) and the
     Parameters mapper's ``add_parameter``: the one place that touches ezc3d below its public Python layer.
     """
     import ezc3d

@@ -1,9 +1,9 @@
 """OpenSim files: TRC markers, MOT/STO coordinates and ground reactions, and writers for all three.
 
 Readers return a :class:`~mocap_id.io.trial.Trial` in SI units (m, rad, N, N·m) and the file's own lab axes
-(OpenSim: x forward, y up, z right — the project's axes too, SPEC §6). What the file said (units,
-``inDegrees``, header keys, frame numbers) is kept in ``Trial.metadata``. Writers produce files in SI units,
-written atomically (a temporary file in the same folder, then :func:`os.replace`), that
+(OpenSim: x forward, y up, z right — the project's axes too, docs/NOTATION.md §Conventions). What the file
+said (units, ``inDegrees``, header keys, frame numbers) is kept in ``Trial.metadata``. Writers produce files
+in SI units, written atomically (a temporary file in the same folder, then :func:`os.replace`), that
 ``opensim.TimeSeriesTable`` / ``opensim.TimeSeriesTableVec3`` read back with the same values (checked in
 ``tests/test_opensim_io.py``).
 
@@ -21,8 +21,9 @@ MOT / STO (OpenSim Storage, version 1)
     the time column, ``inDegrees=yes|no``, anything else), a line ``endheader``, a tab-separated line of
     column labels starting with ``time``, then one row per sample.
 
-Coordinate conventions are mapped explicitly here, at the I/O edge (SPEC §6): see :func:`read_mot` and the
-shipped maps ``specs/opensim_gait2392.toml`` and ``specs/opensim_rajagopal.toml``.
+Coordinate conventions are mapped explicitly here, at the I/O edge (docs/NOTATION.md §Foreign conventions):
+see :func:`read_mot` and the shipped maps ``specs/opensim_gait2392.toml`` and
+``specs/opensim_rajagopal.toml``.
 
 Modules: :mod:`~mocap_id.io.opensim.trc` (reading TRC), :mod:`~mocap_id.io.opensim.storage` (reading STO/MOT,
 coordinate maps, GRF .mot), :mod:`~mocap_id.io.opensim.writers` (all writers) and

@@ -292,14 +292,14 @@ def read_mot(
     ----------
     path : str or path-like
     coordinate_map : mapping, str, path-like or None
-        How file columns become project coordinates (SPEC §6 names; see :func:`load_coordinate_map`). ``None``
-        (default): the shipped ``opensim_gait2392`` map — ``hip_flexion_* -> hip_*`` (+1), ``knee_angle_* ->
-        knee_*`` (**-1**: gait2392's knee angle is + in extension, the project's knee is + in flexion),
-        ``ankle_angle_* -> ankle_*`` (+1, both dorsiflexion +). For Rajagopal-family models (same column
-        names, but knee_angle + in flexion) pass ``"opensim_rajagopal"``. Entries of a shipped map whose
-        column is absent are skipped and listed in ``metadata["coordinate_map_absent"]``; a user's map (dict
-        or TOML file) is strict: a mapped column that is absent raises :class:`MissingFieldError`. ``{}`` maps
-        nothing (every column under its file name).
+        How file columns become project coordinates (docs/NOTATION.md names; see :func:`load_coordinate_map`).
+        ``None`` (default): the shipped ``opensim_gait2392`` map — ``hip_flexion_* -> hip_*`` (+1),
+        ``knee_angle_* -> knee_*`` (**-1**: gait2392's knee angle is + in extension, the project's knee is +
+        in flexion), ``ankle_angle_* -> ankle_*`` (+1, both dorsiflexion +). For Rajagopal-family models (same
+        column names, but knee_angle + in flexion) pass ``"opensim_rajagopal"``. Entries of a shipped map
+        whose column is absent are skipped and listed in ``metadata["coordinate_map_absent"]``; a user's map
+        (dict or TOML file) is strict: a mapped column that is absent raises :class:`MissingFieldError`.
+        ``{}`` maps nothing (every column under its file name).
     in_degrees : bool or None
         Only for files whose header has no ``inDegrees`` line: say how their angles are written. Must agree
         with the header when both are given.
