@@ -30,9 +30,9 @@ def main() -> int:
     ap.add_argument("--max-iter", type=int, default=300)
     args = ap.parse_args()
 
-    from mocap_id.io.definitions import load_models
     from mocap_id.app.sample_gait import fit_sample_gait
     from mocap_id.gaitopt import GaitRequest, check_simulation, optimize_gait
+    from mocap_id.io.definitions import load_models
     from mocap_id.io.gait_file import read_gait
     from mocap_id.simulate.runs import run
 

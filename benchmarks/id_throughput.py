@@ -44,7 +44,6 @@ import pinocchio as pin
 from mocap_id.dynamics.checks import random_states
 from mocap_id.dynamics.inverse import PlanarWrench, equivalence, socket_kinematics
 from mocap_id.io.definitions import load_models
-from mocap_id.model.build import build_models
 
 GOAL_VS_RNEA = 4.0
 GOAL_VS_OPENSIM = 0.2

@@ -105,8 +105,8 @@ def main(argv: list[str] | None = None) -> int:
 
     import pinocchio as pin
 
-    from mocap_id.io.definitions import load_models
     from mocap_id.control.states import gait_state
+    from mocap_id.io.definitions import load_models
     from mocap_id.simulate.domains import DomainFlow, anchor_at, domain
     from mocap_id.simulate.runs import TheoremModeController, run
 

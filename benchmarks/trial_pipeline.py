@@ -75,10 +75,10 @@ def main(argv: list[str] | None = None) -> int:
 
     import ezc3d
 
-    from mocap_id.io.definitions import load_models
-    from mocap_id.io.c3d import read_c3d, warm_up_reader, write_c3d
-    from mocap_id.io.settings import AnalysisSettings
     from mocap_id.app.pipeline import analyze_file, analyze_trial
+    from mocap_id.io.c3d import read_c3d, warm_up_reader, write_c3d
+    from mocap_id.io.definitions import load_models
+    from mocap_id.io.settings import AnalysisSettings
     from mocap_id.synthetic.trials import synthetic_trial
 
     warnings.simplefilter("ignore")  # plate assignment and gap notes are not what is measured here

@@ -121,8 +121,8 @@ def test_bad_user_table_is_one_line_and_exit_1(tmp_path):
 
 
 def test_non_physical_prosthesis_is_one_line_and_exit_1(tmp_path):
-    from mocap_id.model.urdf import prosthesis_to_urdf
     from mocap_id.io.definitions import load_prosthesis
+    from mocap_id.model.urdf import prosthesis_to_urdf
 
     p = tmp_path / "p.urdf"
     p.write_text(prosthesis_to_urdf(load_prosthesis("osl-v2")).replace('izz="0.00141"', 'izz="1e-12"'))

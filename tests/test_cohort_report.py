@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
 from _html import HTMLCollector, assert_self_contained, parse_html, pdf_page_count  # tests/_html.py
 from test_batch import SUBJECTS, make_batch  # the batch tests' sample-copy layout and manifest
 

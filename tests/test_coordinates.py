@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
+from mocap_id.io.definitions import load_prosthesis
 from mocap_id.kinematics.coordinates import (
     coordinates_from_landmarks,
     foot_offsets_from_static,
@@ -21,7 +22,6 @@ from mocap_id.kinematics.coordinates import (
     segment_length_variation,
     segment_lengths_from_static,
 )
-from mocap_id.io.definitions import load_prosthesis
 from mocap_id.model.spec import full_system_spec, subsystem_spec
 from mocap_id.model.subject import Subject, VirtualSocket, able_bodied_subject
 

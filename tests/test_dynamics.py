@@ -6,15 +6,21 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from variants import VARIANTS, models
 
-from mocap_id.dynamics.checks import (BOUND_G3_REL, BOUND_ID_EQUIVALENCE_NM, check_models, random_states)
+from mocap_id.dynamics.checks import BOUND_G3_REL, BOUND_ID_EQUIVALENCE_NM, check_models, random_states
 from mocap_id.dynamics.constrained import constrained_terms, kkt_forward_dynamics
-from mocap_id.dynamics.inverse import PlanarWrench, equivalence, full_system_id, socket_kinematics, subsystem_id
+from mocap_id.dynamics.inverse import (
+    PlanarWrench,
+    equivalence,
+    full_system_id,
+    socket_kinematics,
+    subsystem_id,
+)
 from mocap_id.dynamics.sensitivity import human_parameter_sensitivity
 from mocap_id.errors import DataQualityError, ValidationError
-
-from variants import VARIANTS, models
 
 
 def _loads(rng, n, sides=("l", "r")):

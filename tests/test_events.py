@@ -28,7 +28,6 @@ from mocap_id.kinematics.events import (
     map_file_events,
     merge_events,
 )
-from mocap_id.kinematics.plates import FootLandmarks, PlateAssignmentWarning, assign_plates
 from mocap_id.kinematics.gait_cycles import (
     PARAMETERS,
     Stride,
@@ -38,6 +37,7 @@ from mocap_id.kinematics.gait_cycles import (
     strides,
     symmetry_index,
 )
+from mocap_id.kinematics.plates import FootLandmarks, PlateAssignmentWarning, assign_plates
 
 # Qualisys.c3d's events (data/README.md), in file order
 QUALISYS = [("LHS", 3.590), ("RTO", 3.685), ("RHS", 4.050), ("LTO", 4.160), ("LHS", 4.535), ("RTO", 4.650),

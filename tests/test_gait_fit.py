@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from mocap_id.app.sample_gait import fit_sample_gait, sample_stride
 from mocap_id.control import Gait, gait_state, stance_side
 from mocap_id.control.bezier import bezier
 from mocap_id.control.fit import fit_gait, level_stance_foot
-from mocap_id.app.sample_gait import fit_sample_gait, sample_stride
 
 # Rounding level of the end conditions: the coefficients come from one small KKT solve (cond ~1e3) and a
 # linear derivation; positions are sums of ~1 m lever arms, so 1e-10 m / rad leaves a 1e5 margin over eps.

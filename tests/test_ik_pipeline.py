@@ -6,13 +6,13 @@ import warnings
 
 import numpy as np
 
+from mocap_id.app.pipeline import analyze_ik
 from mocap_id.dynamics.inverse import full_system_id
 from mocap_id.io.opensim import write_mot
+from mocap_id.io.settings import AnalysisSettings
 from mocap_id.kinematics.ik import HIP_OFFSETS_M
 from mocap_id.model.build import build_models
 from mocap_id.model.subject import VirtualSocket, able_bodied_subject
-from mocap_id.io.settings import AnalysisSettings
-from mocap_id.app.pipeline import analyze_ik
 
 
 def _motion(names, t):

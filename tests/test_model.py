@@ -9,20 +9,16 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from variants import VARIANTS, models
 
 from mocap_id import MocapIdError
 from mocap_id.errors import MissingFieldError, MissingFileError, ValidationError
-from mocap_id.io.definitions import load_models
+from mocap_id.io.definitions import load_models, load_prosthesis, load_prosthesis_urdf, load_subject
 from mocap_id.model.build import build_models
-from mocap_id.io.definitions import load_prosthesis
-from mocap_id.model.spec import full_system_spec, human_segments, split_segment
 from mocap_id.model.rigid import PlanarInertia
-from mocap_id.io.definitions import load_subject
+from mocap_id.model.spec import full_system_spec, human_segments, split_segment
 from mocap_id.model.subject import Subject, VirtualSocket
-from mocap_id.io.definitions import load_prosthesis_urdf
 from mocap_id.model.urdf import prosthesis_to_urdf, spec_to_urdf
-
-from variants import VARIANTS, models
 
 RIGHT = ("base_x", "base_y", "base_rz", "hip_l", "knee_l", "ankle_l", "hip_r", "socket_x", "socket_y",
          "socket_rz", "knee_r", "ankle_r")

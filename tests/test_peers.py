@@ -22,9 +22,8 @@ import pytest
 from mocap_id.dynamics.checks import random_states
 from mocap_id.dynamics.inverse import PlanarWrench, full_system_id, subsystem_id
 from mocap_id.io import peer_models as pm
-from mocap_id.io.definitions import load_models
+from mocap_id.io.definitions import load_models, load_prosthesis
 from mocap_id.model.build import SystemModels, build, build_models
-from mocap_id.io.definitions import load_prosthesis
 from mocap_id.model.rigid import PlanarInertia
 from mocap_id.model.spec import subsystem_spec
 from mocap_id.model.subject import Subject, VirtualSocket, able_bodied_subject

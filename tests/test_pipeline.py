@@ -7,11 +7,11 @@ import warnings
 import numpy as np
 import pytest
 
+from mocap_id.app.pipeline import analyze_file, analyze_prosthesis, analyze_trial, read_trial
 from mocap_id.errors import DataQualityError, MissingFieldError, MocapIdError
+from mocap_id.io.settings import AnalysisSettings
 from mocap_id.io.trial import Trial
 from mocap_id.model.subject import VirtualSocket, able_bodied_subject
-from mocap_id.io.settings import AnalysisSettings
-from mocap_id.app.pipeline import analyze_file, analyze_prosthesis, analyze_trial, read_trial
 
 
 @pytest.fixture(scope="module")
@@ -246,8 +246,8 @@ def test_transition_share_hands_the_load_from_the_trailing_to_the_leading_foot()
     1 to 0 along a cosine ramp; shares sum to 1; elsewhere 0.5 (unused in single support)."""
     from types import SimpleNamespace
 
-    from mocap_id.kinematics.events import GaitEvent, GaitEvents
     from mocap_id.app.pipeline import transition_share
+    from mocap_id.kinematics.events import GaitEvent, GaitEvents
 
     t = np.arange(0, 1.0, 0.01)
     # right strikes at 0.40, left lifts off at 0.60: double support 0.40-0.60, left trailing

@@ -7,10 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from variants import VARIANTS, models
 
 from mocap_id.dynamics.planar import BodyWrench, forward_kinematics, point_wrench_generalized, rnea
-
-from variants import VARIANTS, models
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 BOUND = 1e-8

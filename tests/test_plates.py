@@ -23,9 +23,9 @@ from scipy.optimize import brentq
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
 from mocap_id.kinematics.plates import (
     FootLandmarks,
-    _bin_index,
     PlateAssignmentWarning,
     PlateSignal,
+    _bin_index,
     assign_plates,
     block_edges,
     loaded_intervals,

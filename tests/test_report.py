@@ -14,15 +14,14 @@ import sys
 import warnings
 from pathlib import Path
 
-import mocap_id.sample as S
 import numpy as np
 import pytest
-
 from _html import HTMLCollector, assert_self_contained, parse_html, pdf_page_count  # tests/_html.py
 
+import mocap_id.sample as S
 from mocap_id.app.analyze import write_results_and_reports
-from mocap_id.io.results import write_results
 from mocap_id.app.pipeline import analyze_file, analyze_prosthesis, read_trial
+from mocap_id.io.results import write_results
 from mocap_id.report import pdf_pages, render_html, render_pdf, render_reports
 from mocap_id.report.figures import figure_list
 

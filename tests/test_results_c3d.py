@@ -9,13 +9,13 @@ import warnings
 from dataclasses import replace
 from pathlib import Path
 
-import mocap_id.sample as S
 import numpy as np
 import pytest
 
+import mocap_id.sample as S
+from mocap_id.app.pipeline import analyze_file
 from mocap_id.errors import InputFileError, ValidationError
 from mocap_id.io.results import write_results, write_results_c3d
-from mocap_id.app.pipeline import analyze_file
 
 ezc3d = pytest.importorskip("ezc3d")
 

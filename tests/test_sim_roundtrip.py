@@ -32,12 +32,12 @@ import numpy as np
 import pytest
 
 from mocap_id import sample
-from mocap_id.io.definitions import load_models
+from mocap_id.app.pipeline import analyze_file
 from mocap_id.dynamics.inverse import full_system_id
 from mocap_id.io.c3d import read_c3d, write_c3d
+from mocap_id.io.definitions import load_models
 from mocap_id.io.gait_file import read_gait
 from mocap_id.io.settings import AnalysisSettings
-from mocap_id.app.pipeline import analyze_file
 from mocap_id.simulate.runs import run
 from mocap_id.synthetic.from_simulation import (
     IMU,

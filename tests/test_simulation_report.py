@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from _html import assert_self_contained, parse_html, pdf_page_count  # tests/_html.py
 
 from mocap_id.report.simulation import (

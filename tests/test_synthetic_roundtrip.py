@@ -37,7 +37,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from mocap_id.io.definitions import load_models
+from mocap_id.app.pipeline import analyze_file, analyze_prosthesis, read_trial, transition_share
 from mocap_id.dynamics.inverse import (
     PlanarWrench,
     SocketKinematics,
@@ -47,12 +47,12 @@ from mocap_id.dynamics.inverse import (
 )
 from mocap_id.errors import DataQualityError, InputFileError
 from mocap_id.io.c3d import read_c3d, write_c3d
+from mocap_id.io.definitions import load_models
 from mocap_id.io.maps import load_marker_map
+from mocap_id.io.settings import AnalysisSettings
 from mocap_id.kinematics.frame import SagittalFrame
 from mocap_id.kinematics.markers import landmarks as map_landmarks
 from mocap_id.model.subject import VirtualSocket, able_bodied_subject
-from mocap_id.app.pipeline import transition_share, analyze_file, analyze_prosthesis, read_trial
-from mocap_id.io.settings import AnalysisSettings
 from mocap_id.synthetic.trials import synthetic_trial
 
 MAX_COORD_M = 3.0  # the walk is centred on the lab origin: every marker coordinate is within ±3 m

@@ -7,10 +7,9 @@ import tempfile
 from functools import lru_cache
 from pathlib import Path
 
+from mocap_id.io.definitions import load_prosthesis, load_prosthesis_urdf
 from mocap_id.model.build import SystemModels, build_models
-from mocap_id.io.definitions import load_prosthesis
 from mocap_id.model.subject import Subject, VirtualSocket, able_bodied_subject
-from mocap_id.io.definitions import load_prosthesis_urdf
 from mocap_id.model.urdf import prosthesis_to_urdf
 
 VARIANTS = ("right-ampro3", "left-ampro3", "right-osl", "left-urdf", "able-hip", "able-thigh", "able-shank",

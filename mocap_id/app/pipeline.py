@@ -33,20 +33,25 @@ from typing import Any, Mapping
 import numpy as np
 
 from mocap_id._version import __version__
+from mocap_id.app.result import SCHEMA_VERSION, AnalysisResult, ProsthesisResult
 from mocap_id.dynamics.inverse import PlanarWrench, SubsystemID, equivalence, subsystem_id
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
-from mocap_id.app.result import SCHEMA_VERSION, AnalysisResult, ProsthesisResult
+from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
 from mocap_id.io.settings import AnalysisSettings
 from mocap_id.io.trial import Trial
 from mocap_id.kinematics import markers
 from mocap_id.kinematics.coordinates import coordinates_from_landmarks, segment_lengths_from_static
 from mocap_id.kinematics.derivatives import differentiate, smooth_like
-from mocap_id.kinematics.events import events_from_kinematics, events_from_plates, map_file_events, merge_events
+from mocap_id.kinematics.events import (
+    events_from_kinematics,
+    events_from_plates,
+    map_file_events,
+    merge_events,
+)
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
-from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, assign_plates, bin_index, block_edges
 from mocap_id.kinematics.gait_cycles import domains, spatiotemporal, strides
+from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, assign_plates, bin_index, block_edges
 from mocap_id.model.build import SystemModels, build_models
-from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
 from mocap_id.model.prosthesis import Prosthesis
 from mocap_id.model.subject import Subject
 

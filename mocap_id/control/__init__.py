@@ -7,6 +7,7 @@ Math core: no file I/O (gaits are read and written as plain dicts by :mod:`mocap
 """
 
 from mocap_id.control.affine import affine_dynamics, scaled_solve
+
 # The evaluation function mocap_id.control.bezier.bezier is not re-exported: it would shadow the submodule.
 from mocap_id.control.bezier import (
     BezierEquality,
@@ -34,7 +35,12 @@ from mocap_id.control.outputs import (
 )
 from mocap_id.control.separable_form import separable_form_law
 from mocap_id.control.states import gait_state, random_consistent_state, stance_side
-from mocap_id.control.subsystem import SubsystemInputs, SubsystemLaw, subsystem_inputs_from_full, subsystem_law
+from mocap_id.control.subsystem import (
+    SubsystemInputs,
+    SubsystemLaw,
+    subsystem_inputs_from_full,
+    subsystem_law,
+)
 from mocap_id.control.theorem_mode import TheoremModeInputs, theorem_mode_inputs
 from mocap_id.control.theorems import (
     BOUND_THEOREM_NM,

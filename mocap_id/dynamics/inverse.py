@@ -23,10 +23,17 @@ from typing import Mapping
 
 import numpy as np
 
-from mocap_id.dynamics.planar import BodyWrench, TreeKinematics, forward_kinematics, point_wrench_generalized, rnea
+from mocap_id.dynamics.planar import (
+    BodyWrench,
+    TreeKinematics,
+    forward_kinematics,
+    point_wrench_generalized,
+    rnea,
+)
 from mocap_id.errors import DataQualityError, ValidationError
 from mocap_id.model.build import RigidModel, SystemModels
 from mocap_id.model.tree import PlanarTree
+
 # Characteristic length that puts moments and forces on one scale in the double-support minimum-norm split.
 DISTRIBUTION_LENGTH_M = 0.2
 

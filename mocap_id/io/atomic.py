@@ -19,7 +19,6 @@ from typing import Callable
 
 from mocap_id.errors import InputFileError, MissingFileError
 
-
 _UMASK_LOCK = threading.Lock()
 
 

@@ -38,8 +38,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from mocap_id._validate import reject_unknown
-from mocap_id.io.toml import read_toml
 from mocap_id.errors import MissingFileError, ValidationError
+from mocap_id.io.toml import read_toml
 from mocap_id.kinematics.markers import LandmarkDef, MarkerMap, Point, ScaledOffset
 
 __all__ = ["load_marker_map", "marker_map_from_mapping", "shipped_marker_maps"]

@@ -19,10 +19,14 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from mocap_id._validate import reject_unknown
-from mocap_id.io.toml import read_toml
 from mocap_id.errors import ValidationError
-from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS, DERIVATIVE_METHODS, MAX_GAP_FRAMES, PLATE_DEFAULTS
-
+from mocap_id.io.toml import read_toml
+from mocap_id.kinematics.defaults import (
+    DERIVATIVE_DEFAULTS,
+    DERIVATIVE_METHODS,
+    MAX_GAP_FRAMES,
+    PLATE_DEFAULTS,
+)
 
 
 @dataclass(frozen=True)

@@ -35,8 +35,8 @@ import numpy as np
 from scipy import signal
 
 from mocap_id._validate import positive_number
-from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS, DERIVATIVE_METHODS
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
+from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS, DERIVATIVE_METHODS
 
 __all__ = [
     "Derivatives",

@@ -46,8 +46,8 @@ from scipy.signal import find_peaks
 
 from mocap_id._validate import positive_number
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
+from mocap_id.kinematics.plates import DEFAULTS as PLATE_DEFAULTS
 from mocap_id.kinematics.plates import (
-    DEFAULTS as PLATE_DEFAULTS,
     SIDES,
     FootLandmarks,
     FootLoads,

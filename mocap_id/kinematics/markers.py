@@ -28,8 +28,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from mocap_id.kinematics.defaults import MAX_GAP_FRAMES
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
+from mocap_id.kinematics.defaults import MAX_GAP_FRAMES
 from mocap_id.kinematics.frame import SagittalFrame, normalize_label
 
 __all__ = [

@@ -63,8 +63,8 @@ import numpy as np
 import pandas as pd
 
 from mocap_id.dynamics.inverse import PlanarWrench
-from mocap_id.kinematics.defaults import PLATE_DEFAULTS
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
+from mocap_id.kinematics.defaults import PLATE_DEFAULTS
 
 __all__ = [
     "SIDES",

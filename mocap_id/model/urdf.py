@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 from xml.sax.saxutils import quoteattr
 
-
 from mocap_id.errors import ValidationError
 from mocap_id.model.rigid import PlanarInertia
 from mocap_id.model.spec import ModelSpec

@@ -23,12 +23,10 @@ from __future__ import annotations
 
 import datetime as _dt
 import itertools
-import json
 import math
 import os
 import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 

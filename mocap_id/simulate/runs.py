@@ -450,8 +450,8 @@ class ReplayResult:
 def _recorded_signals(models: SystemModels, controller, step: StepRecord, anchor_flow, t: float):
     """What the prosthesis sensors read at time t of a recorded step (dense output): 𝒳 with the applied F_f,
     the phase 𝒯 with τ̈ of the applied motion, and the reference subsystem state."""
-    from mocap_id.control.subsystem import subsystem_inputs_from_full
     from mocap_id.control.outputs import PhaseSignal, phase_from_state
+    from mocap_id.control.subsystem import subsystem_inputs_from_full
 
     full = models.full
     n = full.nv

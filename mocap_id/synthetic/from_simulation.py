@@ -427,9 +427,8 @@ def write_sample(folder: str | Path, *, steps: int = SAMPLE_STEPS) -> dict[str, 
         ``{"trial": path, "subject": path}``.
     """
     from mocap_id import sample
-    from mocap_id.io.definitions import load_models
     from mocap_id.io.c3d import write_c3d
-    from mocap_id.io.definitions import load_subject, write_text_atomic
+    from mocap_id.io.definitions import load_models, load_subject, write_text_atomic
     from mocap_id.io.gait_file import read_gait
     from mocap_id.simulate.runs import run
 

@@ -17,7 +17,6 @@ from typing import Any
 
 from mocap_id.errors import InputFileError, MissingFileError
 
-
 _PROCESSORS = {84: ("Intel", "<"), 85: ("DEC", "<"), 86: ("MIPS", ">")}
 
 

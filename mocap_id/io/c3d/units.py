@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 
-
 _LENGTH = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "dm": 0.1, "in": 0.0254, "inch": 0.0254,
            "meter": 1.0, "meters": 1.0, "metre": 1.0, "metres": 1.0,
            "millimeter": 1e-3, "millimeters": 1e-3, "millimetre": 1e-3, "millimetres": 1e-3}

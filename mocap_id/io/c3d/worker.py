@@ -27,7 +27,6 @@ from typing import Any
 
 import numpy as np
 
-
 # ----------------------------------------------------------------------------------------------------------
 # ezc3d extraction (runs in the worker, or in-process with isolate=False): plain numpy arrays out
 # ----------------------------------------------------------------------------------------------------------

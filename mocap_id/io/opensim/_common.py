@@ -16,7 +16,6 @@ import numpy as np
 
 from mocap_id.errors import InputFileError, MissingFileError
 
-
 _TRANSLATION_RE = re.compile(r"_t[xyz]$")
 
 

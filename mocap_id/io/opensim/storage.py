@@ -24,7 +24,6 @@ from mocap_id.io._text import check_time_column
 from mocap_id.io.opensim._common import _is_translation, _parse_rows, _read_lines, _split_tabs
 from mocap_id.io.trial import ForcePlate, Trial
 
-
 #: Name of the shipped map used when ``read_mot(coordinate_map=None)``.
 DEFAULT_COORDINATE_MAP = "opensim_gait2392"
 

@@ -18,7 +18,6 @@ from mocap_id.io._text import check_time_column
 from mocap_id.io.opensim._common import _parse_rows, _read_lines, _split_tabs
 from mocap_id.io.trial import Trial
 
-
 #: Length units a TRC ``Units`` field may hold, and their factor to metres.
 TRC_LENGTH_UNITS: dict[str, float] = {
     "m": 1.0,

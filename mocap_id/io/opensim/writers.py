@@ -18,7 +18,6 @@ from mocap_id.io.atomic import atomic_write_text
 from mocap_id.io.opensim._common import _fmt, _is_translation
 from mocap_id.io.trial import Trial
 
-
 _STO_RESERVED_KEYS = {"version", "nrows", "ncolumns", "indegrees", "endheader"}
 
 
