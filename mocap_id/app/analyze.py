@@ -24,6 +24,7 @@ class AnalyzeOutcome:
     default_sample: str | None
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready): ``default_sample`` and one entry per trial."""
         return {"default_sample": self.default_sample, "trials": [dict(t) for t in self.trials]}
 
     def to_text(self) -> str:

@@ -92,6 +92,7 @@ class TrialRecord:
     seconds: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready) of the record, as in ``batch_summary.json``."""
         return {"subject_id": self.subject_id, "trial": self.trial, "stem": self.stem, "status": self.status,
                 "out": self.out, "reused": self.reused, "key": self.key, "summary_sha256": self.summary_sha256,
                 "files": list(self.files), "error_type": self.error_type, "error_message": self.error_message,
@@ -111,6 +112,7 @@ class BatchSummary:
 
     @property
     def counts(self) -> dict[str, int]:
+        """Number of trials in all, ok, failed, pending, reused and computed."""
         r = self.records
         return {"trials": len(r), "ok": sum(x.status == "ok" for x in r),
                 "failed": sum(x.status == "failed" for x in r),
@@ -120,17 +122,21 @@ class BatchSummary:
 
     @property
     def failures(self) -> tuple[TrialRecord, ...]:
+        """The records of the failed trials."""
         return tuple(x for x in self.records if x.status == "failed")
 
     @property
     def summary_path(self) -> Path:
+        """``<out>/batch_summary.json``."""
         return self.out / SUMMARY_JSON
 
     @property
     def cohort_path(self) -> Path:
+        """``<out>/cohort.csv``."""
         return self.out / COHORT_CSV
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready): what ``batch_summary.json`` holds."""
         from mocap_id._version import __version__
 
         return {"schema": BATCH_SCHEMA, "software": {"name": "mocap_id", "version": __version__},
@@ -140,6 +146,7 @@ class BatchSummary:
                 "cohort": dict(self.cohort), "trials": [x.to_dict() for x in self.records]}
 
     def to_text(self) -> str:
+        """What ``mocap-id batch`` prints: counts, failures and where the results and reports went."""
         c = self.counts
         lines = [f"batch: {c['trials']} trials, {c['ok']} ok ({c['computed']} computed, {c['reused']} reused), "
                  f"{c['failed']} failed" + (f", {c['pending']} pending" if c["pending"] else "")]

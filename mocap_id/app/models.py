@@ -22,6 +22,7 @@ class ModelDescription:
     models: SystemModels
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready): coordinates, groups, segments (SI units) and the model's metadata."""
         spec = self.models.full.spec
         return {
             "model": spec.name,
@@ -36,6 +37,7 @@ class ModelDescription:
         }
 
     def to_text(self) -> str:
+        """What ``mocap-id model show`` prints: the segment table, the subject and the prosthesis."""
         spec = self.models.full.spec
         md = spec.metadata
         lines = [f"model: {spec.name}", "sagittal plane only; SI units; x forward, y up, z to the right"

@@ -81,6 +81,7 @@ class AnalysisResult:
 
     @property
     def body_mass_kg(self) -> float:
+        """Subject's total mass, kg (prosthesis included)."""
         return float(self.metadata["subject"]["mass_kg"])
 
     def torque(self, name: str) -> np.ndarray:
@@ -221,9 +222,11 @@ class ProsthesisResult:
     frame_source: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
 
     def torque(self, name: str) -> np.ndarray:
+        """Subsystem torque ū of prosthesis joint ``name``, N·m, shape (n,)."""
         return self.sub.u_bar[:, list(self.sub.names).index(name)]
 
     def tables(self) -> dict[str, pd.DataFrame]:
+        """Result tables, one row per frame (index ``time_s``) except ``events``."""
         idx = pd.Index(self.time, name="time_s")
         return {"kinematics": pd.DataFrame(self.q, index=idx, columns=list(self.names)),
                 "subsystem_torques": pd.DataFrame(self.sub.u_bar, index=idx, columns=list(self.sub.names)),
@@ -233,4 +236,5 @@ class ProsthesisResult:
                 "events": self.events.to_frame()}
 
     def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` content: the metadata as plain data."""
         return plain(dict(self.metadata))

@@ -15,9 +15,11 @@ class SampleList:
     readme: str
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready): name and path of each sample file, and the README."""
         return {"files": [{"name": n, "path": p} for n, p in self.files], "readme": self.readme}
 
     def to_text(self) -> str:
+        """What ``mocap-id sample`` prints: one line per sample file."""
         lines = ["embedded samples (provenance and licences: README.md beside them):"]
         lines += [f"  {n:<32} {p}" for n, p in self.files]
         return "\n".join(lines)

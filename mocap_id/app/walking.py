@@ -57,9 +57,11 @@ class GaitOptimizeOutcome(_Outcome):
 
     @property
     def report(self) -> dict:
+        """The optimizer's report (``data``)."""
         return self.data
 
     def to_text(self) -> str:
+        """What ``mocap-id gait optimize`` prints: status, speed, steps, durations, margin and time."""
         r = self.report
         lines = [f"{r['status']}: {r['message']}"]
         if r["feasible"]:
@@ -72,6 +74,7 @@ class GaitOptimizeOutcome(_Outcome):
 
     @property
     def feasible(self) -> bool:
+        """True when the optimized gait meets every constraint."""
         return bool(self.report["feasible"])
 
 
@@ -120,9 +123,11 @@ class SimulateOutcome(_Outcome):
 
     @property
     def summary(self) -> dict:
+        """The run summary (``data``)."""
         return self.data
 
     def to_text(self) -> str:
+        """What ``mocap-id simulate`` prints: steps, theorem check, contact violations and stability."""
         s = self.summary
         cv = s["contact_violations"]
         ev = s.get("max_eigenvalue_abs")
@@ -292,9 +297,11 @@ class GaitFitOutcome(_Outcome):
 
     @property
     def report(self) -> dict:
+        """The fit report (``data``)."""
         return self.data
 
     def to_text(self) -> str:
+        """What ``mocap-id gait fit`` prints: fit error, speed, steps and how far from valid."""
         r = self.report
         worst = ", ".join(f"{g['name']} ({g['violation']:.2g})" for g in r["worst_constraints"])
         return (f"fitted to {r['source']}: RMS fit error up to {r['max_rms_rad']:.3f} rad; the stride's speed "

@@ -72,6 +72,7 @@ class DomainGait:
 
     @property
     def degree(self) -> int:
+        """Bézier degree M."""
         return self.alpha.shape[1] - 1
 
     @property
@@ -88,11 +89,13 @@ class DomainGait:
     __hash__ = None  # type: ignore[assignment]  (mutable-looking array content: not hashable)
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict (TOML-ready): ``v_hip_m_s``, ``p_plus_m``, ``p_minus_m``, ``alpha_rad`` (rows)."""
         return {"v_hip_m_s": self.v_hip, "p_plus_m": self.p_plus, "p_minus_m": self.p_minus,
                 "alpha_rad": [[float(c) for c in row] for row in self.alpha]}
 
     @staticmethod
     def from_dict(d: Mapping[str, Any], source: str = "gait") -> DomainGait:
+        """The domain gait of a :meth:`to_dict` mapping, validated (errors name ``source``)."""
         if not isinstance(d, Mapping):
             raise ValidationError(f"{source}: expected a table, got {type(d).__name__}")
         reject_unknown(d, {"v_hip_m_s", "p_plus_m", "p_minus_m", "alpha_rad"}, source)

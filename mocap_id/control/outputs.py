@@ -122,6 +122,7 @@ class OutputMap:
 
     @property
     def separable_names(self) -> tuple[str, ...]:
+        """Names (:data:`OUTPUT_NAMES`) of the separable subsystem outputs."""
         return tuple(OUTPUT_NAMES[i] for i in self.separable)
 
     def _coefficients(self, name: str) -> dict[str, float]:

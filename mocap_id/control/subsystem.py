@@ -61,10 +61,12 @@ class SubsystemInputs:
 
     @property
     def q_bar(self) -> np.ndarray:
+        """θ̄ = (θ̄_B, θ_s), shape (3 + m_s,), m and rad."""
         return np.concatenate([self.socket_pose, self.q_s])
 
     @property
     def v_bar(self) -> np.ndarray:
+        """θ̄̇ = (θ̄̇_B, θ̇_s), shape (3 + m_s,), m/s and rad/s."""
         return np.concatenate([self.socket_velocity, self.v_s])
 
 

@@ -66,10 +66,12 @@ class ModelCheck:
 
     @property
     def passed(self) -> bool:
+        """True when every metric is within its bound."""
         b = self._bounds()
         return all(v <= b[k] for k, v in self._values().items())
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready): the metrics, their bounds and ``passed``."""
         return {"model": self.model, "n_states": self.n_states, "seed": self.seed,
                 "g3_block_rel_max": self.g3_block_rel_max,
                 "g3_block_constrained_rel_max": self.g3_block_constrained_rel_max,
@@ -82,6 +84,7 @@ class ModelCheck:
                 "bounds": self._bounds(), "passed": self.passed}
 
     def to_text(self) -> str:
+        """What ``mocap-id model check`` prints: each metric against its bound, and the verdict."""
         rows = [("g3_block_rel_max", self.g3_block_rel_max, "unconstrained D⁻¹B, prosthesis rows × human inputs"),
                 ("id_equivalence_max_abs_Nm", self.id_equivalence_max_abs_Nm,
                  "full-system vs subsystem prosthesis torques"),

@@ -58,6 +58,7 @@ class PlanarWrench:
 
     @staticmethod
     def zeros(n: int) -> "PlanarWrench":
+        """A zero wrench over ``n`` frames."""
         return PlanarWrench(np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n))
 
     def moment_about(self, origin: np.ndarray) -> np.ndarray:
@@ -120,6 +121,7 @@ class FullSystemID:
     method: Mapping[str, str] = field(default_factory=dict)
 
     def torque(self, name: str) -> np.ndarray:
+        """Generalized force of coordinate ``name``, shape (n,): N·m for joints (base: N, N·m)."""
         return self.tau[:, self.names.index(name)]
 
     @property

@@ -45,6 +45,7 @@ class TreeKinematics:
     ey: list
 
     def origin(self, joint: int) -> np.ndarray:
+        """World position (n, 2) of a joint frame's origin, m."""
         return np.column_stack([self.ox[joint], self.oy[joint]])
 
     def point(self, joint: int, local: np.ndarray) -> np.ndarray:

@@ -36,6 +36,8 @@ class SensitivityResult:
     sub_dev: np.ndarray
 
     def max_abs(self) -> dict[str, float]:
+        """Largest |deviation|, N·m, of the full-system and subsystem torques, in prosthesis stance and in
+        swing."""
         st, sw = self.stance, ~self.stance
 
         def mx(x, m):

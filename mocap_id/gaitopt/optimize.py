@@ -144,15 +144,18 @@ class GaitLimits:
                 raise ValidationError(f"gait limit {k} must be a positive number or None, got {v!r}")
 
     def torque_limit(self, name: str, prosthesis: tuple[str, ...]) -> float:
+        """|u| bound of joint ``name``, N·m (the prosthesis one if ``name`` is in ``prosthesis``)."""
         return self.prosthesis_torque_Nm if name in prosthesis else self.human_torque_Nm
 
     def range_deg(self, name: str, prosthesis: tuple[str, ...]) -> tuple[float, float]:
+        """(lo, hi) range of joint ``name``, degrees (the prosthesis one if ``name`` is in ``prosthesis``)."""
         joint = name.split("_")[0]
         if name in prosthesis:
             return self.prosthesis_knee_deg if joint == "knee" else self.prosthesis_ankle_deg
         return {"hip": self.human_hip_deg, "knee": self.human_knee_deg, "ankle": self.human_ankle_deg}[joint]
 
     def to_dict(self) -> dict:
+        """Plain dict (JSON-ready) of the limits (ranges as lists)."""
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
 
     def physical(self) -> "GaitLimits":
@@ -236,6 +239,7 @@ class ConstraintGroup:
         return max(0.0, -self.worst) if self.kind == "ineq" else abs(self.worst)
 
     def to_dict(self) -> dict:
+        """Plain dict (JSON-ready), ``violation`` included."""
         return {"name": self.name, "kind": self.kind, "scale": self.scale, "unit": self.unit,
                 "worst": self.worst, "violation": self.violation, "where": self.where}
 
@@ -265,12 +269,15 @@ class Evaluation:
     durations_s: dict[str, float]
 
     def eq(self) -> np.ndarray:
+        """Equality constraint values of every group, normalized (0 where they hold)."""
         return np.concatenate([b.values for b in self.blocks if b.kind == "eq"])
 
     def ineq(self) -> np.ndarray:
+        """Inequality margins of every group, normalized (≥ 0 where they hold)."""
         return np.concatenate([b.values for b in self.blocks if b.kind == "ineq"])
 
     def groups(self) -> list[ConstraintGroup]:
+        """One :class:`ConstraintGroup` per constraint kind: its worst value and where."""
         out = []
         for b in self.blocks:
             if b.kind == "eq":
@@ -284,6 +291,7 @@ class Evaluation:
 
     @property
     def max_violation(self) -> float:
+        """Largest normalized violation over the groups (0 when every constraint holds)."""
         return max((g.violation for g in self.groups()), default=0.0)
 
 
@@ -339,6 +347,7 @@ class GaitOptimization:
 
     @property
     def max_violation(self) -> float:
+        """Largest normalized constraint violation of ``evaluation``."""
         return self.evaluation.max_violation
 
     def report(self) -> dict:

@@ -70,7 +70,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None], what: st
 
 
 def atomic_write_text(path: str | os.PathLike, text: str, what: str = "file", *, fsync: bool = True) -> Path:
-    """Write ``text`` (UTF-8, ``\\n`` line ends) atomically; see :func:`atomic_write`."""
+    r"""Write ``text`` (UTF-8, ``\n`` line ends) atomically; see :func:`atomic_write`."""
 
     def write(tmp: str) -> None:
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:

@@ -37,10 +37,12 @@ class TrialSide:
 
     @property
     def intact(self) -> str:
+        """The other side, ``"l"`` or ``"r"`` (``"l"`` when the prosthetic side is unknown)."""
         return "r" if self.prosthetic == "l" else "l"
 
     @property
     def prosthetic_or_right(self) -> str:
+        """The prosthetic side, ``"r"`` when unknown."""
         return self.prosthetic or "r"
 
 
@@ -70,10 +72,12 @@ class CohortData:
 
     @property
     def records(self) -> list[Mapping[str, Any]]:
+        """The trial records of ``batch``."""
         return [t for t in self.batch.get("trials", []) if isinstance(t, Mapping)]
 
     @property
     def failures(self) -> list[Mapping[str, Any]]:
+        """The records of the failed trials."""
         return [t for t in self.records if t.get("status") == "failed"]
 
     @property
@@ -82,6 +86,7 @@ class CohortData:
         return list(dict.fromkeys(str(t.get("subject_id")) for t in self.records))
 
     def side(self, sid: str, trial: str) -> TrialSide:
+        """The :class:`TrialSide` of a trial (side unknown if it has none)."""
         return self.sides.get((sid, trial), TrialSide(None, False))
 
 

@@ -307,10 +307,12 @@ def write_atomic(path: str | Path, text: str, *, fsync: bool = True) -> Path:
 
 
 def write_json_atomic(path: str | Path, obj: Any, *, fsync: bool = True) -> Path:
+    """Write ``obj`` as indented JSON (NaN refused) atomically."""
     return write_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n", fsync=fsync)
 
 
 def write_csv_atomic(path: str | Path, header: list[str], rows: Iterable[list[Any]], *, fsync: bool = True) -> Path:
+    """Write a CSV file of ``header`` and ``rows`` atomically."""
     import io
 
     buf = io.StringIO()

@@ -28,21 +28,26 @@ class SavedProsthesis:
     _summary: dict = field(repr=False)
 
     def tables(self) -> dict[str, pd.DataFrame]:
+        """The tables as read (a new dict)."""
         return dict(self._tables)
 
     def summary(self) -> dict[str, Any]:
+        """``summary.json`` as read (a new dict)."""
         return dict(self._summary)
 
     @property
     def trial(self) -> str:
+        """Source of the trial (the folder name when the summary does not say)."""
         return str(self._summary.get("trial", self.folder.name))
 
     @property
     def metadata(self) -> dict[str, Any]:
+        """``summary.json`` as read."""
         return self._summary
 
     @property
     def subsystem_joints(self) -> tuple[str, ...]:
+        """Prosthesis (subsystem) joint names, from the summary or the ``subsystem_torques`` columns."""
         joints = self._summary.get("subsystem_joints")
         if joints:
             return tuple(joints)
@@ -51,6 +56,7 @@ class SavedProsthesis:
 
     @property
     def source(self) -> str:
+        """Which sensor gave the foot load (``"?"`` when the summary does not say)."""
         return str(self._summary.get("subsystem_source", "?"))
 
 
@@ -62,6 +68,7 @@ class SavedAnalysis(SavedProsthesis):
 
     @property
     def names(self) -> tuple[str, ...]:
+        """Full-system coordinate names (the ``kinematics`` columns without ``_vel`` / ``_acc``)."""
         kin = self._tables["kinematics"]
         return tuple(c for c in kin.columns if not c.endswith(("_vel", "_acc")))
 

@@ -95,12 +95,15 @@ class AnalysisSettings:
         return {k: getattr(self, k) for k in DERIVATIVE_DEFAULTS[self.derivative] if hasattr(self, k)}
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict (TOML-ready) of the fields."""
         d = asdict(self)
         d["event_precedence"] = list(self.event_precedence)
         return d
 
 
 def settings_from_mapping(d: Mapping[str, Any], source: str = "mapping", base: Any = None):
+    """The :class:`AnalysisSettings` of a mapping of its fields, over ``base`` (else the defaults); a
+    ``.toml`` marker map is resolved relative to ``source``'s folder."""
     names = {f.name for f in fields(AnalysisSettings)}
     reject_unknown(d, names, source)
     kw = dict(d)

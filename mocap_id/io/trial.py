@@ -118,6 +118,7 @@ class Trial:
 
     @property
     def n_frames(self) -> int:
+        """Number of marker frames."""
         return int(self.time.shape[0])
 
     @property

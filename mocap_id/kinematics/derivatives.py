@@ -249,17 +249,17 @@ def _central(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def central_differences(t: Any, x: Any) -> tuple[np.ndarray, np.ndarray]:
-    """First and second time derivatives by three-point central differences on the real time stamps.
+    r"""First and second time derivatives by three-point central differences on the real time stamps.
 
     With ``h1 = t[i] - t[i-1]`` and ``h2 = t[i+1] - t[i]``, interior samples use the non-uniform three-point
     formulas
 
     .. math::
 
-        \\dot x_i &= -\\frac{h_2}{h_1(h_1+h_2)} x_{i-1} + \\frac{h_2-h_1}{h_1 h_2} x_i
-                   + \\frac{h_1}{h_2(h_1+h_2)} x_{i+1}, \\\\
-        \\ddot x_i &= \\frac{2}{h_1(h_1+h_2)} x_{i-1} - \\frac{2}{h_1 h_2} x_i
-                    + \\frac{2}{h_2(h_1+h_2)} x_{i+1}.
+        \dot x_i &= -\frac{h_2}{h_1(h_1+h_2)} x_{i-1} + \frac{h_2-h_1}{h_1 h_2} x_i
+                   + \frac{h_1}{h_2(h_1+h_2)} x_{i+1}, \\
+        \ddot x_i &= \frac{2}{h_1(h_1+h_2)} x_{i-1} - \frac{2}{h_1 h_2} x_i
+                    + \frac{2}{h_2(h_1+h_2)} x_{i+1}.
 
     Both are exact for quadratics on any grid. The velocity formula is second-order accurate on any grid; the
     acceleration formula is second-order where ``h1 == h2`` and first-order (error ``(h2 - h1) x'''/3``) where

@@ -194,6 +194,7 @@ class NormalizedStrides:
 
     @property
     def n_excluded(self) -> int:
+        """Number of excluded strides."""
         return len(self.excluded)
 
     def mean(self) -> np.ndarray:

@@ -89,6 +89,7 @@ class Point:
 
     @staticmethod
     def of(spec: "str | Sequence[str] | Point") -> "Point":
+        """The point of a marker name, a list of names (their mean) or a :class:`Point` (returned as is)."""
         if isinstance(spec, Point):
             return spec
         if isinstance(spec, str):
@@ -101,15 +102,18 @@ class Point:
 
     @staticmethod
     def any(*specs: "str | Sequence[str]") -> "Point":
+        """The point of the first of ``specs`` whose markers all exist (each a name or a list of names)."""
         return Point(tuple(Point.of(s).alternatives[0] for s in specs))
 
     def describe(self) -> str:
+        """Readable form, e.g. ``"mean(RPSI, LPSI) or SACR"``."""
         def one(alt: tuple[str, ...]) -> str:
             return alt[0] if len(alt) == 1 else f"mean({', '.join(alt)})"
 
         return " or ".join(one(a) for a in self.alternatives)
 
     def marker_names(self) -> tuple[str, ...]:
+        """Every marker named, in order of first appearance."""
         return tuple(dict.fromkeys(m for alt in self.alternatives for m in alt))
 
 
@@ -164,13 +168,16 @@ class LandmarkDef:
 
     @staticmethod
     def marker(spec: "str | Sequence[str] | Point", **kw: Any) -> "LandmarkDef":
+        """A landmark at the point ``spec`` (:meth:`Point.of`), other fields from ``kw``."""
         return LandmarkDef(origin=Point.of(spec), **kw)
 
     @property
     def has_offset(self) -> bool:
+        """True when the landmark is offset from its origin (a constant or a scaled offset)."""
         return any(self.offset) or bool(self.scaled)
 
     def points(self) -> list[Point]:
+        """Every point the landmark reads: origin, axis ends, scaled-offset ends."""
         pts = [self.origin]
         if self.axis is not None:
             pts += list(self.axis)
@@ -179,6 +186,7 @@ class LandmarkDef:
         return pts
 
     def describe(self) -> str:
+        """Readable form: the origin, its offset per axis and the axis it is taken along."""
         text = self.origin.describe()
         if self.has_offset:
             parts = [f"{self.offset[i]:+g} m" for i in range(3)]

@@ -74,12 +74,15 @@ class RigidModel:
 
     @property
     def nv(self) -> int:
+        """Number of generalized velocities (= nq)."""
         return self.model.nv
 
     def data(self) -> pin.Data:
+        """A new Pinocchio ``Data`` (scratch space) for this model."""
         return self.model.createData()
 
     def indices(self, names) -> np.ndarray:
+        """Indices (int array) of coordinates ``names`` in q / v / τ."""
         return np.array([self.index[n] for n in names], dtype=int)
 
     def group(self, group: str) -> np.ndarray:
@@ -124,6 +127,7 @@ class SystemModels:
 
     @property
     def side(self) -> str:
+        """Side of the prosthesis (or virtual socket), ``"l"`` or ``"r"``."""
         return self.full.spec.side
 
 

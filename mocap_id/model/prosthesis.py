@@ -110,9 +110,11 @@ class Prosthesis:
         return self.socket.mass + self.shank.mass + self.foot.mass
 
     def field_status(self, key: str) -> str:
+        """Status of field ``key`` (``"body.field"``): verified, derived or estimate (the default)."""
         return self.status.get(key, "estimate")
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready): bodies, joints, sole points (SI units), limits and statuses."""
         def body(b: PlanarInertia) -> dict[str, Any]:
             return {"mass_kg": b.mass, "com_m": list(b.com), "izz_kgm2": b.izz}
 

@@ -112,25 +112,30 @@ class ModelSpec:
 
     @property
     def coordinate_names(self) -> tuple[str, ...]:
+        """Coordinate names, in joint order (the order of q, v, τ)."""
         return tuple(j.name for j in self.joints)
 
     @property
     def total_mass(self) -> float:
+        """Sum of the body masses, kg."""
         return sum(j.body.mass for j in self.joints)
 
     def joint(self, name: str) -> JointSpec:
+        """The joint of coordinate ``name`` (``KeyError`` if none)."""
         for j in self.joints:
             if j.name == name:
                 return j
         raise KeyError(name)
 
     def frame(self, name: str) -> FrameSpec:
+        """The frame named ``name`` (``KeyError`` if none)."""
         for f in self.frames:
             if f.name == name:
                 return f
         raise KeyError(name)
 
     def group_names(self, group: str) -> tuple[str, ...]:
+        """Coordinates of group ``group`` (``"l"``, ``"f"``, ``"s"``: θ_l, θ_f, θ_s), in order."""
         return tuple(j.name for j in self.joints if j.group == group)
 
     def with_scaled_human(self, factor: float) -> "ModelSpec":

@@ -140,6 +140,7 @@ class Subject:
 
     @property
     def is_amputee(self) -> bool:
+        """True when an amputated side is given."""
         return self.side is not None
 
     @property
@@ -150,6 +151,7 @@ class Subject:
         return self.virtual_socket or VirtualSocket()
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready)."""
         d = asdict(self)
         d["segment_lengths"] = dict(self.segment_lengths)
         d["tables"] = dict(self.tables)

@@ -33,6 +33,7 @@ class PlanarTree:
 
     @staticmethod
     def from_spec(spec: ModelSpec) -> "PlanarTree":
+        """The per-joint arrays of ``spec``."""
         idx = {j.name: i for i, j in enumerate(spec.joints)}
         return PlanarTree(
             names=spec.coordinate_names,

@@ -202,11 +202,13 @@ def _equivalence_joints(df: pd.DataFrame) -> list[str]:
 
 
 def equivalence_header(data: CohortData) -> list[str]:
+    """Header of the equivalence table: subject, trial, max |u_s − ū|, within the bound, then per joint."""
     return ["subject", "trial", "max |u_s − ū| N·m", f"≤ {EQUIVALENCE_BOUND_NM:g} N·m",
             *(f"{j} N·m" for j in _equivalence_joints(data.table))]
 
 
 def equivalence_rows(data: CohortData) -> list[list[str]]:
+    """Rows of the equivalence table, one per trial (N·m; ``"NO"`` where over the bound)."""
     rows = []
     for _, r in data.table.iterrows():
         m = _col(r, "equivalence_max_abs_Nm")

@@ -144,6 +144,7 @@ def key_numbers(summary: Mapping[str, Any]) -> list[tuple[str, str]]:
 
 
 def peak_rows(summary: Mapping[str, Any]) -> list[tuple[str, str, str, str, str]]:
+    """Per actuated joint: max and min torque, N·m and N·m/kg, formatted."""
     out = []
     for j, p in (summary.get("peak_torques") or {}).items():
         out.append((j, f"{p['max_Nm']:.4g}", f"{p['min_Nm']:.4g}", f"{p['max_Nm_per_kg']:.3g}",

@@ -53,6 +53,7 @@ def new_figure(size: tuple[float, float] = PAGE_SIZE_IN, **margins: float) -> Fi
 
 
 def png_bytes(fig: Figure, dpi: int = 80) -> bytes:
+    """``fig`` as PNG bytes at ``dpi``."""
     buf = io.BytesIO()
     # zlib level 1: a third of level 6's encoding time for ~15 % more bytes (measured on Gait.c3d's figures)
     fig.savefig(buf, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
@@ -71,6 +72,7 @@ def prosthesis_side(result: Any) -> str | None:
 
 
 def side_label(result: Any, s: str) -> str:
+    """Side ``s`` (``"l"`` / ``"r"``) named with its role, e.g. ``"right (prosthesis)"``."""
     ps = prosthesis_side(result)
     name = {"l": "left", "r": "right"}.get(s, s)
     if ps is None:
@@ -434,4 +436,5 @@ PROSTHESIS_FIGURES: tuple[tuple[str, str, FigureFn], ...] = (
 
 
 def figure_list(result: Any) -> tuple[tuple[str, str, FigureFn], ...]:
+    """(key, title, figure function) of each figure of the result's report, full or prosthesis-only."""
     return ANALYSIS_FIGURES if hasattr(result, "full") else PROSTHESIS_FIGURES

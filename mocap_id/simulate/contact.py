@@ -74,6 +74,7 @@ class ContactReport:
 
     @property
     def n_samples(self) -> int:
+        """Number of samples."""
         return int(self.normal_force.size)
 
     @property
@@ -85,10 +86,12 @@ class ContactReport:
 
     @property
     def ok(self) -> bool:
+        """True when no sample breaks a condition."""
         return self.n_invalid == 0
 
     @property
     def min_normal_force(self) -> float:
+        """Smallest stance-foot F_y over the samples, N (NaN if none)."""
         return float(np.min(self.normal_force)) if self.n_samples else np.nan
 
     @property
@@ -105,6 +108,7 @@ class ContactReport:
 
     @property
     def min_clearance(self) -> float:
+        """Lowest swing-sole clearance over the samples, m (NaN if none)."""
         return float(np.min(self.clearance)) if self.n_samples else np.nan
 
     def summary(self) -> dict:

@@ -258,7 +258,9 @@ class Controller(Protocol):
     """
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, domain: Domain,
-                 context: FlowContext | None = None) -> np.ndarray: ...
+                 context: FlowContext | None = None) -> np.ndarray:
+        """u (6,), N·m, at (q, v) in ``domain`` (see the class docstring)."""
+        ...
 
 
 class DomainFlow:

@@ -165,10 +165,12 @@ class StepRecord:
 
     @property
     def t_start(self) -> float:
+        """Time of the first sample, s."""
         return float(self.t[0])
 
     @property
     def t_end(self) -> float:
+        """Time of the last sample, s."""
         return float(self.t[-1])
 
     @property
@@ -208,6 +210,7 @@ class SimulationResult:
 
     @property
     def ok(self) -> bool:
+        """True when every requested step ended at its guard."""
         return self.status == "completed"
 
     @property
@@ -217,6 +220,7 @@ class SimulationResult:
 
     @property
     def final_domain(self) -> Domain:
+        """Domain after the last touchdown, or the one the run ended in."""
         last = self.steps[-1]
         return last.impact.domain if last.impact is not None else last.domain
 
@@ -230,10 +234,12 @@ class SimulationResult:
 
     @property
     def max_drift(self) -> float:
+        """max |h| over all steps (m, rad)."""
         return max(s.max_drift for s in self.steps)
 
     @property
     def n_evaluations(self) -> int:
+        """Right-hand-side evaluations over all steps."""
         return sum(s.n_evaluations for s in self.steps)
 
 

@@ -207,6 +207,7 @@ class GaitSection:
 
     @property
     def dimension(self) -> int:
+        """Dimension of z: 1 + 2 m (13)."""
         return 1 + 2 * self._act.size
 
     def to_coords(self, x: np.ndarray) -> np.ndarray:

@@ -88,6 +88,7 @@ class FullSystemController(_WorkspaceController):
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain,
                  context: FlowContext | None = None) -> np.ndarray:
+        """u(x) (6,), N·m: the full-system law at (q, v) in domain ``d``."""
         return self.workspace(d.name).full_law(q, v, _usable(context, d))
 
     def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
@@ -120,6 +121,7 @@ class TheoremModeController(_WorkspaceController):
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain,
                  context: FlowContext | None = None) -> np.ndarray:
+        """u = (u_r, ū_s) (6,), N·m, at (q, v) in domain ``d``; logs its difference to u(x)."""
         u, diff = self.workspace(d.name).theorem_mode(q, v, _usable(context, d))
         self.log.append((float(t), d.name, diff))
         return u
@@ -243,6 +245,7 @@ class RunResult:
 
     @property
     def steps_completed(self) -> int:
+        """Steps that ended in a touchdown."""
         return self.sim.n_steps
 
     @property
@@ -261,6 +264,7 @@ class RunResult:
         return {k: int(sum(s.n_over_limit[k] for s in self.summaries)) for k in keys}
 
     def max_abs_torque(self) -> dict[str, float]:
+        """Largest |u| per joint over all steps, N·m."""
         keys = self.summaries[0].max_abs_u if self.summaries else {}
         return {k: float(max(s.max_abs_u[k] for s in self.summaries)) for k in keys}
 
@@ -375,6 +379,7 @@ class Tracking:
 
     @property
     def max_law_deviation(self) -> float:
+        """Largest per-step law deviation (NaN without steps)."""
         return max(self.law_deviation, default=float("nan"))
 
 

@@ -172,6 +172,7 @@ class SampledSensorController:
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain,
                  context: FlowContext | None = None) -> np.ndarray:
+        """u = (u_r(x), held ū_s) (6,), N·m, at time ``t``."""
         return self._compose(self._u_r(q, v, d.name, context), self.held(t))
 
 
@@ -193,6 +194,7 @@ class SampledRun:
 
     @property
     def t_samples(self) -> np.ndarray:
+        """(n_samples,) sample times t_k, s."""
         return np.array([s.t for s in self.samples])
 
     @property
@@ -202,6 +204,7 @@ class SampledRun:
 
     @property
     def loop_gain(self) -> np.ndarray:
+        """(n_samples,) ρ(L), the spectral radius of the one-sample loop map, per sample."""
         return np.array([s.loop_gain for s in self.samples])
 
 

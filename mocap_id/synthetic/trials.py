@@ -152,6 +152,7 @@ class GaitDesign:
 
     @property
     def harmonics(self) -> int:
+        """Number of harmonics K."""
         return int(self.cos.shape[1])
 
     def evaluate(self, t: Any, *, gain: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -221,6 +222,7 @@ class GaitDesign:
         return sorted(out)
 
     def with_t0(self, t0_s: float) -> GaitDesign:
+        """The same design with gait-time offset ``t0_s``, s."""
         return replace(self, t0_s=float(t0_s))
 
 
@@ -559,6 +561,7 @@ class SyntheticTrial:
 
     @property
     def subsystem_joints(self) -> tuple[str, ...]:
+        """Prosthesis (subsystem) joint names."""
         return tuple(self.models.sub.names[3:])
 
 
