@@ -253,6 +253,21 @@ def test_impact_map_properties(models):
     assert level_anchor(Anchor(a.x, a.y, 5e-7)).angle == 0.0 and level_anchor(a).angle == a.angle
 
 
+def test_impact_map_holds_a_level_landing_flat_on_the_ground(models):
+    """The ground is flat: a foot that lands level to within LEVEL_LANDING_TOL_RAD is anchored at angle 0 by the
+    impact map itself, not at its landed angle. Without it, the tilt survives the whole next step (an unstable
+    direction of the two-step map on the shipped gait, |λ| = 1.84), which only a 100-step run would show."""
+    x, d = _touchdown_state(models, tilt=0.0)
+    q, vm = x[:12], x[12:]
+    post = next_domain(models, d)
+    landed = anchor_at(models, post, q)
+    tilt = 5e-7 - landed.angle  # land 0.5 µrad off level, inside the tolerance
+    q = q.copy()
+    q[models.full.index["ankle_l"]] += tilt
+    assert 0 < abs(anchor_at(models, post, q).angle) <= 1e-6
+    assert impact_map(models, post, q, vm).anchor.angle == 0.0
+
+
 def _momentum_about(rm, q, v, c):
     data = rm.data()
     pin.computeCentroidalMomentum(rm.model, data, q, v)
