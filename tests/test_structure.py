@@ -243,3 +243,14 @@ def test_the_citation_check_catches_what_it_is_for():
         assert _OUTSIDE.search(line), line
     for line in ('SHARED = REPO.parent / "shared" / "data"', "../shared/data/leg2d", "CSV_SPEC = 1", "SPECIAL"):
         assert not _OUTSIDE.search(line), line
+
+
+@pytest.mark.parametrize("package", ["mocap_id", "mocap_id.kinematics"])
+def test_every_lazily_exported_name_resolves(package):
+    """The lazy facades name their modules in strings: a module moved without updating them would break
+    ``mocap_id.analyze_file`` (say) only when a user first touches it. Checked in a fresh interpreter."""
+    code = (f"import importlib\nm = importlib.import_module({package!r})\n"
+            "bad = [n for n in m.__all__ if not hasattr(m, n)]\nprint('BAD=' + ','.join(bad))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "BAD=", r.stdout
