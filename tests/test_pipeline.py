@@ -34,13 +34,16 @@ def test_gait_c3d_detected_frame_strides_and_support(gait):
     md = gait.metadata
     assert md["sagittal_frame"]["vertical_axis"] == "+z" and md["sagittal_frame"]["forward_axis"] == "-x"
     assert len(gait.strides["l"]) + len(gait.strides["r"]) >= 1
-    # each foot carried a plate in some frames and was contact-constrained in others
+    # each foot carried a plate in some frames and had its load estimated in others (default "estimate")
     for s in ("l", "r"):
-        assert md["support"][s]["plate"] > 30 and md["support"][s]["contact constraint"] > 0
-    # where a wrench is solved from contact, nothing is left for the base residual
-    solved = gait.contact["l"] | gait.contact["r"]
-    only_solved = solved & ~((gait.support["l"] == "plate") | (gait.support["r"] == "plate"))
-    assert np.abs(gait.full.residual[only_solved]).max() < 1e-6
+        assert md["support"][s]["plate"] > 30 and md["support"][s]["estimated"] > 0
+    # where the estimate is reported valid it explains the dynamics within its bound (5 % of body weight,
+    # mocap_id.dynamics.ground_estimate.RESIDUAL_FORCE_FRACTION); the plate frames keep the data's own residual
+    weight = md["subject"]["mass_kg"] * 9.81
+    for s in ("l", "r"):
+        est_ok = (gait.support[s] == "estimated") & gait.valid(s)
+        assert est_ok.any()
+        assert np.hypot(*gait.full.residual[est_ok, :2].T).max() <= 0.05 * weight
 
 
 @pytest.mark.parametrize("side, plate", [("l", "FP1"), ("r", "FP2")])
@@ -265,12 +268,36 @@ def test_transition_share_hands_the_load_from_the_trailing_to_the_leading_foot()
 
 
 def test_contact_solved_wrenches_are_checked_for_validity(gait):
-    """Two-sided contact constraints can 'pull' on a foot or put its COP outside it: the summary counts such
-    frames per foot instead of hiding them."""
+    """Off the plates the default estimate pushes, stays inside the friction cone and keeps its COP on the sole;
+    the frames it cannot explain are invalid, and contact_validity counts only valid frames (issue 12)."""
     v = gait.summary()["contact_validity"]
     for s in ("l", "r"):
         assert v[s]["frames"] == int(gait.contact[s].sum()) > 0
-        assert 0 <= v[s]["negative_normal_force"] <= v[s]["frames"]
-        assert 0 <= v[s]["cop_outside_foot"] <= v[s]["frames"]
-        fy = gait.full.contact[s].force[gait.contact[s], 1]
-        assert v[s]["negative_normal_force"] == int((fy < 0).sum())
+        assert v[s]["negative_normal_force"] == 0 and v[s]["cop_outside_foot"] == 0
+        assert v[s]["negative_normal_force_all_solved"] == 0  # the estimate never pulls
+        on = gait.contact[s]
+        F = gait.full.contact[s].force[on]
+        assert (F[:, 1] >= 0).all() and (np.abs(F[:, 0]) <= 0.6 * F[:, 1] + 1e-9).all()  # μ = 0.6 cone
+
+
+def test_contact_constraints_setting_keeps_the_papers_solve_and_flags_what_is_not_physical():
+    """ground_reactions_off_plates = "contact_constraints": the two-sided solve zeroes the base residual in
+    single support; frames where it pulls or leaves the foot are counted and invalid (NaN torques)."""
+    import mocap_id.sample as S
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = analyze_file(S.path("Gait.c3d"), S.path("gait_subject.toml"),
+                         settings=AnalysisSettings(ground_reactions_off_plates="contact_constraints"))
+    v = r.summary()["contact_validity"]
+    flagged = sum(v[s]["cop_outside_foot_all_solved"] + v[s]["negative_normal_force_all_solved"] for s in "lr")
+    assert flagged > 10  # the issue's 16 + 19 COP-outside frames and a pulling foot
+    for s in ("l", "r"):
+        assert r.support[s].tolist().count("contact constraint") == v[s]["frames"] > 0
+        assert v[s]["cop_outside_foot"] == 0 and v[s]["negative_normal_force"] == 0  # counted over valid frames
+        fy = r.full.contact[s].force[r.contact[s], 1]
+        assert v[s]["negative_normal_force_all_solved"] == int((fy < 0).sum())
+        bad = ~r.valid(s)
+        assert bad.any() and np.isnan(r.torque(f"ankle_{s}")[bad]).all()
+    only = (r.contact["l"] | r.contact["r"]) & ~((r.support["l"] == "plate") | (r.support["r"] == "plate"))
+    assert np.abs(r.full.residual[only]).max() < 1e-6  # N, N·m: the solve leaves nothing (rounding)

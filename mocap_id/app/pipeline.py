@@ -34,6 +34,7 @@ import numpy as np
 
 from mocap_id._version import __version__
 from mocap_id.app.result import SCHEMA_VERSION, AnalysisResult, ProsthesisResult
+from mocap_id.app.validity import frame_status_counts, frame_validity, warn_invalid
 from mocap_id.dynamics.inverse import PlanarWrench, SubsystemID, equivalence, subsystem_id
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
 from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
@@ -455,11 +456,20 @@ def _analyze_prepared(trial: Trial, prepared: _Prepared) -> AnalysisResult:
         if s in prepared.grf:  # in contact-constrained frames the solved wrench is the whole load
             loads[s] = _without(prepared.grf[s], contact[s])
     share = transition_share(time, prepared.events, dom, legs)
+    off_plates = prepared.settings.ground_reactions_off_plates
     full, sub = equivalence(models, q, v, a, loads=loads, contact={s: c for s, c in contact.items() if c.any()},
-                            share=share)
+                            share=share, off_plates=off_plates)
+    foot_loads = prepared.foot_loads
+    solved_label = "estimated" if off_plates == "estimate" else "contact constraint"
+    support = {s: np.where(foot_loads.loaded(s) & ~contact[s] if foot_loads is not None else False, "plate",
+                           np.where(contact[s], solved_label, "swing")) for s in legs}
+    status, validity = frame_validity(prepared, full, contact, support)
+    ok = {s: np.char.equal(status[s].astype(str), "valid") for s in legs}
     s_names = models.sub.names[3:]
     s_idx = models.full.indices(s_names)
-    eq = {n: float(np.abs(full.tau[:, s_idx[i]] - sub.u_bar[:, i]).max()) for i, n in enumerate(s_names)}
+    eq = {n: float(np.abs(full.tau[ok[side], s_idx[i]] - sub.u_bar[ok[side], i]).max(initial=0.0))
+          for i, n in enumerate(s_names)}
+    warn_invalid(trial.source, time, status)
 
     # load cell (measured F_f, socket axes) → the subsystem fed the measured wrench
     sub_lc, lc_diff, lc_meta = None, None, None
@@ -470,7 +480,7 @@ def _analyze_prepared(trial: Trial, prepared: _Prepared) -> AnalysisResult:
         stance_p = np.asarray(dom.state[side]) == "stance"
         sub_lc = subsystem_id(models.sub, full.socket, q[:, s_idx], v[:, s_idx], a[:, s_idx], F_f_world=F_world,
                               stance=stance_p)
-        lc_diff = {n: float(np.abs(sub_lc.u_bar[:, i] - full.tau[:, s_idx[i]]).max())
+        lc_diff = {n: float(np.abs(sub_lc.u_bar[ok[side], i] - full.tau[ok[side], s_idx[i]]).max(initial=0.0))
                    for i, n in enumerate(s_names)}
 
     strides_by_side = {s: strides(prepared.events, s) for s in legs}
@@ -480,32 +490,19 @@ def _analyze_prepared(trial: Trial, prepared: _Prepared) -> AnalysisResult:
     except (ValidationError, DataQualityError) as exc:
         warnings.warn(f"trial '{trial.source}': no spatiotemporal parameters: {exc}", stacklevel=2)
         spt = None
-    foot_loads = prepared.foot_loads
-    support = {s: np.where(foot_loads.loaded(s) & ~contact[s] if foot_loads is not None else False, "plate",
-                           np.where(contact[s], "contact constraint", "swing")) for s in legs}
-    # Contact constraints are two-sided: report where the solved wrench is not physical for a foot on the ground
-    # (pulling, i.e. negative normal force, or its COP outside the foot) instead of hiding it.
-    validity = {}
-    for s, w in full.contact.items():
-        on = contact[s]
-        heel_x, toe_x = prepared.feet[s].heel[:, 0], prepared.feet[s].toe[:, 0]
-        lo, hi = np.minimum(heel_x, toe_x), np.maximum(heel_x, toe_x)
-        fy = w.force[:, 1]
-        cop = w.point[:, 0]
-        validity[s] = {"frames": int(on.sum()), "negative_normal_force": int((on & (fy < 0)).sum()),
-                       "cop_outside_foot": int((on & np.isfinite(cop) & ((cop < lo) | (cop > hi))).sum()),
-                       "min_normal_force_N": float(np.nanmin(np.where(on, fy, np.nan))) if on.any() else None}
     md = _metadata(trial, prepared, contact_constraints={s: int(c.sum()) for s, c in contact.items()},
                    contact_validity=validity,
                    inverse_dynamics=dict(full.method), load_cell=lc_meta, subsystem_joints=list(s_names),
-                   support={s: {k: int((support[s] == k).sum()) for k in ("plate", "contact constraint", "swing")}
-                            for s in legs})
+                   support={s: {k: int((support[s] == k).sum()) for k in ("plate", solved_label, "swing")}
+                            for s in legs},
+                   frame_status=frame_status_counts(support, status),
+                   ground_reactions_off_plates=_off_plates_metadata(off_plates, models))
     return AnalysisResult(trial=trial.source, time=time, names=models.full.names, q=q, v=v, a=a, full=full,
                           sub=sub, sub_load_cell=sub_lc, grf=prepared.grf, contact=contact, events=prepared.events,
                           domains=dom,
                           strides=strides_by_side, spatiotemporal=spt, subsystem_joints=tuple(s_names),
                           equivalence_max_abs_Nm=eq, load_cell_torque_diff_max_abs_Nm=lc_diff, metadata=md,
-                          support=support)
+                          support=support, frame_status=status)
 
 
 def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None,
@@ -577,6 +574,26 @@ def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None
                    subsystem_source=counts, load_cell=None if lc is None else lc[1])
     return ProsthesisResult(trial=trial.source, time=prepared.time, names=sub_names, q=q, v=v, a=a, sub=sub,
                             source=source_text, events=prepared.events, metadata=md, frame_source=source)
+
+
+def _off_plates_metadata(off_plates: str, models: SystemModels) -> dict[str, Any]:
+    """How feet with no plate under them got their load (``summary.json`` ``ground_reactions_off_plates``)."""
+    from mocap_id.dynamics import ground_estimate as ge
+
+    if off_plates == "contact_constraints":
+        return {"method": "contact_constraints",
+                "what": "the paper's two-sided flat-foot contact constraints: the solved wrench zeroes the base "
+                        "rows; frames where it pulls or leaves the foot are invalid"}
+    return {"method": "estimate",
+            "what": "heel and toe forces of each unmeasured stance foot (the model's sole points), normal force "
+                    ">= 0, inside the friction cone, fitted to the base rows of the full-system inverse dynamics "
+                    "by non-negative least squares; double support shared by the smooth-transition assumption "
+                    "(Ren, Jones & Howard 2008); what they cannot explain stays in the base residual",
+            "friction_coefficient": ge.FRICTION_COEFFICIENT, "moment_length_m": ge.MOMENT_LENGTH_M,
+            "share_weight": ge.SHARE_WEIGHT, "effort_weight": ge.EFFORT_WEIGHT,
+            "invalid_when": {"residual_force_fraction_of_body_weight": ge.RESIDUAL_FORCE_FRACTION,
+                             "residual_moment_fraction_of_body_weight_x_com_height": ge.RESIDUAL_MOMENT_FRACTION,
+                             "source": "Hicks et al. 2015, J Biomech Eng 137:020905, doi:10.1115/1.4029304"}}
 
 
 def _merge_subsystem(mask: np.ndarray, a: SubsystemID, b: SubsystemID) -> SubsystemID:

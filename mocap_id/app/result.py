@@ -55,7 +55,12 @@ class AnalysisResult:
     load_cell_torque_diff_max_abs_Nm : Mapping[str, float] or None
     metadata : Mapping[str, Any]
     support : Mapping[str, ndarray of str]
-        Per foot and frame, where its load came from: "plate", "contact constraint" or "swing".
+        Per foot and frame, where its load came from: "plate", "estimated" (the default off the plates),
+        "contact constraint" (with ``ground_reactions_off_plates = "contact_constraints"``) or "swing".
+    frame_status : Mapping[str, ndarray of str]
+        Per foot side and frame, "valid" or "invalid: <why>" (:mod:`mocap_id.app.validity`). The torques of a
+        side's joints are NaN in :meth:`torque`, the tables, the peaks and the gait cycles where it is invalid;
+        ``full`` keeps every computed number.
     """
 
     trial: str
@@ -78,24 +83,55 @@ class AnalysisResult:
     load_cell_torque_diff_max_abs_Nm: Mapping[str, float] | None
     metadata: Mapping[str, Any] = field(default_factory=dict)
     support: Mapping[str, np.ndarray] = field(default_factory=dict)
+    frame_status: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def body_mass_kg(self) -> float:
         return float(self.metadata["subject"]["mass_kg"])
 
-    def torque(self, name: str) -> np.ndarray:
-        """Net joint moment (N·m) of a coordinate, full system."""
-        return self.full.torque(name)
+    def valid(self, side: str) -> np.ndarray:
+        """(n,) bool: frames whose kinetics of foot side ``side`` ("l", "r") are reported (docs/FORMATS.md
+        §Frame status); all True where no status was computed."""
+        st = self.frame_status.get(side)
+        if st is None:
+            return np.ones(self.time.size, bool)
+        return np.char.equal(np.asarray(st).astype(str), "valid")
 
-    def peak_torques(self) -> dict[str, dict[str, float]]:
-        """Per actuated joint: max and min of the full-system torque, N·m and N·m/kg."""
+    def joint_valid(self, name: str) -> np.ndarray:
+        """(n,) bool: frames whose torque of joint ``name`` is reported (its side's status)."""
+        side = name.rsplit("_", 1)[-1]
+        return self.valid(side) if side in ("l", "r") else np.ones(self.time.size, bool)
+
+    def torque(self, name: str) -> np.ndarray:
+        """Net joint moment (N·m) of a coordinate, full system; NaN in the frames whose side is invalid."""
+        return np.where(self.joint_valid(name), self.full.torque(name), np.nan)
+
+    def peak_torques(self) -> dict[str, dict[str, Any]]:
+        """Per actuated joint: max and min of the full-system torque over the valid frames, N·m and N·m/kg, when
+        they occur (``max_at_s``, ``min_at_s``) and whether the peak frame's foot load was estimated rather than
+        measured (``max_from_estimated``, ``min_from_estimated``; ``from_estimated`` if either is)."""
         m = self.body_mass_kg
-        out = {}
+        out: dict[str, dict[str, Any]] = {}
         for j in self.full.actuated:
-            t = self.full.torque(j)
-            out[j] = {"max_Nm": float(np.max(t)), "min_Nm": float(np.min(t)), "max_Nm_per_kg": float(np.max(t) / m),
-                      "min_Nm_per_kg": float(np.min(t) / m)}
+            t = self.torque(j)
+            if not np.isfinite(t).any():
+                out[j] = {"max_Nm": None, "min_Nm": None, "max_Nm_per_kg": None, "min_Nm_per_kg": None,
+                          "from_estimated": False, "note": "no valid frame"}
+                continue
+            kmax, kmin = int(np.nanargmax(t)), int(np.nanargmin(t))
+            side = j.rsplit("_", 1)[-1]
+            sup = np.asarray(self.support.get(side, np.full(t.size, "plate"))).astype(str)
+            est = np.isin(sup, ("estimated", "contact constraint"))
+            out[j] = {"max_Nm": float(t[kmax]), "min_Nm": float(t[kmin]), "max_Nm_per_kg": float(t[kmax] / m),
+                      "min_Nm_per_kg": float(t[kmin] / m), "max_at_s": float(self.time[kmax]),
+                      "min_at_s": float(self.time[kmin]), "max_from_estimated": bool(est[kmax]),
+                      "min_from_estimated": bool(est[kmin]), "from_estimated": bool(est[kmax] or est[kmin])}
         return out
+
+    def _masked(self, values: np.ndarray, names: tuple[str, ...] | list[str]) -> np.ndarray:
+        """(n, k) ``values`` with NaN where each column's joint is invalid."""
+        mask = np.column_stack([self.joint_valid(nm) for nm in names]) if len(names) else np.ones_like(values, bool)
+        return np.where(mask, values, np.nan)
 
     def tables(self) -> dict[str, pd.DataFrame]:
         """Result tables, one row per frame (index ``time_s``) unless said otherwise."""
@@ -105,13 +141,14 @@ class AnalysisResult:
             pd.DataFrame(self.q, index=idx, columns=list(self.names)),
             pd.DataFrame(self.v, index=idx, columns=[f"{n}_vel" for n in self.names]),
             pd.DataFrame(self.a, index=idx, columns=[f"{n}_acc" for n in self.names])], axis=1)
-        out["torques"] = pd.DataFrame(self.full.u, index=idx, columns=list(self.full.actuated))
-        out["subsystem_torques"] = pd.DataFrame(self.sub.u_bar, index=idx, columns=list(self.sub.names))
-        out["equivalence"] = pd.DataFrame(out["torques"][list(self.sub.names)].to_numpy() - self.sub.u_bar,
-                                          index=idx, columns=list(self.sub.names))
+        act, sn = list(self.full.actuated), list(self.sub.names)
+        out["torques"] = pd.DataFrame(self._masked(self.full.u, act), index=idx, columns=act)
+        out["subsystem_torques"] = pd.DataFrame(self._masked(self.sub.u_bar, sn), index=idx, columns=sn)
+        out["equivalence"] = pd.DataFrame(out["torques"][sn].to_numpy() - out["subsystem_torques"].to_numpy(),
+                                          index=idx, columns=sn)
         if self.sub_load_cell is not None:
-            out["subsystem_torques_load_cell"] = pd.DataFrame(self.sub_load_cell.u_bar, index=idx,
-                                                              columns=list(self.sub.names))
+            out["subsystem_torques_load_cell"] = pd.DataFrame(self._masked(self.sub_load_cell.u_bar, sn),
+                                                              index=idx, columns=sn)
         sw = self.full
         out["socket_wrench"] = pd.DataFrame(np.hstack([sw.F_f_world, sw.F_f_socket]), index=idx, columns=[
             "Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N", "Fy_socket_N", "Mz_socket_Nm"])
@@ -126,10 +163,20 @@ class AnalysisResult:
             cols.update({f"{s}_contact_Fx_N": w.force[:, 0], f"{s}_contact_Fy_N": w.force[:, 1],
                          f"{s}_contact_cop_x_m": w.point[:, 0]})
         out["ground_reactions"] = pd.DataFrame(cols, index=idx)
-        power = {j: self.full.torque(j) * self.v[:, self.names.index(j)] for j in self.full.actuated}
+        power = {j: self.torque(j) * self.v[:, self.names.index(j)] for j in self.full.actuated}
         out["powers"] = pd.DataFrame(power, index=idx)
         out["domains"] = pd.DataFrame({"domain": self.domains.label, "paper_domain": self.domains.domain,
                                        **{f"support_{s}": v for s, v in self.support.items()}}, index=idx)
+        if self.frame_status:
+            fs: dict[str, Any] = {}
+            for s in self.support:
+                st = np.asarray(self.frame_status[s]).astype(str)
+                fs[f"load_{s}"] = np.asarray(self.support[s]).astype(str)
+                fs[f"status_{s}"] = np.where(st == "valid", "valid", "invalid")
+                fs[f"why_{s}"] = np.where(st == "valid", "", np.char.replace(st, "invalid: ", ""))
+            fs["status"] = np.where(np.all([fs[f"status_{s}"] == "valid" for s in self.support], axis=0),
+                                    "valid", "invalid")
+            out["frame_status"] = pd.DataFrame(fs, index=idx)
         out["events"] = self.events.to_frame()
         out.update(self.gait_cycles())
         if self.spatiotemporal is not None:
@@ -158,12 +205,21 @@ class AnalysisResult:
             if ns.values.shape[2] == 0:
                 continue
             mean, sd = ns.mean(), ns.sd()
+            # kinetics only over strides whose every frame is valid for this side (docs/FORMATS.md §Frame status)
+            ok = self.valid(s)
+            whole = np.array([bool(ok[(self.time >= x.strike) & (self.time <= x.next_strike)].all())
+                              for x in ns.strides], bool)
+            kin = slice(len(joints), 3 * len(joints))
+            kv = ns.values[:, kin][:, :, whole]
+            mean[:, kin] = kv.mean(axis=2) if kv.shape[2] else np.nan
+            sd[:, kin] = kv.std(axis=2, ddof=1) if kv.shape[2] >= 2 else np.nan
             cols = {}
             for k, (j, kind) in enumerate([(j, kd) for kd in ("angle", "torque", "power") for j in joints]):
                 cols[f"{j}_{kind}_mean"] = mean[:, k]
                 cols[f"{j}_{kind}_sd"] = sd[:, k]
             df = pd.DataFrame(cols, index=pd.Index(ns.percent, name="percent"))
             df["n_strides"] = ns.values.shape[2]
+            df["n_strides_kinetics"] = int(whole.sum())
             out[f"cycles_{s}"] = df
         return out
 
@@ -174,9 +230,21 @@ class AnalysisResult:
         if self.load_cell_torque_diff_max_abs_Nm is not None:
             md["load_cell_torque_diff_max_abs_Nm"] = dict(self.load_cell_torque_diff_max_abs_Nm)
         md["peak_torques"] = self.peak_torques()
-        r = self.full.residual
-        md["residuals_max_abs"] = {"Fx_N": float(np.abs(r[:, 0]).max()), "Fy_N": float(np.abs(r[:, 1]).max()),
-                                   "Mz_Nm": float(np.abs(r[:, 2]).max())}
+        r = np.abs(self.full.residual)
+        keys = ("Fx_N", "Fy_N", "Mz_Nm")
+        md["residuals_max_abs"] = {k: float(r[:, i].max()) for i, k in enumerate(keys)}
+        # single-frame spikes (impacts) are told from a steady error by the median and where the maximum is
+        md["residuals_median_abs"] = {k: float(np.median(r[:, i])) for i, k in enumerate(keys)}
+        md["residuals_max_at_s"] = {k: float(self.time[int(np.argmax(r[:, i]))]) for i, k in enumerate(keys)}
+        if self.sub_load_cell is not None and self.load_cell_torque_diff_max_abs_Nm is not None:
+            med, at = {}, {}
+            for i, j in enumerate(self.sub.names):
+                d = np.abs(self.sub_load_cell.u_bar[:, i] - self.full.torque(j))
+                ok = self.joint_valid(j) & np.isfinite(d)
+                med[j] = float(np.median(d[ok])) if ok.any() else None
+                at[j] = float(self.time[ok][int(np.argmax(d[ok]))]) if ok.any() else None
+            md["load_cell_torque_diff_median_abs_Nm"] = med
+            md["load_cell_torque_diff_max_at_s"] = at
         return plain(md)
 
 

@@ -285,7 +285,8 @@ def socket_kinematics(full: RigidModel, q: np.ndarray, v: np.ndarray, a: np.ndar
 def full_system_id(full: RigidModel, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                    loads: Mapping[str, PlanarWrench] | None = None,
                    contact: Mapping[str, np.ndarray] | None = None,
-                   share: Mapping[str, np.ndarray] | None = None) -> FullSystemID:
+                   share: Mapping[str, np.ndarray] | None = None,
+                   off_plates: str = "contact_constraints") -> FullSystemID:
     """Full-system inverse dynamics (paper eq. 11), all frames at once.
 
     Parameters
@@ -304,11 +305,18 @@ def full_system_id(full: RigidModel, q: np.ndarray, v: np.ndarray, a: np.ndarray
         s_k = ``share[k]`` (default 0.5 each), subject to the base equations.
     share : mapping side → ndarray (n,), optional
         Load share per foot for double support (e.g. from a smooth-transition assumption), in (0, 1].
+    off_plates : {"contact_constraints", "estimate"}
+        How the ``contact`` feet get their wrench: the paper's two-sided constraint solve above (default), or
+        :func:`mocap_id.dynamics.ground_estimate.estimate_contacts` — heel and toe forces with non-negative normal
+        force inside the friction cone that explain the base rows as well as possible (the rest stays in
+        ``residual``), double support shared by ``share`` (smooth transition).
 
     Returns
     -------
     FullSystemID
     """
+    if off_plates not in ("contact_constraints", "estimate"):
+        raise ValidationError(f"off_plates must be 'contact_constraints' or 'estimate', got {off_plates!r}")
     n_v = full.nv
     q, v, a = (_as_frames(x, n_v, w) for x, w in ((q, "q"), (v, "v"), (a, "a")))
     n = q.shape[0]
@@ -338,21 +346,48 @@ def full_system_id(full: RigidModel, q: np.ndarray, v: np.ndarray, a: np.ndarray
                                for s in sides])
         soles = [tree.frames[f"foot_{s}_sole"] for s in sides]
         base = full.indices(("base_x", "base_y", "base_rz"))
-        W = _solve_contacts(tree, kin, tau[:, base], soles, active, shr)
+        if off_plates == "estimate":
+            from mocap_id.dynamics.ground_estimate import estimate_contacts
+
+            feet = [(soles[k][0], tree.frames[f"foot_{s}_heel"][1], tree.frames[f"foot_{s}_toe"][1], soles[k][1])
+                    for k, s in enumerate(sides)]
+            est = estimate_contacts(tree, kin, tau, np.asarray(base), np.asarray(full.actuated), feet, active, shr,
+                                    weight_N=full.spec.total_mass * full.spec.gravity)
+            W = est.wrench
+        else:
+            est = None
+            W = _solve_contacts(tree, kin, tau[:, base], soles, active, shr)
         extra = []
         for k, s in enumerate(sides):
             sole = kin.point(*soles[k])
             Wk = np.where(active[:, k, None], W[:, k], 0.0)
             extra.append(BodyWrench(jfoot[s], Wk[:, :2], sole, Wk[:, 2]))
             solved[s] = _cop(W[:, k], sole, active[:, k])
+            if est is not None:  # the estimate's COP on the heel-toe segment (zero free moment there)
+                at = active[:, k] & np.isfinite(est.cop[:, k, 0])
+                P = np.where(at[:, None], est.cop[:, k], solved[s].point)
+                Mf = np.where(at, 0.0, solved[s].moment)
+                solved[s] = PlanarWrench(solved[s].force, P, Mf)
         tau, f, mo = rnea(tree, kin, [_body_wrench(jfoot[s], w, kin) for s, w in loads.items()] + extra)
     sock = full.indices(("socket_x", "socket_y", "socket_rz"))
     pose, vel, acc = kin.frame_state(*tree.frames["socket"])
     F_s = tau[:, sock]
     F_w = np.column_stack([_rotate(pose[:, 2], F_s[:, :2]), F_s[:, 2]])
+    if off_plates == "estimate":
+        from mocap_id.dynamics.ground_estimate import FRICTION_COEFFICIENT
+
+        off = (f"estimated: heel and toe forces, normal force >= 0, inside the friction cone (mu = "
+               f"{FRICTION_COEFFICIENT:g}), least-squares fit of the base rows (non-negative least squares); what "
+               "they cannot explain stays in the residual")
+        dist = ("smooth transition (Ren, Jones & Howard 2008): each foot's force follows its load share of the "
+                "total, weighted below the base rows" if len(sides) > 1 else "n/a")
+    else:
+        off = "contact constraints (two-sided, flat foot): the solved wrench zeroes the base rows"
+        dist = (f"weighted minimum norm of (F, M/{DISTRIBUTION_LENGTH_M} m), weights = load share"
+                if len(sides) > 1 else "n/a")
     method = {"contact_feet": ",".join(s for s in sides if contact[s].any()) or "none",
-              "double_support_distribution": (f"weighted minimum norm of (F, M/{DISTRIBUTION_LENGTH_M} m), "
-                                              "weights = load share" if len(sides) > 1 else "n/a"),
+              "ground_reactions_off_plates": off,
+              "double_support_distribution": dist,
               "gravity_m_s2": f"{full.spec.gravity:g}",
               "recursion": "planar Newton-Euler vectorized over frames (checked against pinocchio.rnea)"}
     return FullSystemID(names=full.names, tau=tau, actuated=tuple(full.names[i] for i in full.actuated),
@@ -440,13 +475,14 @@ def subsystem_id(sub: RigidModel, socket: SocketKinematics, q_s: np.ndarray, v_s
 def equivalence(models: SystemModels, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                 loads: Mapping[str, PlanarWrench] | None = None,
                 contact: Mapping[str, np.ndarray] | None = None,
-                share: Mapping[str, np.ndarray] | None = None) -> tuple[FullSystemID, SubsystemID]:
+                share: Mapping[str, np.ndarray] | None = None,
+                off_plates: str = "contact_constraints") -> tuple[FullSystemID, SubsystemID]:
     """Full-system ID, then the subsystem fed the full system's socket kinematics and ``F_f`` (the equivalence,
     paper Fig. 1, Theorem 2). The prosthesis foot counts as in stance where it carries a measured load or a
     contact constraint; there F̄ is solved from F_f, elsewhere the base rows give the consistency residual.
     Returns both results; ``max|full.torque(j) − sub.u_bar[:, j]|`` is ~1e-13 N·m
     (docs/FORMATS.md §Tolerances: ≤ 1e-9)."""
-    full = full_system_id(models.full, q, v, a, loads=loads, contact=contact, share=share)
+    full = full_system_id(models.full, q, v, a, loads=loads, contact=contact, share=share, off_plates=off_plates)
     s_idx = models.full.group("s")
     side = models.side
     n = full.tau.shape[0]

@@ -28,6 +28,9 @@ from mocap_id.kinematics.defaults import (
     PLATE_DEFAULTS,
 )
 
+#: Choices of ``ground_reactions_off_plates`` (the first is the default).
+GROUND_REACTIONS_OFF_PLATES = ("estimate", "contact_constraints")
+
 
 @dataclass(frozen=True)
 class AnalysisSettings:
@@ -58,6 +61,11 @@ class AnalysisSettings:
         (docs/FORMATS.md §Defaults).
     channel_map : str or None
         TOML file renaming the docs/FORMATS.md §Sensor channels for this lab.
+    ground_reactions_off_plates : {"estimate", "contact_constraints"}
+        How a foot in stance that no plate measures gets its ground reaction (docs/FORMATS.md §Settings):
+        "estimate" (default) — heel and toe forces, pushing and inside the friction cone, fitted to the
+        whole-body dynamics (mocap_id.dynamics.ground_estimate); "contact_constraints" — the paper's two-sided
+        flat-foot constraint solve, exact for model-consistent (simulated) trials.
     """
 
     derivative: str = DERIVATIVE_METHODS[0]
@@ -74,6 +82,7 @@ class AnalysisSettings:
     kinematic_events: str = "zeni"
     lengths_from_markers: bool = True
     channel_map: str | None = None
+    ground_reactions_off_plates: str = "estimate"
 
     def __post_init__(self) -> None:
         if self.derivative not in DERIVATIVE_METHODS:
@@ -85,6 +94,9 @@ class AnalysisSettings:
                 raise ValidationError(f"settings: {k} must be a positive number, got {v!r}")
         if not (isinstance(self.max_gap, int) and self.max_gap >= 0):
             raise ValidationError(f"settings: max_gap must be a non-negative integer, got {self.max_gap!r}")
+        if self.ground_reactions_off_plates not in GROUND_REACTIONS_OFF_PLATES:
+            raise ValidationError("settings: ground_reactions_off_plates must be one of "
+                                  f"{', '.join(GROUND_REACTIONS_OFF_PLATES)}; got {self.ground_reactions_off_plates!r}")
         bad = set(self.event_precedence) - {"file", "plate", "kinematics"}
         if bad:
             raise ValidationError(f"settings: unknown event source(s) {sorted(bad)} in event_precedence")

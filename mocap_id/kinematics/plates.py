@@ -10,7 +10,9 @@ Three steps, one entry point :func:`assign_plates`:
 
 1. **Loaded intervals** (:func:`loaded_intervals`) of each plate: runs where the vertical force exceeds
    ``threshold_N`` (20 N). Noise is handled by hysteresis *in time*: dips below the threshold shorter than
-   ``min_gap_s`` are bridged and runs shorter than ``min_duration_s`` are dropped. Interval ends are the
+   ``min_gap_s`` are bridged and runs shorter than ``min_duration_s`` are dropped — except runs cut by the
+   record's first or last sample (partial contacts: a plate loaded for the last 0.03 s of a trial is a contact
+   the recording ended in, and is kept when at least two samples exceed the threshold). Interval ends are the
    threshold crossings, linearly interpolated between the two analog samples that bracket them (sub-sample
    time); an interval already loaded at the first (or still loaded at the last) sample is marked truncated.
 2. **Assignment** of each interval to the foot whose sole — the heel–toe segment of its landmarks,
@@ -381,7 +383,8 @@ def loaded_intervals(
     threshold_N : float
         N. Loaded means ``fy > threshold_N``.
     min_duration_s : float
-        s. Shorter runs (after bridging) are dropped as noise.
+        s. Shorter runs (after bridging) are dropped as noise, unless the record's first or last sample is in
+        the run (a partial contact cut by the recording; kept with two or more samples above the threshold).
     min_gap_s : float
         s. Runs separated by less than this (crossing to crossing) are merged.
     name : str
@@ -432,7 +435,11 @@ def loaded_intervals(
             merged.append(r)
     out = []
     for i0, i1, start, end in merged:
-        if end - start < min_dur:
+        cut = i0 == 0 or i1 == t.size - 1
+        # A run cut by the record's start or end is a partial contact, not noise: its duration says nothing
+        # about how long the contact lasted, so the minimum-duration rule does not apply to it (it needs two
+        # samples above the threshold, so that a single noisy end sample is not a contact).
+        if (end - start < min_dur and not cut) or (cut and i1 == i0):
             continue
         out.append(LoadedInterval(name, start, end, int(i0), int(i1), bool(i0 == 0), bool(i1 == t.size - 1),
                                   float(np.nanmax(f[i0:i1 + 1]))))
