@@ -77,7 +77,9 @@ def amp(tmp_path_factory):
     """Default amputee, window method (the paper's), two plates, load cell, Z-up lab walking along +X."""
     st = synthetic_trial(load_models())
     path = write_c3d(tmp_path_factory.mktemp("amp") / "amputee.c3d", st.trial)
-    settings = AnalysisSettings(marker_map=st.marker_map)
+    # the paper's contact-constraint solve off the plates: right for a model-consistent (simulated) trial, and
+    # the method these predictions reproduce; the default estimate is tested in test_ground_estimate.py
+    settings = AnalysisSettings(marker_map=st.marker_map, ground_reactions_off_plates="contact_constraints")
     res = _quiet(analyze_file, path, None, None, settings)
     return SimpleNamespace(st=st, path=path, settings=settings, res=res, subject=None)
 
@@ -88,7 +90,7 @@ def able(tmp_path_factory):
     subject = able_bodied_subject(1.75, 70.0, socket=VirtualSocket("right", "thigh", 0.5))
     st = synthetic_trial(load_models(subject), lab_forward="-x", lab_vertical="+y", seed=3)
     path = write_c3d(tmp_path_factory.mktemp("able") / "able.c3d", st.trial)
-    settings = AnalysisSettings(derivative="butterworth")
+    settings = AnalysisSettings(derivative="butterworth", ground_reactions_off_plates="contact_constraints")
     res = _quiet(analyze_file, path, subject, None, settings)
     return SimpleNamespace(st=st, path=path, settings=settings, res=res, subject=subject)
 

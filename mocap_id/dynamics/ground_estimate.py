@@ -49,9 +49,9 @@ MOMENT_LENGTH_M = 1.0
 #: Weight of the smooth-transition rows relative to the residual rows (dimensionless).
 SHARE_WEIGHT = 1e-2
 #: Weight of the minimum-effort rows: the actuated joints' net moments in body weight × 1 m (dimensionless).
-EFFORT_WEIGHT = 1e-2
+EFFORT_WEIGHT = 1e-3
 #: Weight of the rows on the coefficients themselves, in body weight (dimensionless): makes the solution unique.
-NORM_WEIGHT = 1e-4
+NORM_WEIGHT = 1e-5
 #: An estimated foot's frame is invalid where the unexplained residual force exceeds this fraction of body weight
 #: (Hicks et al. 2015, J Biomech Eng 137:020905, doi:10.1115/1.4029304: residual forces within 5 % of the peak
 #: external force; with no plate, body weight stands in for the peak).
