@@ -88,15 +88,18 @@ def test_values_equal_the_result_tables_in_nexus_units_and_signs(result, exporte
         ang, res = _point(c, f"{stem}Angles")
         np.testing.assert_allclose(ang[sl, 0], np.degrees(t["kinematics"][j].to_numpy()), **F32)
         assert np.all(ang[sl, 1:] == 0) and np.all(res[sl] == 0)
-        mom, _ = _point(c, f"{stem}Moment")
+        mom, mres = _point(c, f"{stem}Moment")
         # Nexus: + extensor / plantarflexor, N·mm/kg; mocap_id: + flexor / dorsiflexor, N·m
         np.testing.assert_allclose(mom[sl, 0], -t["torques"][j].to_numpy() * 1000.0 / mass, rtol=1e-6, atol=1e-4)
-        assert np.all(mom[sl, 1:] == 0)
+        # frames whose kinetics are invalid (docs/FORMATS.md §Frame status) are NaN in the tables and invalid
+        # (residual -1) in the C3D, as any NaN
+        bad = t["torques"][j].isna().to_numpy()
+        assert np.all(mom[sl][~bad, 1:] == 0) and np.all(mres[sl][bad] == -1)
         pw, _ = _point(c, f"{stem}Power")
         expected = t["powers"][j].to_numpy() / mass
         np.testing.assert_allclose(pw[sl, 0], expected, **F32)
         np.testing.assert_allclose(pw[sl, 2], expected, **F32)  # Nexus's total power component
-        assert np.all(pw[sl, 1] == 0)
+        assert np.all(pw[sl][~bad, 1] == 0)
     for j in ("knee_r", "ankle_r"):
         sub, _ = _point(c, f"{JOINTS[j]}MomentSubsystem")
         np.testing.assert_allclose(sub[sl, 0], -t["subsystem_torques"][j].to_numpy() * 1000.0 / mass, rtol=1e-6,

@@ -83,7 +83,7 @@ def frame_validity(prepared: Any, full: FullSystemID, contact: Mapping[str, np.n
                 neg = on & (fy < 0)
                 outside = on & np.isfinite(cop) & ((cop < lo) | (cop > hi))
             for k in np.flatnonzero(neg):
-                why[k] = f"negative normal force {fy[k]:.0f} N"
+                why[k] = f"negative normal force {fy[k]:.1f} N"
             for k in np.flatnonzero(outside & ~neg):
                 why[k] = "centre of pressure outside the foot"
         unexpl = on & bad_res & (why == "")

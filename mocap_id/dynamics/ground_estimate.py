@@ -15,21 +15,30 @@ a small quadratic programme instead:
 * **Objective**: explain the base residual ``b`` (the 3 floating-base rows the measured loads leave, about the
   base origin) as well as possible, ``‖S (A c − b)‖²`` with forces in units of body weight and moments in body
   weight × 1 m (:data:`MOMENT_LENGTH_M`: a CoP error of a few cm under body weight weighs like a few % of body
-  weight of force). In double support with both feet estimated, the load-sharing rule is Ren, Jones & Howard's
-  smooth-transition assumption (2008, J Biomech 41:2750–2759, doi:10.1016/j.jbiomech.2008.06.001): each foot's
-  force follows its share of the total, ``F_l − s_l (F_l + F_r) = 0``, weighted :data:`SHARE_WEIGHT` (rows of
-  weight 0.01: a conflict with the dynamics moves the residual by ~1e-4 of the conflict, so the dynamics come
-  first). A minimum-effort term :data:`EFFORT_WEIGHT` (1e-3) on the coefficients makes the heel/toe split unique;
-  it biases the residual by ~1e-6 body weight (~1e-3 N).
+  weight of force). In double support with both feet estimated, the split is underdetermined (3 base rows, 8
+  coefficients) and follows two documented rules, both weighted far below the base rows so that the dynamics
+  come first: the vertical load follows Ren, Jones & Howard's smooth-transition assumption (2008, J Biomech
+  41:2750–2759, doi:10.1016/j.jbiomech.2008.06.001; the cosine share the caller passes, the pipeline's
+  ``transition_share``), ``s_b Fy_a − s_a Fy_b = 0`` with weight :data:`SHARE_WEIGHT` (0.01), and the rest of the
+  split (horizontal forces, centres of pressure) is the **minimum effort** one: the squared net moments of the
+  actuated joints, in body weight × 1 m, weight :data:`EFFORT_WEIGHT` (0.001). Joint moments are affine in the
+  contact forces (the generalized force of each generator is ``Jᵀ`` of a unit force), so this stays a
+  least-squares problem. On real walking it gives the leading foot braking and the trailing foot propelling; a
+  proportional split of the horizontal force as well (tried first) made both feet push forward and doubled the
+  hip moments of Gait.c3d's double support (±2.4 N·m/kg). A last term of weight :data:`NORM_WEIGHT` (1e-5) on
+  the coefficients makes the heel/toe split of the friction unique. In single support these terms only choose
+  among wrenches that explain the base rows equally: they move the residual by ~1e-3 N and the torques of the
+  shipped synthetic sample by ≤ 1.4e-4 N·m relative to the constraint solve.
 * **Solver**: with only non-negativity constraints the QP is a non-negative least-squares problem, solved exactly
   (finite active-set steps, no tolerance to tune) by ``scipy.optimize.nnls`` (Lawson & Hanson 1974). scipy
-  suffices: the problems have 4 or 8 unknowns and 3–5 rows, and a general QP solver (OSQP) would add a
+  suffices: the problems have 4 or 8 unknowns and at most 3 + 6 + 1 + 8 rows, and a general QP solver (OSQP) would add a
   dependency and an iteration tolerance for nothing.
 
 What the physics cannot explain stays in the base residual and is reported per frame
 (:attr:`GroundEstimate.residual`); :func:`unexplained` applies the documented bound that makes a frame invalid.
 Where the constraint solve's wrench is physical (single support, COP on the sole, pushing, inside the cone) the
-estimate finds the same wrench, because both then zero the residual and single support has only one such wrench.
+estimate finds the same wrench (to the ~1e-3 N bias above), because both then zero the residual and single
+support has only one such wrench.
 """
 
 from __future__ import annotations

@@ -177,20 +177,24 @@ def c3d_points(result: Any) -> tuple[dict[str, np.ndarray], dict[str, str], dict
                 f"{j} angle, deg (X; + flexion / dorsiflexion)")
     full = getattr(result, "full", None)
     if full is not None:
+        # the result's torque(): NaN (residual -1) in the frames whose kinetics are invalid (docs/FORMATS.md
+        # §Frame status), as in the result tables
+        torque = getattr(result, "torque", full.torque)
         for j, stem in _NEXUS_JOINTS.items():
             if j in full.actuated:
-                put(f"{stem}Moment", "MOMENTS", _NEXUS_MOMENT_SIGN * full.torque(j) * 1000.0 / mass,
+                put(f"{stem}Moment", "MOMENTS", _NEXUS_MOMENT_SIGN * torque(j) * 1000.0 / mass,
                     f"{j} net internal moment, N.mm/kg (X; + extensor / plantarflexor, Nexus signs)")
         for j, stem in _NEXUS_JOINTS.items():
             if j in full.actuated and j in names:
-                power = full.torque(j) * result.v[:, names.index(j)] / mass
+                power = torque(j) * result.v[:, names.index(j)] / mass
                 put(f"{stem}Power", "POWERS", power, f"{j} power, W/kg (X and Z; + generation)", z_too=True)
     sub = getattr(result, "sub", None)
     if sub is not None:
         for i, j in enumerate(sub.names):
             if j in _NEXUS_JOINTS:
+                ok = result.joint_valid(j) if hasattr(result, "joint_valid") else True
                 put(f"{_NEXUS_JOINTS[j]}MomentSubsystem", "MOMENTS",
-                    _NEXUS_MOMENT_SIGN * np.asarray(sub.u_bar)[:, i] * 1000.0 / mass,
+                    _NEXUS_MOMENT_SIGN * np.where(ok, np.asarray(sub.u_bar)[:, i], np.nan) * 1000.0 / mass,
                     f"{j} subsystem torque u_bar, N.mm/kg (X; Nexus signs)")
     return points, desc, groups
 
