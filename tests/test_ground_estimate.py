@@ -250,3 +250,33 @@ def test_a_contact_cut_by_the_end_of_the_record_is_kept():
     one = np.zeros(t.size)
     one[-1] = 400.0
     assert loaded_intervals(t, one) == ()  # a single sample at the end is not a contact
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the shipped synthetic sample keeps the default
+
+
+def test_shipped_sample_default_estimate_equals_the_constraint_solve_and_reports_spikes_with_medians():
+    """amputee_sim.c3d (simulated, rigid contacts) has off-plate stances only in single support or beside a plate:
+    there the constraint solve's wrench is physical, so the default estimate gives the same torques (within
+    1e-3 N·m: the minimum-effort bias, seen 1.4e-4) and no frame is invalid — the sample needs no special setting.
+    Its impact spikes (base residual ~463 N, load-cell mismatch 23-29 N·m, in 2-3 frames) come with their medians
+    (~1e-3 N, ~0.03 N·m) and times."""
+    import mocap_id.sample as S
+    from mocap_id.app.pipeline import analyze_file
+
+    path, subj = S.path("amputee_sim.c3d"), S.path("amputee_sim_subject.toml")
+    est = _quiet(analyze_file, path, subj)
+    cc = _quiet(analyze_file, path, subj, None, AnalysisSettings(ground_reactions_off_plates="contact_constraints"))
+    s = est.summary()
+    for side in ("l", "r"):
+        assert s["frame_status"][side]["invalid"] == 0 and s["frame_status"][side]["estimated"] > 50
+    assert np.abs(est.full.u - cc.full.u).max() < 1e-3
+    t0, t1 = est.time[0], est.time[-1]
+    for k in ("Fx_N", "Fy_N", "Mz_Nm"):
+        assert s["residuals_median_abs"][k] < 0.01 * s["residuals_max_abs"][k]
+        assert t0 <= s["residuals_max_at_s"][k] <= t1
+    assert s["residuals_max_abs"]["Fy_N"] > 100.0  # the impact spike is still shown, not hidden
+    for j in ("knee_r", "ankle_r"):
+        assert s["load_cell_torque_diff_median_abs_Nm"][j] < 0.05 * s["load_cell_torque_diff_max_abs_Nm"][j]
+        assert t0 <= s["load_cell_torque_diff_max_at_s"][j] <= t1
