@@ -280,3 +280,21 @@ def test_shipped_sample_default_estimate_equals_the_constraint_solve_and_reports
     for j in ("knee_r", "ankle_r"):
         assert s["load_cell_torque_diff_median_abs_Nm"][j] < 0.05 * s["load_cell_torque_diff_max_abs_Nm"][j]
         assert t0 <= s["load_cell_torque_diff_max_at_s"][j] <= t1
+
+
+def test_assign_plates_keeps_a_contact_the_recording_ends_in():
+    """Issue 12 item 3 through the assignment: a plate under the left foot loaded for the last 0.03 s of the
+    record becomes a truncated contact of that foot with its load at the marker rate, not noise."""
+    from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, assign_plates
+
+    t = np.arange(100) / 100.0  # markers, 100 Hz
+    ta = np.arange(1000) / 1000.0  # plate, 1 kHz
+    feet = {"l": FootLandmarks(heel=np.tile([0.0, 0.0], (100, 1)), toe=np.tile([0.25, 0.0], (100, 1))),
+            "r": FootLandmarks(heel=np.tile([1.0, 0.0], (100, 1)), toe=np.tile([1.25, 0.0], (100, 1)))}
+    F = np.zeros((1000, 2))
+    F[-30:, 1] = 500.0
+    cop = np.where((F[:, 1] > 0)[:, None], [0.05, 0.0], np.nan)
+    fl = assign_plates([PlateSignal("FP1", ta, F, cop, np.zeros(1000))], feet, t)
+    (c,) = fl.contacts["l"]
+    assert c.truncated_end and not c.truncated_start and fl.contacts["r"] == ()
+    assert fl.loaded("l")[-3:].all() and not fl.loaded("l")[:-4].any()
