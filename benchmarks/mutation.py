@@ -40,7 +40,8 @@ REPO = Path(__file__).resolve().parents[1]
 #: Modules under mutation, by floor, and the fast tests that guard them.
 TARGETS = {
     "dynamics": (["mocap_id/dynamics/*.py"],
-                 ["tests/test_dynamics.py", "tests/test_planar.py", "tests/test_pinned_outputs.py"]),
+                 ["tests/test_dynamics.py", "tests/test_planar.py", "tests/test_ground_estimate.py",
+                  "tests/test_pinned_outputs.py"]),
     "kinematics": (["mocap_id/kinematics/*.py"],
                    ["tests/test_derivatives.py", "tests/test_events.py", "tests/test_plates.py",
                     "tests/test_markers.py", "tests/test_coordinates.py", "tests/test_frame.py", "tests/test_ik.py"]),
