@@ -138,7 +138,7 @@ def test_write_trc_then_read_trc_round_trips_exactly(tmp_path):
 @pytest.mark.parametrize(
     "text, match",
     [
-        (_trc_text(values="100\t100\t3\t2\tmm"), r"TRC header line 3 has 5 fields, expected 8"),
+        (_trc_text(values="100\t100\t3\t2\tmm"), r"TRC header line 3 has 5 values, expected 8"),
         (_trc_text(values="fast\t100\t3\t2\tmm\t100\t10\t3"), r"line 3 .*DataRate='fast' is not a number"),
         (
             _trc_text(values="100\t100\t3\ttwo\tmm\t100\t10\t3"),
@@ -167,7 +167,7 @@ def test_write_trc_then_read_trc_round_trips_exactly(tmp_path):
                     "12\t0.02\t1\t2\t3\t4\t5\t6",
                 ]
             ),
-            r"line 8, column 4 \('A.Y'\): 'abc' is not a number",
+            r"bad.trc:8:11: cell 'abc' in field 4 \('A.Y'\) is not a plain decimal number",
         ),
         (
             "Something\t4\n" + _trc_text().split("\n", 1)[1],

@@ -21,8 +21,10 @@ import numpy as np
 
 from mocap_id.errors import InputFileError, MissingFieldError, MissingFileError, ValidationError
 from mocap_id.io._text import check_time_column
-from mocap_id.io.opensim._common import _is_translation, _parse_rows, _read_lines, _split_tabs
+from mocap_id.io.opensim._common import _is_translation, _parse_rows, _read_lines, _split_tabs, gap_report, printable
 from mocap_id.io.trial import ForcePlate, Trial
+
+_OLD_HEADER_RE = re.compile(r"(?P<key>name|datacolumns|datarows|range)[ \t]+(?P<value>.*)", re.IGNORECASE)
 
 #: Name of the shipped map used when ``read_mot(coordinate_map=None)``.
 DEFAULT_COORDINATE_MAP = "opensim_gait2392"
@@ -74,10 +76,19 @@ def read_sto(path: str | os.PathLike) -> tuple[dict[str, Any], np.ndarray, dict[
         ln = lines[i].strip()
         if not ln:
             continue
+        old = _OLD_HEADER_RE.fullmatch(ln)
         if "=" in ln:
             k, v = ln.split("=", 1)
             header[k.strip()] = v.strip()
             keys_lower[k.strip().lower()] = v.strip()
+        elif old:  # the older Storage header: "name X", "datacolumns N", "datarows N", "range t0 t1"
+            k, v = old["key"], old["value"].strip()
+            if k.lower() == "name":
+                header["name"] = v
+            else:
+                header[k] = v
+                keys_lower[k.lower()] = v
+            header["header_style"] = "datacolumns/datarows (older Storage header)"
         elif i == 0:
             header["name"] = ln
         else:
@@ -109,16 +120,13 @@ def read_sto(path: str | os.PathLike) -> tuple[dict[str, Any], np.ndarray, dict[
     dup = sorted({lab for lab in labels if labels.count(lab) > 1})
     if dup:
         raise InputFileError(f"STO/MOT '{p}' line {label_line}: column labels {dup} appear more than once")
-    if "ncolumns" in keys_lower:
-        try:
-            n_columns = int(keys_lower["ncolumns"])
-        except ValueError:
-            raise InputFileError(
-                f"STO/MOT '{p}' header: nColumns={keys_lower['ncolumns']!r} is not an integer"
-            ) from None
+    for key, shown in (("ncolumns", "nColumns"), ("datacolumns", "datacolumns")):
+        if key not in keys_lower:
+            continue
+        n_columns = _header_count(keys_lower[key], shown, p)
         if n_columns != len(labels):
             raise InputFileError(
-                f"STO/MOT '{p}': header says nColumns={n_columns} but line {label_line} has "
+                f"STO/MOT '{p}': header says {shown}={n_columns} but line {label_line} has "
                 f"{len(labels)} column labels (time included)"
             )
     width = len(labels)
@@ -132,40 +140,67 @@ def read_sto(path: str | os.PathLike) -> tuple[dict[str, Any], np.ndarray, dict[
         while len(cells) > width and not cells[-1].strip():
             cells.pop()
         if len(cells) != width:
+            last = all(not rest.strip() for rest in lines[j + 1:])
+            cut = (f"; the file ends there: cut mid-row? ({len(rows)} complete rows precede it)"
+                   if last and len(cells) < width else "")
             raise InputFileError(
                 f"STO/MOT '{p}' line {j + 1} has {len(cells)} fields, expected {width} (one per "
-                f"column label on line {label_line})"
+                f"column label on line {label_line}){cut}"
             )
         rows.append(cells)
         line_numbers.append(j + 1)
-    if "nrows" in keys_lower:
-        try:
-            n_rows = int(keys_lower["nrows"])
-        except ValueError:
-            raise InputFileError(
-                f"STO/MOT '{p}' header: nRows={keys_lower['nrows']!r} is not an integer"
-            ) from None
+    for key, shown in (("nrows", "nRows"), ("datarows", "datarows")):
+        if key not in keys_lower:
+            continue
+        n_rows = _header_count(keys_lower[key], shown, p)
         if n_rows != len(rows):
             raise InputFileError(
-                f"STO/MOT '{p}': header says nRows={n_rows} but {len(rows)} data rows follow "
-                f"line {label_line}; truncated or edited file?"
+                f"STO/MOT '{p}': header says {shown}={n_rows} but {len(rows)} data rows follow "
+                f"line {label_line} (expected {n_rows}, found {len(rows)}); "
+                + ("the file is cut short (truncated copy?)" if len(rows) < n_rows else "edited file?")
             )
     data = _parse_rows(rows, line_numbers, labels, p, "STO/MOT")
     time = data[:, 0].copy()
     if time.size:
         check_time_column(time, line_numbers, f"STO/MOT '{p}'")
     columns = {lab: data[:, k].copy() for k, lab in enumerate(labels) if k > 0}
+    gaps = {lab: int(np.isnan(v).sum()) for lab, v in columns.items()}
+    header["missing_samples"] = {k: v for k, v in gaps.items() if v}
+    for sentence in gap_report(gaps, len(rows), "columns"):
+        warnings.warn(f"STO/MOT '{p}': {sentence}", stacklevel=2)
+    if time.size > 2:
+        dt = np.diff(time)
+        step = float(np.median(dt))
+        jumps = np.flatnonzero(dt > 1.5 * step)
+        if jumps.size:
+            k = int(jumps[0]) + 1
+            header["time_jumps"] = int(jumps.size)
+            warnings.warn(
+                f"STO/MOT '{p}' line {line_numbers[k]}: time jumps by {float(dt[k - 1]):.6g} s (the median step "
+                f"is {step:.6g} s; {jumps.size} such jump{'s' if jumps.size > 1 else ''}): samples are missing "
+                "there, the time stamps are used as written",
+                stacklevel=2,
+            )
     return header, time, columns
 
 
-def _header_in_degrees(header: Mapping[str, Any]) -> bool | None:
+def _header_count(text: str, key: str, p: Path) -> int:
+    if not re.fullmatch(r"[0-9]+", text.strip(), re.ASCII):
+        raise InputFileError(f"STO/MOT '{p}' header: {key}={printable(text)} is not a count (expected digits 0-9)")
+    return int(text)
+
+
+def _header_in_degrees(header: Mapping[str, Any], p: Path | None = None) -> bool | None:
+    """``inDegrees`` of a Storage header: True / False, None when there is no such line; a value other than
+    yes/no (true/false, 1/0) is an error naming it."""
     for k, v in header.items():
         if k.lower() == "indegrees" and isinstance(v, str):
             if v.lower() in ("yes", "true", "1"):
                 return True
             if v.lower() in ("no", "false", "0"):
                 return False
-            return None
+            raise InputFileError(f"MOT/STO '{p}' header: inDegrees={printable(v)} is not a valid value "
+                                 "(expected inDegrees=yes or inDegrees=no)")
     return None
 
 
@@ -330,7 +365,7 @@ def read_mot(
     """
     header, time, columns = read_sto(path)
     p = Path(path)
-    file_deg = _header_in_degrees(header)
+    file_deg = _header_in_degrees(header, p)
     if file_deg is None:
         if in_degrees is None:
             raise InputFileError(

@@ -15,7 +15,7 @@ import numpy as np
 
 from mocap_id.errors import InputFileError
 from mocap_id.io._text import check_time_column
-from mocap_id.io.opensim._common import _parse_rows, _read_lines, _split_tabs
+from mocap_id.io.opensim._common import _parse_rows, _read_lines, _split_tabs, cut_list, gap_report, printable
 from mocap_id.io.trial import Trial
 
 #: Length units a TRC ``Units`` field may hold, and their factor to metres.
@@ -77,18 +77,21 @@ def read_trc(path: str | os.PathLike) -> Trial:
             "(PathFileType, header keys, header values, marker labels, axis labels)"
         )
     first = lines[0].split("\t")
-    if first[0].strip() != "PathFileType":
-        raise InputFileError(f"TRC '{p}' line 1 starts with {first[0].strip()!r}, expected 'PathFileType'")
-    keys = [k.strip() for k in lines[1].split("\t")]
-    while keys and not keys[-1]:
-        keys.pop()
-    values = [v.strip() for v in lines[2].split("\t")]
-    while values and not values[-1]:
-        values.pop()
+    # OpenSim reads line 1 word by word: "PathFileType\t4", "PathFileType  4" (spaces) are the same header
+    words = lines[0].split()
+    if not words or words[0] != "PathFileType":
+        raise InputFileError(
+            f"TRC '{p}' line 1 starts with {printable(words[0] if words else '')}, expected 'PathFileType' "
+            "(a TRC marker file begins 'PathFileType  4  (X/Y/Z)  <name>')"
+        )
+    # Lines 2 and 3 are whitespace-separated words as OpenSim reads them (some writers put two tabs between
+    # values); the keys and the values have no spaces in them.
+    keys = lines[1].split()
+    values = lines[2].split()
     if len(values) != len(keys):
         raise InputFileError(
-            f"TRC header line 3 has {len(values)} fields, expected {len(keys)} (one per key on line 2: "
-            f"{' '.join(keys)}) in '{p}'"
+            f"TRC header line 3 has {len(values)} values, expected {len(keys)} (one per key on line 2: "
+            f"{cut_list(keys)}) in '{p}'"
         )
     header = dict(zip(keys, values))
     for k in _TRC_REQUIRED_KEYS:
@@ -96,7 +99,7 @@ def read_trc(path: str | os.PathLike) -> Trial:
             raise InputFileError(
                 f"TRC header line 2 of '{p}' has no {k!r} key; expected the keys "
                 "DataRate CameraRate NumFrames NumMarkers Units OrigDataRate OrigDataStartFrame "
-                f"OrigNumFrames, found {' '.join(keys)}"
+                f"OrigNumFrames, found {cut_list([printable(k, 20) for k in keys])}"
             )
 
     def _num(key: str, kind: type) -> Any:
@@ -105,7 +108,7 @@ def read_trc(path: str | os.PathLike) -> Trial:
             return int(text) if kind is int else float(text)
         except ValueError:
             raise InputFileError(
-                f"TRC header line 3 of '{p}': {key}={text!r} is not "
+                f"TRC header line 3 of '{p}': {key}={printable(text)} is not "
                 f"{'an integer' if kind is int else 'a number'}"
             ) from None
 
@@ -123,13 +126,13 @@ def read_trc(path: str | os.PathLike) -> Trial:
         )
     units = header["Units"]
     if units.lower() not in TRC_LENGTH_UNITS:
-        raise InputFileError(f"TRC header line 3 of '{p}': Units={units!r}, expected one of mm, cm, m")
+        raise InputFileError(f"TRC header line 3 of '{p}': Units={printable(units)}, expected one of mm, cm, m")
     scale = TRC_LENGTH_UNITS[units.lower()]
 
     label_cells = lines[3].split("\t")
     if len(label_cells) < 2 or label_cells[0].strip() != "Frame#" or label_cells[1].strip() != "Time":
         raise InputFileError(
-            f"TRC '{p}' line 4 starts with {' '.join(c.strip() for c in label_cells[:2])!r}, "
+            f"TRC '{p}' line 4 starts with {printable(' '.join(c.strip() for c in label_cells[:2]))}, "
             "expected 'Frame#' and 'Time' followed by the marker labels"
         )
     names = [c.strip() for c in label_cells[2:] if c.strip()]
@@ -139,7 +142,8 @@ def read_trc(path: str | os.PathLike) -> Trial:
         )
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        raise InputFileError(f"TRC '{p}' line 4: marker labels {dup} appear more than once")
+        raise InputFileError(f"TRC '{p}' line 4: marker labels {cut_list([printable(d) for d in dup])} appear "
+                             "more than once")
     axis_cells = [c.strip() for c in lines[4].split("\t") if c.strip()]
     if len(axis_cells) != 3 * n_markers:
         raise InputFileError(
@@ -159,16 +163,20 @@ def read_trc(path: str | os.PathLike) -> Trial:
         while len(cells) > width and not cells[-1].strip():
             cells.pop()  # a trailing tab some writers add
         if len(cells) != width:
+            last = all(not ln.strip() for ln in lines[i + 1:])
+            cut = (f"; the file ends there: cut mid-row? (header line 3 says NumFrames={n_frames}, "
+                   f"{len(rows)} complete rows precede it)") if last and len(cells) < width else ""
             raise InputFileError(
                 f"TRC '{p}' line {i + 1} has {len(cells)} fields, expected {width} (Frame#, Time and 3 "
-                f"coordinates for each of the {n_markers} markers on line 4)"
+                f"coordinates for each of the {n_markers} markers on line 4){cut}"
             )
         rows.append(cells)
         line_numbers.append(i + 1)
     if len(rows) != n_frames:
         raise InputFileError(
-            f"TRC '{p}': header line 3 says NumFrames={n_frames} but {len(rows)} data rows follow; "
-            "truncated or edited file?"
+            f"TRC '{p}': header line 3 says NumFrames={n_frames} but {len(rows)} data rows follow "
+            f"(expected {n_frames}, found {len(rows)}); "
+            + ("the file is cut short (truncated copy?)" if len(rows) < n_frames else "edited file?")
         )
     data = _parse_rows(rows, line_numbers, col_labels, p, "TRC")
     frames_f, time = data[:, 0], data[:, 1]
@@ -177,15 +185,21 @@ def read_trc(path: str | os.PathLike) -> Trial:
         badf = np.flatnonzero(~np.isfinite(frames_f) | (frames_f != np.round(frames_f)))
         if badf.size:
             raise InputFileError(
-                f"TRC '{p}' line {line_numbers[badf[0]]}: Frame# {rows[badf[0]][0].strip()!r} is "
+                f"TRC '{p}' line {line_numbers[badf[0]]}: Frame# {printable(rows[badf[0]][0].strip())} is "
                 "not an integer"
             )
+        _check_time_jumps(time, frames_f, line_numbers, p)
     frames = frames_f.astype(int)
     markers: dict[str, np.ndarray] = {}
+    gaps: dict[str, int] = {}
     for k, name in enumerate(names):
         xyz = data[:, 2 + 3 * k : 5 + 3 * k] * scale
-        xyz[np.isnan(xyz).any(axis=1)] = np.nan
+        missing = np.isnan(xyz).any(axis=1)
+        xyz[missing] = np.nan
         markers[name] = xyz
+        gaps[name] = int(missing.sum())
+    for sentence in gap_report(gaps, len(rows), "markers"):
+        warnings.warn(f"TRC '{p}': {sentence}", stacklevel=2)
     if time.size > 1:
         rate_from_time = 1.0 / float(np.median(np.diff(time)))
         if abs(rate_from_time - data_rate) > 0.01 * data_rate:
@@ -205,5 +219,26 @@ def read_trc(path: str | os.PathLike) -> Trial:
         "first_frame": int(frames[0]) if frames.size else None,
         "last_frame": int(frames[-1]) if frames.size else None,
         "header": header,
+        "missing_samples": {k: v for k, v in gaps.items() if v},
     }
     return Trial(source=str(p), time=time, markers=markers, metadata=metadata)
+
+
+def _check_time_jumps(time: np.ndarray, frames: np.ndarray, line_numbers: list[int], p: Any) -> None:
+    """Refuse a jump in time between rows whose frame numbers are consecutive: one of the two columns is wrong.
+
+    A step more than 1.5 times the median step where ``Frame#`` goes up by exactly 1 is such a jump (a dropped
+    frame shows in both columns and is kept: the time stamps are what the trial uses).
+    """
+    if time.size < 3:
+        return
+    dt = np.diff(time)
+    step = float(np.median(dt))
+    bad = np.flatnonzero((dt > 1.5 * step) & (np.diff(frames) == 1))
+    if bad.size:
+        k = int(bad[0]) + 1
+        raise InputFileError(
+            f"TRC '{p}' line {line_numbers[k]}: time jumps by {float(dt[k - 1]):.6g} s (the median step is "
+            f"{step:.6g} s) while Frame# goes from {int(frames[k - 1])} to {int(frames[k])}; the time column and "
+            f"the frame numbers disagree ({bad.size} such jump{'s' if bad.size > 1 else ''})"
+        )
