@@ -41,9 +41,17 @@ def analysis_lines(entry: Mapping[str, Any], metadata: Mapping[str, Any]) -> lis
             text += (f"; analyzed frames {fr.get('first')}..{_num(fr.get('first', 0) + fr.get('count', 0) - 1)} "
                      f"of {fr.get('of')}")
         lines.append(text)
-        units = f"units: markers in {f.get('point_units', '?')}"
-        if f.get("point_units_status"):
-            units += f" ({f['point_units_status']})"
+        if f.get("angle_unit_in_file"):  # an OpenSim coordinates file
+            units = (f"units: angles in {f['angle_unit_in_file']} (inDegrees="
+                     f"{'yes' if f.get('in_degrees') else 'no'}), translations in m; coordinate map "
+                     f"{f.get('coordinate_map_source', '?')}")
+            why = _g(f, "coordinate_map_choice", "why")
+            if why:
+                units += f" ({why})"
+        else:
+            units = f"units: markers in {f.get('point_units', '?')}"
+            if f.get("point_units_status"):
+                units += f" ({f['point_units_status']})"
         units += ", converted to SI (m, N, N·m)"
         not_si = f.get("analog_units_not_si")
         if not_si:
@@ -53,6 +61,18 @@ def analysis_lines(entry: Mapping[str, Any], metadata: Mapping[str, Any]) -> lis
         if unknown:
             units += "; analog units unknown: " + ", ".join(map(str, unknown))
         lines.append(units)
+        g = f.get("grf_file")
+        if isinstance(g, Mapping):
+            u = g.get("units") or {}
+            lines.append(f"ground reactions: {g.get('source')} ({g.get('rows')} rows, {_num(g.get('rate_hz'), '.6g')} Hz; "
+                         f"force {u.get('force', 'N')}, point {u.get('point', 'm')}, torque {u.get('torque', 'N·m')}, "
+                         "lab frame)")
+            feet = g.get("plate_feet") or {}
+            for set_name, cols in (g.get("sets") or {}).items():
+                colx = ", ".join(f"{c[0][:-1]}*" for c in cols.values() if c)
+                to = f"-> {feet[set_name]} foot (ExternalLoads {g.get('feet_from')})" if set_name in feet else \
+                    "-> the foot under its COP"
+                lines.append(f"ground reactions: set {set_name} ({colx}) {to}")
     sf = md.get("sagittal_frame") or {}
     if sf:
         how = _g(sf, "method") or {}
@@ -72,7 +92,8 @@ def analysis_lines(entry: Mapping[str, Any], metadata: Mapping[str, Any]) -> lis
         lines.append(text)
         for a in gr.get("assignment") or []:
             if isinstance(a, Mapping):
-                lines.append(f"plates: {a.get('plate')} -> {'left' if a.get('side') == 'l' else 'right'} foot "
+                side = {"l": "left foot", "r": "right foot"}.get(a.get("side"), a.get("side"))
+                lines.append(f"plates: {a.get('plate')} -> {side} "
                              f"{_num(a.get('start_s'), '.2f')}-{_num(a.get('end_s'), '.2f')} s")
     if md.get("model"):
         lines.append(f"model: {md['model']}")

@@ -62,7 +62,8 @@ def _emit_json(obj: dict) -> None:
 
 @app.command("analyze")
 def analyze_cmd(
-    trials: Optional[list[Path]] = typer.Argument(None, help="Trial files (.c3d, .trc). None: the embedded sample "
+    trials: Optional[list[Path]] = typer.Argument(None, help="Trial files (.c3d, .trc, or OpenSim IK coordinates "
+                                                  ".mot/.sto). None: the embedded sample "
                                                   "amputee_sim.c3d (simulated human-prosthesis walking) with its "
                                                   "subject file."),
     subject: Optional[Path] = SubjectOpt,
@@ -75,6 +76,13 @@ def analyze_cmd(
     derivative: Optional[str] = typer.Option(None, "--derivative", help="window (paper: 0.05 s window-averaged "
                                              "accelerations, default) | butterworth (6 Hz) | savgol."),
     static: Optional[Path] = typer.Option(None, "--static", help="Static trial for segment lengths."),
+    grf: Optional[Path] = typer.Option(None, "--grf", help="OpenSim ground reactions (.mot/.sto) for a .trc or IK "
+                                       "trial (same clock as the trial)."),
+    loads: Optional[Path] = typer.Option(None, "--loads", help="OpenSim ExternalLoads .xml for --grf: which force "
+                                         "set acts on which foot (calcn_r/l). Without it each set goes to the foot "
+                                         "under its COP."),
+    time_range: Optional[str] = typer.Option(None, "--time-range", help="T0,T1 in s: analyze only these frames "
+                                             "(like the time_range of OpenSim's ID setup)."),
     prosthesis_only: bool = typer.Option(False, "--prosthesis-only", help="Subsystem only: socket kinematics + "
                                          "prosthesis GRF or load cell, no human model."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output root (default ./reports); results go to "
@@ -98,7 +106,8 @@ def analyze_cmd(
         outcome = analyze(trials, subject=subject, prosthesis=prosthesis, settings=settings, static=static,
                           prosthesis_only=prosthesis_only, out=out,
                           formats=[f for f in fmt.split(",") if f.strip()], marker_map=markers,
-                          derivative=derivative, progress=progress)
+                          derivative=derivative, progress=progress, grf=grf, loads=loads,
+                          time_range=time_range)
     if as_json:
         _emit_json(outcome.to_dict())
     else:

@@ -42,7 +42,7 @@ class AnalyzeOutcome:
 
 def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static=None, prosthesis_only=False,
             out=None, formats=("csv", "sto", "html", "pdf"), marker_map=None, derivative=None,
-            progress=None) -> AnalyzeOutcome:
+            progress=None, grf=None, loads=None, time_range=None) -> AnalyzeOutcome:
     """Analyze trial files and write one results folder each (``<out>/<trial-stem>/``, default ``./reports``).
 
     With no trial the embedded default sample is analyzed (``amputee_sim.c3d`` with its subject file: simulated
@@ -51,6 +51,13 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
     its stages (``seconds``: read, analysis, write). ``progress(entry, result, n_done, n_total)``, if given, is
     called after each trial is written, with the :class:`~mocap_id.app.result.AnalysisResult` (or
     ``ProsthesisResult``) whose metadata says what was detected and decided (the CLI's ``--verbose``).
+
+    OpenSim input: a trial ``.trc`` with ``grf`` (a ground-reaction ``.mot``/``.sto``) and optionally ``loads``
+    (its ExternalLoads ``.xml``: which force set acts on which foot), or an IK coordinates ``.mot``/``.sto`` as
+    the trial (analyzed by :func:`~mocap_id.app.pipeline.analyze_ik`, with the same ``grf`` and ``loads``).
+    Every output folder ``<out>/<trial-stem>`` is checked before any analysis: an existing *file* of that name
+    is an error and is left untouched. ``time_range`` ``(t0, t1)`` s (or ``"t0,t1"``) analyzes only those frames
+    of each trial, like the ``time_range`` of OpenSim's ID setup.
     """
     import time
     from dataclasses import replace
@@ -80,16 +87,58 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
             raise ValidationError(f"output format c3d writes a copy of the input C3D with the results added; "
                                   f"{', '.join(not_c3d)} {'is' if len(not_c3d) == 1 else 'are'} not C3D (use csv, "
                                   f"sto or parquet for TRC input)")
+    if isinstance(time_range, str):
+        from mocap_id.io.time_range import parse_time_range
+
+        time_range = parse_time_range(time_range)
+    if loads is not None and grf is None:
+        raise ValidationError("an ExternalLoads file (--loads) says how a ground-reaction file is applied; give the "
+                              "ground-reaction file too (--grf GRF.mot)")
     subj = resolve_subject(subject)
+    if prosthesis is not None and not subj.is_amputee:
+        raise ValidationError(f"a prosthesis ({prosthesis}) was given but the subject is able-bodied (side = "
+                              f"\"{subj.side}\"); give an amputee subject (side = \"right\" or \"left\") or drop "
+                              "--prosthesis")
     pros = resolve_prosthesis(subj, prosthesis)
-    stat = read_trial(static, channel_map=st.channel_map) if static is not None else None
     out_root = Path(out) if out is not None else Path.cwd() / "reports"
+    from mocap_id.io.results import check_output_folder
+
+    for p in paths:
+        check_output_folder(out_root / p.stem)
+    stat = read_trial(static, channel_map=st.channel_map) if static is not None else None
+    ground = None
+    if grf is not None:
+        from mocap_id.io.external_loads import read_ground_reactions
+
+        ground = read_ground_reactions(grf, loads)
     done = []
     for i, p in enumerate(paths):
         t0 = time.perf_counter()
-        trial = read_trial(p, channel_map=st.channel_map)
+        ik = p.suffix.lower() in (".mot", ".sto")
+        if ik:
+            from mocap_id.app.pipeline import analyze_ik, is_ik_file
+
+            if not is_ik_file(p):
+                raise ValidationError(f"'{p}' holds ground reactions (ground_force_* columns), not a trial: give "
+                                      "it with --grf next to the trial (a .trc, or an IK .mot)")
+            if prosthesis_only:
+                raise ValidationError(f"'{p}': --prosthesis-only needs socket markers; an IK coordinates file has "
+                                      "none")
+        else:
+            trial = read_trial(p, channel_map=st.channel_map)
+            if ground is not None:
+                from mocap_id.io.external_loads import with_ground_reactions
+
+                trial = with_ground_reactions(trial, ground)
+            if time_range is not None:
+                from mocap_id.io.time_range import clip_time_range
+
+                trial = clip_time_range(trial, *time_range)
         t1 = time.perf_counter()
-        if prosthesis_only:
+        if ik:
+            res = analyze_ik(p, grf, subj, pros, st, coordinate_map="auto", loads=loads, time_range=time_range)
+            kind = "full system and equivalent subsystem (from OpenSim IK coordinates)"
+        elif prosthesis_only:
             res = analyze_prosthesis(trial, subj, pros, st, static=stat)
             kind = f"prosthesis only (subsystem from {res.source}; no human model)"
         else:

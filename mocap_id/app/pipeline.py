@@ -256,7 +256,7 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     grf: dict[str, PlanarWrench] = {}
     foot_loads = None
     if plates:
-        foot_loads = assign_plates(plates, feet, time, threshold_N=settings.plate_threshold_N)
+        foot_loads = _assign_loads(plates, feet, time, settings, trial.metadata)
         grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
                                settings.plate_threshold_N) for s in legs}
     sets = []
@@ -273,6 +273,53 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
                      time=time, landmarks=landmarks, coords=joint_coordinates, q=q, v=v, a=a,
                      deriv_settings=dict(derivatives.settings), feet=feet, foot_loads=foot_loads, grf=grf,
                      events=events, domains=dom, legs=legs, marker_map=mmap, length_source=length_source)
+
+
+def _assign_loads(plates: list[PlateSignal], feet: Mapping[str, FootLandmarks], time: np.ndarray,
+                  settings: AnalysisSettings, file_md: Mapping[str, Any]):
+    """Plates to feet: by the COP (:func:`assign_plates`), or — when an ExternalLoads file said which foot each
+    force set is applied to (``plate_feet`` with ``plate_feet_source``) — to that foot, as OpenSim applies it."""
+    plate_feet = dict(file_md.get("plate_feet") or {}) if file_md.get("plate_feet_source") else {}
+    if not plate_feet:
+        return assign_plates(plates, feet, time, threshold_N=settings.plate_threshold_N)
+    from mocap_id.kinematics.plates import SIDES, FootLoads
+
+    side_of = {"right": "r", "left": "l"}
+    by_side: dict[str, list[PlateSignal]] = {}
+    for pl in plates:
+        s = side_of[plate_feet[pl.name]]
+        if s in feet:
+            by_side.setdefault(s, []).append(pl)
+    # one foot at a time, so each set can only go to its own foot (a tolerance no COP can exceed)
+    parts = {s: assign_plates(ps, {s: feet[s]}, time, threshold_N=settings.plate_threshold_N, tolerance_m=1e9)
+             for s, ps in by_side.items()}
+    if not parts:
+        return assign_plates([], feet, time, threshold_N=settings.plate_threshold_N)
+    any_part = next(iter(parts.values()))
+    n = np.asarray(time).size
+    loads = {s: (parts[s] if s in parts else any_part).loads[s] for s in SIDES}
+    contacts = {s: (parts[s].contacts[s] if s in parts else ()) for s in SIDES}
+    src = Path(str(file_md["plate_feet_source"])).name
+
+    def by_file(a):
+        if a.side in SIDES:
+            d = a.distance_r_m if a.side == "r" else a.distance_l_m
+            return replace(a, reason=f"ExternalLoads {src}: set {a.plate!r} on the {plate_feet[a.plate]} foot "
+                                     f"(median COP distance to its sole {d:.3f} m)")
+        return replace(a, reason=f"{a.reason} (set {a.plate!r} of ExternalLoads {src})")
+
+    assignments = tuple(sorted((by_file(a) for part in parts.values() for a in part.assignments),
+                               key=lambda a: (a.start, a.plate)))
+    shared = np.zeros(n, bool)
+    unassigned = np.zeros(n, bool)
+    for part in parts.values():
+        shared |= part.shared
+        unassigned |= part.unassigned
+    st = {**dict(any_part.settings), "plates": [pl.name for pl in plates],
+          "assignment": f"by the ExternalLoads file {file_md['plate_feet_source']} (each force set on the foot "
+                        "it is applied to)", "plate_feet": plate_feet}
+    st.pop("tolerance_m", None)
+    return FootLoads(any_part.time, loads, assignments, contacts, shared, unassigned, st)
 
 
 def _feet_from_q(models: SystemModels, q: np.ndarray, legs: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -319,7 +366,7 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     foot_loads, grf = None, {}
     if grf_trial is not None and grf_trial.force_plates:
         plates = _sagittal_plates(grf_trial, frame, settings.plate_threshold_N)
-        foot_loads = assign_plates(plates, feet, time, threshold_N=settings.plate_threshold_N)
+        foot_loads = _assign_loads(plates, feet, time, settings, grf_trial.metadata)
         grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
                                settings.plate_threshold_N) for s in legs}
     sets = []
@@ -347,20 +394,65 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
 
 def analyze_ik(ik_path: str | Path, grf_path: str | Path | None = None, subject=None, prosthesis=None,
                settings: AnalysisSettings | None = None, *,
-               coordinate_map: str = "opensim_gait2392") -> AnalysisResult:
-    """Analyze joint coordinates straight from an OpenSim IK file (``.mot``) with an optional GRF ``.mot``.
+               coordinate_map: str = "opensim_gait2392", loads: str | Path | None = None,
+               time_range: tuple[float, float] | None = None) -> AnalysisResult:
+    """Analyze joint coordinates straight from an OpenSim IK file (``.mot``/``.sto``) with an optional GRF file.
 
     ``coordinate_map`` names how OpenSim's columns become the model's coordinates ("opensim_gait2392": knee +
-    in extension, flipped; "opensim_rajagopal": knee + in flexion) and which pelvis-to-hip offset is used; a TOML
-    path gives your own map (the gait2392 hip offset is then assumed)."""
-    from mocap_id.io.opensim import read_grf_mot, read_mot
+    in extension, flipped; "opensim_rajagopal": knee + in flexion; "auto": the Rajagopal map when the file has
+    a ``knee_angle_*_beta`` column or its knee angles are mostly positive, else gait2392 — the choice and why are
+    in ``metadata["file"]["coordinate_map_choice"]``) and which pelvis-to-hip offset is used; a TOML path gives
+    your own map (the gait2392 hip offset is then assumed). ``loads`` is the OpenSim ExternalLoads XML that says
+    which GRF column set acts on which foot (without it the sets are assigned by their COP). ``time_range``
+    (t0, t1) s analyzes only those frames, like the ``time_range`` of OpenSim's ID setup."""
+    from mocap_id.io.external_loads import grf_summary, read_ground_reactions
+    from mocap_id.io.opensim import read_mot
 
+    choice = None
+    if coordinate_map == "auto":
+        coordinate_map, why = _ik_coordinate_map(ik_path)
+        choice = {"map": coordinate_map, "why": why}
     coords = read_mot(ik_path, coordinate_map=coordinate_map)
-    grf = read_grf_mot(grf_path) if grf_path is not None else None
+    if choice is not None:
+        coords = replace(coords, metadata={**dict(coords.metadata), "coordinate_map_choice": choice})
+    if time_range is not None:
+        from mocap_id.io.time_range import clip_time_range
+
+        coords = clip_time_range(coords, *time_range)
+    grf = read_ground_reactions(grf_path, loads) if grf_path is not None else None
+    if grf is not None and coords.time.size and grf.time.size and (
+            grf.time[-1] < coords.time[0] or grf.time[0] > coords.time[-1]):
+        raise ValidationError(f"ground reactions '{grf.source}' ({grf.time[0]:.3f}-{grf.time[-1]:.3f} s) and IK "
+                              f"file '{coords.source}' ({coords.time[0]:.3f}-{coords.time[-1]:.3f} s) do not "
+                              "overlap in time; both must share one clock")
     prepared = _prepare_ik(coords, grf, subject, prosthesis, settings, coordinate_map)
     merged = replace(coords, force_plates=grf.force_plates if grf is not None else (),
-                     metadata={**dict(coords.metadata), "grf_file": None if grf is None else dict(grf.metadata)})
+                     metadata={**dict(coords.metadata), "grf_file": None if grf is None else grf_summary(grf)})
     return _analyze_prepared(merged, prepared)
+
+
+def _ik_coordinate_map(path: str | Path) -> tuple[str, str]:
+    """Which shipped coordinate map fits an IK file, and why (see :func:`analyze_ik`)."""
+    from mocap_id.io.opensim import read_sto
+
+    _, _, cols = read_sto(path)
+    if any(c in cols for c in ("knee_angle_r_beta", "knee_angle_l_beta")):
+        return "opensim_rajagopal", "a knee_angle_*_beta column (Rajagopal 2016 family: knee angle + in flexion)"
+    knees = [np.asarray(cols[c], float) for c in ("knee_angle_r", "knee_angle_l") if c in cols]
+    vals = np.concatenate(knees) if knees else np.zeros(0)
+    vals = vals[np.isfinite(vals)]
+    if vals.size and float(np.median(vals)) > 0:
+        return "opensim_rajagopal", "knee_angle_* mostly positive (knee angle + in flexion)"
+    return "opensim_gait2392", ("knee_angle_* mostly negative (gait2392: + in extension)" if vals.size
+                                else "no knee_angle columns; the default gait2392 map")
+
+
+def is_ik_file(path: str | Path) -> bool:
+    """Whether a ``.mot``/``.sto`` file holds joint coordinates (an IK result) rather than ground reactions."""
+    from mocap_id.io.opensim import read_sto
+
+    _, _, cols = read_sto(path)
+    return not any("ground_force" in c for c in cols)
 
 
 def _metadata(trial: Trial, prepared: _Prepared, **extra: Any) -> dict[str, Any]:
@@ -637,6 +729,14 @@ def read_trial(path: str | Path, *, spec: str | None = None, channel_map: str | 
         from mocap_id.io.opensim import read_trc
 
         return read_trc(p)
+    if suf in (".mot", ".sto") and spec is None:
+        from mocap_id.errors import InputFileError
+
+        if p.is_file() and not is_ik_file(p):
+            raise InputFileError(f"'{p}' holds ground reactions (ground_force_* columns), not a trial: give it with "
+                                 "--grf next to the trial (a .trc, or an IK .mot)")
+        raise InputFileError(f"'{p}' is an OpenSim coordinates file: analyze it with analyze_ik (the CLI's "
+                             "'mocap-id analyze IK.mot --grf GRF.mot' does)")
     if spec is not None:
         from mocap_id.io.delimited import read_delimited
 
@@ -647,8 +747,8 @@ def read_trial(path: str | Path, *, spec: str | None = None, channel_map: str | 
         from mocap_id.errors import MissingFileError
 
         raise MissingFileError(f"trial file '{p}' does not exist")
-    raise InputFileError(f"trial file '{p}': unknown format '{suf}' (expected .c3d or .trc, or give a delimited-"
-                         "text spec)")
+    raise InputFileError(f"trial file '{p}': unknown format '{suf}' (expected .c3d, .trc, or an OpenSim IK .mot/.sto; "
+                         "or give a delimited-text spec)")
 
 
 def analyze_file(path: str | Path, subject: Subject | str | Path | None = None,

@@ -80,28 +80,95 @@ def atomic_write_text(path: str | os.PathLike, text: str, what: str = "file", *,
 
 
 @contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM (delivered when the block ends) so that a rename pair is never cut in half."""
+    import signal
+
+    held = {signal.SIGINT, signal.SIGTERM}
+    can = hasattr(signal, "pthread_sigmask")
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held) if can else None
+    try:
+        yield
+    finally:
+        if can:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextmanager
+def _sigterm_as_exit() -> Iterator[None]:
+    """In the main thread, turn SIGTERM into ``SystemExit(143)`` for the block, so that the cleanup of
+    :func:`atomic_folder` runs (Python's default for SIGTERM ends the process without running ``finally``)."""
+    import signal
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _exit(signum, frame):
+        raise SystemExit(128 + signum)
+
+    try:
+        previous = signal.signal(signal.SIGTERM, _exit)
+    except (ValueError, OSError):  # not allowed here (an embedded interpreter): keep the default
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def check_not_a_file(path: str | os.PathLike, what: str = "output folder") -> None:
+    """Refuse an output folder path that exists as something other than a folder (a file is never replaced).
+
+    Parameters
+    ----------
+    path : str or path-like
+    what : str
+        The noun for the message.
+
+    Raises
+    ------
+    InputFileError
+        ``path`` exists and is not a folder.
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise InputFileError(f"{what} '{p}' exists and is a file, not a folder; it is left untouched: move it away "
+                             "or give another --out")
+
+
+@contextmanager
 def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary sibling folder of ``path`` to write into; when the block ends without an error it replaces
     ``path`` (an earlier folder of that name stays intact until then, and at most one rename is visible at a time);
-    on any error, Ctrl-C included, it is removed. The parent folder is created if needed
-    (:class:`InputFileError` naming it when it cannot be)."""
+    on any error, Ctrl-C and SIGTERM included, it is removed. The parent folder is created if needed
+    (:class:`InputFileError` naming it when it cannot be); a ``path`` that exists as a file is an
+    :class:`InputFileError` and the file is left untouched. The swap of an earlier folder for the new one runs with
+    SIGINT/SIGTERM held, so neither a ``.partial-`` nor an ``.old-`` folder is left behind by them."""
     dst = Path(path)
+    check_not_a_file(dst)
     try:
         dst.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputFileError(f"cannot create output folder '{dst.parent}': {exc}") from None
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dst.name}.partial-", dir=dst.parent))
-    try:
-        _as_new(tmp, folder=True)
-        yield tmp
-        if dst.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{dst.name}.old-", dir=dst.parent))
-            old.rmdir()
-            os.replace(dst, old)
-            os.replace(tmp, dst)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, dst)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    with _sigterm_as_exit():
+        with _signals_held():
+            tmp = Path(tempfile.mkdtemp(prefix=f".{dst.name}.partial-", dir=dst.parent))
+        try:
+            _as_new(tmp, folder=True)
+            yield tmp
+            with _signals_held():
+                check_not_a_file(dst)
+                if dst.exists():
+                    old = Path(tempfile.mkdtemp(prefix=f".{dst.name}.old-", dir=dst.parent))
+                    old.rmdir()
+                    os.replace(dst, old)
+                    os.replace(tmp, dst)
+                    shutil.rmtree(old, ignore_errors=True)
+                else:
+                    os.replace(tmp, dst)
+        except BaseException:
+            with _signals_held():
+                shutil.rmtree(tmp, ignore_errors=True)
+            raise

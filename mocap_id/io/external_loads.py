@@ -250,3 +250,97 @@ def apply_external_loads(grf: Trial, loads: ExternalLoads) -> Trial:
     md = {**dict(grf.metadata), "plate_feet": feet, "plate_feet_source": loads.source,
           "external_loads": {**loads.to_dict(), "sets": {n: feet[n] for n in feet}, "sets_not_used": dropped}}
     return replace(grf, force_plates=tuple(chosen), metadata=md)
+
+
+def read_ground_reactions(grf_path: str | os.PathLike, loads_path: str | os.PathLike | None = None) -> Trial:
+    """Read an OpenSim ground-reaction file (``.mot``/``.sto``), with the ExternalLoads file that applies it.
+
+    Parameters
+    ----------
+    grf_path : str or path-like
+        The GRF Storage file (either header style).
+    loads_path : str or path-like, optional
+        The ExternalLoads XML. Without it every force set is kept and assigned to a foot by its COP in the
+        analysis.
+
+    Returns
+    -------
+    Trial
+        Force plates only (:func:`~mocap_id.io.opensim.read_grf_mot`), reduced and assigned by
+        :func:`apply_external_loads` when ``loads_path`` is given.
+    """
+    from mocap_id.io.opensim import read_grf_mot
+
+    grf = read_grf_mot(grf_path)
+    if loads_path is None:
+        return grf
+    return apply_external_loads(grf, read_external_loads(loads_path))
+
+
+def with_ground_reactions(trial: Trial, grf: Trial) -> Trial:
+    """A marker trial with the force plates of a separate ground-reaction file (same clock, as OpenSim assumes).
+
+    Parameters
+    ----------
+    trial : Trial
+        Markers (e.g. from a TRC), without force plates of its own.
+    grf : Trial
+        From :func:`read_ground_reactions`.
+
+    Returns
+    -------
+    Trial
+        ``trial`` with ``grf``'s plates; ``metadata["grf_file"]`` says what was read, and ``plate_feet`` /
+        ``plate_feet_source`` carry the ExternalLoads assignment (if any).
+
+    Raises
+    ------
+    ValidationError
+        The trial has force plates of its own, or the two time ranges do not overlap.
+    """
+    from dataclasses import replace
+
+    if trial.force_plates:
+        raise ValidationError(f"trial '{trial.source}' has {len(trial.force_plates)} force plate(s) of its own; "
+                              f"a ground-reaction file ('{grf.source}') would replace them: give one or the other")
+    t, tg = trial.time, grf.time
+    if t.size and tg.size and (tg[-1] < t[0] or tg[0] > t[-1]):
+        raise ValidationError(f"ground reactions '{grf.source}' ({tg[0]:.3f}-{tg[-1]:.3f} s) and trial "
+                              f"'{trial.source}' ({t[0]:.3f}-{t[-1]:.3f} s) do not overlap in time; both files "
+                              "must share one clock (OpenSim's convention)")
+    md = {**dict(trial.metadata), "grf_file": grf_summary(grf)}
+    for k in ("plate_feet", "plate_feet_source"):
+        if k in grf.metadata:
+            md[k] = grf.metadata[k]
+    return replace(trial, force_plates=grf.force_plates, metadata=md)
+
+
+def grf_summary(grf: Trial) -> dict[str, Any]:
+    """What a ground-reaction file held, for a result's metadata and ``-v``: file, rate, units, sets and feet.
+
+    Parameters
+    ----------
+    grf : Trial
+        From :func:`read_ground_reactions`.
+
+    Returns
+    -------
+    dict
+        ``source``, ``rows``, ``rate_hz``, ``units`` (OpenSim's: N, m, N·m), ``header`` (as written),
+        ``sets`` (set name -> its force/point/torque columns), ``plate_feet`` (set -> foot),
+        ``feet_from`` (the ExternalLoads file or ``"COP"``) and ``external_loads``.
+    """
+    import numpy as np
+
+    md = grf.metadata
+    t = grf.time
+    rate = float(1.0 / np.median(np.diff(t))) if t.size > 1 else None
+    header = {k: v for k, v in dict(md.get("header", {})).items() if k not in ("text",)}
+    return {"source": grf.source, "rows": int(t.size), "rate_hz": rate,
+            "t0_s": float(t[0]) if t.size else None, "t1_s": float(t[-1]) if t.size else None,
+            "units": dict(md.get("units", {})), "header": header,
+            "sets": {n: {k: list(v) for k, v in c.items()} for n, c in dict(md.get("plate_columns", {})).items()
+                     if n in {p.name for p in grf.force_plates}},
+            "plate_feet": dict(md.get("plate_feet", {})) if md.get("plate_feet_source") else {},
+            "feet_from": md.get("plate_feet_source") or "COP (no ExternalLoads file)",
+            "external_loads": md.get("external_loads")}

@@ -60,6 +60,33 @@ C3D_SIGNS = (
     "the other components are 0: sagittal plane only")
 
 
+def check_output_folder(path: str | Path) -> Path:
+    """Check, before any work, that a results folder can be written at ``path``: a folder or nothing there.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputFileError
+        ``path`` exists as a file (it is never replaced or hidden), or its parent exists as a file.
+    """
+    from mocap_id.io.atomic import check_not_a_file
+
+    p = Path(path)
+    check_not_a_file(p)
+    for parent in p.parents:
+        if parent.exists():
+            check_not_a_file(parent, "output folder's parent")
+            break
+    return p
+
+
 def check_formats(formats: Iterable[str], result: Any | None = None) -> list[str]:
     """The requested output formats, lower-cased; :class:`ValidationError` for an unknown one, or for ``c3d`` when
     ``result`` was not computed from a C3D file."""

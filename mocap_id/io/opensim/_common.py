@@ -45,7 +45,7 @@ _NAN_TOKENS = frozenset({"nan", "-nan", "+nan"})  # OpenSim writes NaN; some C l
 
 
 def printable(text: str, limit: int = 40) -> str:
-    """Quote file text for a message: control and non-ASCII characters escaped, cut to ``limit`` characters.
+    r"""Quote file text for a message: control and non-ASCII characters escaped, cut to ``limit`` characters.
 
     Parameters
     ----------
@@ -57,7 +57,7 @@ def printable(text: str, limit: int = 40) -> str:
     Returns
     -------
     str
-        ``'...'`` with only printable ASCII inside (``\\n``, ``\\t``, ``\\x00``, ``\\uff11`` …).
+        ``'...'`` with only printable ASCII inside (``\n``, ``\t``, ``\x00``, ``\uff11`` …).
     """
     out = []
     for ch in text:

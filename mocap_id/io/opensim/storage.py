@@ -21,7 +21,14 @@ import numpy as np
 
 from mocap_id.errors import InputFileError, MissingFieldError, MissingFileError, ValidationError
 from mocap_id.io._text import check_time_column
-from mocap_id.io.opensim._common import _is_translation, _parse_rows, _read_lines, _split_tabs, gap_report, printable
+from mocap_id.io.opensim._common import (
+    _is_translation,
+    _parse_rows,
+    _read_lines,
+    _split_tabs,
+    gap_report,
+    printable,
+)
 from mocap_id.io.trial import ForcePlate, Trial
 
 _OLD_HEADER_RE = re.compile(r"(?P<key>name|datacolumns|datarows|range)[ \t]+(?P<value>.*)", re.IGNORECASE)

@@ -212,6 +212,8 @@ def read_trc(path: str | os.PathLike) -> Trial:
         "format": "TRC",
         "file_name": first[3].strip() if len(first) > 3 else "",
         "units": units,
+        "point_units": units,  # as the file said (the key the C3D reader uses too)
+        "point_rate_Hz": data_rate,
         "length_scale_to_m": scale,
         "data_rate_hz": data_rate,
         "camera_rate_hz": camera_rate,
