@@ -83,6 +83,8 @@ def analyze_cmd(
                                          "under its COP."),
     time_range: Optional[str] = typer.Option(None, "--time-range", help="T0,T1 in s: analyze only these frames "
                                              "(like the time_range of OpenSim's ID setup)."),
+    allow_truncated: bool = typer.Option(False, "--allow-truncated", help="Read the frames a truncated C3D file "
+                                         "holds (with a warning) instead of refusing it."),
     prosthesis_only: bool = typer.Option(False, "--prosthesis-only", help="Subsystem only: socket kinematics + "
                                          "prosthesis GRF or load cell, no human model."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output root (default ./reports); results go to "
@@ -107,7 +109,7 @@ def analyze_cmd(
                           prosthesis_only=prosthesis_only, out=out,
                           formats=[f for f in fmt.split(",") if f.strip()], marker_map=markers,
                           derivative=derivative, progress=progress, grf=grf, loads=loads,
-                          time_range=time_range)
+                          time_range=time_range, allow_truncated=allow_truncated)
     if as_json:
         _emit_json(outcome.to_dict())
     else:

@@ -117,4 +117,6 @@ def test_unwritable_output_folder_is_one_line_and_exit_1(tmp_path):
     r = run("analyze", "--format", "csv", "--out", str(blocker / "sub"), cwd=tmp_path)
     assert r.returncode == 1 and "Traceback" not in r.stderr
     errs = [l for l in r.stderr.splitlines() if l.startswith("mocap-id: error")]
-    assert len(errs) == 1 and "cannot create output folder" in errs[0]
+    # refused before any analysis: the parent of the output folder is a file, which stays as it was
+    assert len(errs) == 1 and f"'{blocker}' exists and is a file" in errs[0]
+    assert blocker.read_text() == "not a folder"

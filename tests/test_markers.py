@@ -130,7 +130,7 @@ def test_missing_marker_lists_missing_and_available():
         )
     msg = str(e.value)
     assert "LASI" in msg and "RANK" in msg  # missing
-    assert "Available markers: RASI, RPSI, LPSI, RKNE" in msg  # and what there is
+    assert "markers: RASI, RPSI, LPSI, RKNE" in msg  # and what there is
     assert "hip_r needs mean(RASI, LASI)" in msg
 
 

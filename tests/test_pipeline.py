@@ -220,7 +220,7 @@ def test_missing_markers_are_listed_once_with_the_available_ones():
         analyze_trial(tr, subj)
     msg = str(info.value)
     assert msg.count("hip_l needs mean(RASI, LASI)") == 1  # deduplicated
-    assert "Available markers: r asis, l asis" in msg and "--markers" in msg
+    assert "markers: r asis, l asis" in msg and "--markers" in msg
 
 
 def test_gait_cycles_are_normalized_per_side(gait):

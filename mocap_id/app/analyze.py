@@ -42,7 +42,7 @@ class AnalyzeOutcome:
 
 def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static=None, prosthesis_only=False,
             out=None, formats=("csv", "sto", "html", "pdf"), marker_map=None, derivative=None,
-            progress=None, grf=None, loads=None, time_range=None) -> AnalyzeOutcome:
+            progress=None, grf=None, loads=None, time_range=None, allow_truncated=False) -> AnalyzeOutcome:
     """Analyze trial files and write one results folder each (``<out>/<trial-stem>/``, default ``./reports``).
 
     With no trial the embedded default sample is analyzed (``amputee_sim.c3d`` with its subject file: simulated
@@ -57,7 +57,8 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
     the trial (analyzed by :func:`~mocap_id.app.pipeline.analyze_ik`, with the same ``grf`` and ``loads``).
     Every output folder ``<out>/<trial-stem>`` is checked before any analysis: an existing *file* of that name
     is an error and is left untouched. ``time_range`` ``(t0, t1)`` s (or ``"t0,t1"``) analyzes only those frames
-    of each trial, like the ``time_range`` of OpenSim's ID setup.
+    of each trial, like the ``time_range`` of OpenSim's ID setup. ``allow_truncated`` reads the frames a cut C3D
+    file holds (with a warning) instead of refusing it.
     """
     import time
     from dataclasses import replace
@@ -125,7 +126,7 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
                 raise ValidationError(f"'{p}': --prosthesis-only needs socket markers; an IK coordinates file has "
                                       "none")
         else:
-            trial = read_trial(p, channel_map=st.channel_map)
+            trial = read_trial(p, channel_map=st.channel_map, allow_truncated=allow_truncated)
             if ground is not None:
                 from mocap_id.io.external_loads import with_ground_reactions
 

@@ -716,15 +716,17 @@ def _load_cell(trial: Trial, frames: slice, time: np.ndarray, deriv_settings: Ma
                  "resampling": "block average per marker frame, then the kinematics' filter"}
 
 
-def read_trial(path: str | Path, *, spec: str | None = None, channel_map: str | None = None) -> Trial:
-    """Read a trial by its suffix: .c3d (ezc3d, guarded), .trc (OpenSim markers), or delimited text with a
-    ``spec`` (e.g. "leg2d")."""
+def read_trial(path: str | Path, *, spec: str | None = None, channel_map: str | None = None,
+               allow_truncated: bool = False) -> Trial:
+    """Read a trial by its suffix: .c3d (ezc3d, guarded; ``allow_truncated`` reads the frames a cut file
+    holds), .trc (OpenSim markers), or delimited text with a ``spec`` (e.g. "leg2d"). An OpenSim ``.mot``/``.sto``
+    is refused with the route that reads it (:func:`analyze_ik`, or ``--grf`` for ground reactions)."""
     p = Path(path)
     suf = p.suffix.lower()
     if suf == ".c3d":
         from mocap_id.io.c3d import read_c3d
 
-        return read_c3d(p, channel_map=channel_map)
+        return read_c3d(p, channel_map=channel_map, allow_truncated=allow_truncated)
     if suf == ".trc":
         from mocap_id.io.opensim import read_trc
 

@@ -318,11 +318,16 @@ def _resolve(
     if problems:
         where = f" of trial {source}" if source else ""
         needs = list(dict.fromkeys(problems))  # a landmark may use the same point several times
-        shown = needs[:6] + ([f"... ({len(needs) - 6} more)"] if len(needs) > 6 else [])
+        shown = needs[:3] + ([f"... ({len(needs) - 3} more)"] if len(needs) > 3 else [])
+
+        def cut(items: list[str], k: int) -> str:  # a long list ends with how many were left out
+            return ", ".join(items[:k]) + (f", ... ({len(items) - k} more)" if len(items) > k else "")
+
+        lacking = list(dict.fromkeys(missing_labels))
         raise MissingFieldError(
-            f"marker map '{marker_map.name}': {len(dict.fromkeys(missing_labels))} marker(s) missing{where}: "
-            f"{', '.join(dict.fromkeys(missing_labels))} ({'; '.join(shown)}). Available markers: "
-            f"{', '.join(markers) or 'none'}. Give a marker map for this marker set (--markers FILE.toml)"
+            f"marker map '{marker_map.name}': {len(lacking)} marker(s) missing{where}: "
+            f"{cut(lacking, 8)} ({'; '.join(shown)}). The trial has {len(markers)} markers: "
+            f"{cut(list(markers), 8) or 'none'}. Give a marker map for this marker set (--markers FILE.toml)"
         )
     return chosen
 

@@ -169,7 +169,7 @@ def _prepass(path: Path, allow_truncated: bool = False) -> _Layout:
             if head[1] != 0x50:
                 raise InputFileError(
                     f"'{path}' is not a C3D file: byte 2 of the header is 0x{head[1]:02x}, a C3D header has "
-                    f"0x50 there (the file starts with {head[:16]!r})")
+                    f"0x50 there (the file starts with {_shown(head[:16])})")
             pblock = head[0]
             pstart = (pblock - 1) * 512
             if pblock < 2 or pstart + 4 > size:
@@ -245,14 +245,27 @@ def _prepass(path: Path, allow_truncated: bool = False) -> _Layout:
     frames_in_file = None
     if frame_bytes > 0:
         frames_in_file = (size - (data_start - 1) * 512) // frame_bytes
+        if (frames_in_file < frames and point_frames is not None and 0 < int(point_frames) < frames
+                and frames_in_file >= int(point_frames)):
+            # the file holds every frame its parameters promise: the header's frame words are what is wrong
+            raise InputFileError(
+                f"'{path}' has a corrupt header: its frame words (header words 4-5) say frames {first}-{last} "
+                f"({frames} frames) but POINT:FRAMES is {int(point_frames)} and the file holds "
+                f"{frames_in_file} frames of {frame_bytes} bytes: not a truncated file; re-export it from the "
+                "capture software")
         if frames_in_file < frames and not allow_truncated:
             raise InputFileError(
                 f"'{path}' is truncated: the header promises frames {first}-{last} ({frames} frames of "
                 f"{frame_bytes} bytes from byte {(data_start - 1) * 512}) but the file ({size} bytes) holds "
-                f"{frames_in_file} (read_c3d(..., allow_truncated=True) reads what is there)")
+                f"{frames_in_file} (mocap-id analyze --allow-truncated reads the frames that are there)")
     return _Layout(size=size, parameter_block=pblock, parameter_blocks=nblocks, processor=processor,
                    processor_name=_PROCESSORS[processor][0], n_points=n_points,
                    analog_per_frame=analog_per_frame, first_frame=first, last_frame=last,
                    float_data=float_data, data_start_block=data_start, header_rate=rate,
                    frames_promised=frames, frames_in_file=frames_in_file, frame_bytes=frame_bytes,
                    parameters=params, parameters_complete=complete)
+
+
+def _shown(raw: bytes) -> str:
+    """File bytes for a message: printable ASCII as is, everything else as a hex escape."""
+    return "b'" + "".join(chr(b) if 32 <= b < 127 and b not in (39, 92) else f"\\x{b:02x}" for b in raw) + "'"

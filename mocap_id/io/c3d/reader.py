@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import tomllib
 import warnings
 from collections.abc import Mapping, Sequence
@@ -256,7 +257,7 @@ def _build_trial(path: Path, layout: _Layout, raw: Mapping[str, Any], channel_ma
         if not allow_truncated:
             raise InputFileError(f"'{src}' is truncated or damaged: {what}")
         notes.append(f"'{name}' is truncated: {what}; the {n_frames} frames read are returned "
-                     f"(allow_truncated=True)")
+                     f"(--allow-truncated)")
 
     # --- rates and time axes
     point_rate = P.number("POINT", "RATE", 0.0) or 0.0
@@ -695,13 +696,13 @@ def read_c3d(
             raise InputFileError(str(exc)) from None
         if kind != "ok":
             etype, msg = payload
-            raise InputFileError(f"ezc3d could not read '{p}': {etype}: {msg}")
+            raise InputFileError(f"ezc3d could not read '{p}': {etype}: {ezc3d_message(msg)}")
         raw = payload
     else:
         try:
             raw = _ezc3d_extract(str(p))
         except Exception as exc:
-            raise InputFileError(f"ezc3d could not read '{p}': {type(exc).__name__}: {exc}") from exc
+            raise InputFileError(f"ezc3d could not read '{p}': {type(exc).__name__}: {ezc3d_message(exc)}") from exc
     notes: list[str] = []
     try:
         trial = _build_trial(p, layout, raw, cmap, float(plate_threshold_N), plate_force_convention, notes,
@@ -710,7 +711,7 @@ def read_c3d(
         raise
     except Exception as exc:  # malformed content that ezc3d accepted: still the file's problem
         raise InputFileError(f"'{p}' was read by ezc3d but its content could not be interpreted: "
-                             f"{type(exc).__name__}: {exc}") from exc
+                             f"{type(exc).__name__}: {ezc3d_message(exc)}") from exc
     for note in notes:
         warnings.warn(note, C3DWarning, stacklevel=2)
     return trial
@@ -761,3 +762,26 @@ def require_channels(trial: Trial, names: Sequence[str]) -> dict[str, np.ndarray
             f"analog channels {', '.join(absent)} not found in '{trial.source}' (map them with channel_map); "
             f"its channels are {', '.join(list(trial.analogs)[:60]) or 'none'}")
     return {n: trial.analogs[n] for n in names}
+
+
+_EZC3D_ADVICE = re.compile(r"\s*If you want to ignore this error, set ignoreBadFormatting to true\.?", re.IGNORECASE)
+
+
+def ezc3d_message(exc: object, limit: int = 300) -> str:
+    """An ezc3d error for a user's message: its advice to set ezc3d's ``ignoreBadFormatting`` removed (no CLI
+    option sets it: a file ezc3d calls non-standard is refused), control characters escaped, cut to ``limit``.
+
+    Parameters
+    ----------
+    exc : object
+        The exception (or its text).
+    limit : int
+        Longest text kept, characters.
+
+    Returns
+    -------
+    str
+    """
+    text = _EZC3D_ADVICE.sub("", str(exc)).strip()
+    text = "".join(ch if 32 <= ord(ch) < 127 or ch.isprintable() else ascii(ch)[1:-1] for ch in text)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
