@@ -180,7 +180,8 @@ def run_trial(job: Mapping[str, Any]) -> dict[str, Any]:
             from mocap_id.model.subject import subject_from_mapping
 
             subject = subject_from_mapping(job["subject"], source=job["subject_source"])
-            result = analyze_file(job["trial"], subject, job["prosthesis"], job["settings"])
+            result = analyze_file(job["trial"], subject, job["prosthesis"], job["settings"], grf=job.get("grf"),
+                                  loads=job.get("loads"))
             folder = write_results_and_reports(result, job["folder"], job["formats"])
             out = {"status": "ok", "summary_sha256": file_sha256(folder / "summary.json"),
                    "files": result_files(folder)}
@@ -416,7 +417,10 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
             digest = mf.file_sha256(trial)
         except OSError as exc:
             digest = f"unreadable: {exc}"
+        extra = s.inputs_of(trial) if hasattr(s, "inputs_of") else {}
         key = {"trial": str(trial), "sha256": digest, "subject": s.definition,
+               **({"inputs": {k: {"path": str(v), "sha256": mf.file_sha256(v)} for k, v in extra.items()}}
+                  if extra else {}),
                "prosthesis": None if p is None else {"spec": p, "sha256": pros_hash[p]},
                "settings": st.to_dict(), "formats": fmts, "software_version": __version__}
         key = json.loads(_canon(key))
@@ -430,7 +434,8 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
         else:
             jobs.append((len(records), {"trial": str(trial), "subject": dict(s.definition),
                                         "subject_source": s.source, "prosthesis": p, "settings": st,
-                                        "folder": str(root / rec.out), "formats": fmts}))
+                                        "folder": str(root / rec.out), "formats": fmts,
+                                        **{k: str(v) for k, v in extra.items()}}))
         records.append(rec)
 
     backend = f"dask {scheduler}" if scheduler else "processes"

@@ -755,9 +755,20 @@ def read_trial(path: str | Path, *, spec: str | None = None, channel_map: str | 
 
 def analyze_file(path: str | Path, subject: Subject | str | Path | None = None,
                  prosthesis: Prosthesis | str | Path | None = None, settings: AnalysisSettings | None = None, *,
-                 static: str | Path | None = None, spec: str | None = None) -> AnalysisResult:
-    """Read a trial (and an optional static trial) from disk and :func:`analyze_trial` it."""
+                 static: str | Path | None = None, spec: str | None = None, grf: str | Path | None = None,
+                 loads: str | Path | None = None) -> AnalysisResult:
+    """Read a trial (and an optional static trial) from disk and :func:`analyze_trial` it. An OpenSim IK
+    coordinates ``.mot``/``.sto`` goes to :func:`analyze_ik`; ``grf`` (OpenSim ground reactions) and ``loads``
+    (its ExternalLoads XML) give the ground reactions of a TRC or IK trial."""
     settings = settings or AnalysisSettings()
+    if Path(path).suffix.lower() in (".mot", ".sto") and spec is None:
+        return analyze_ik(path, grf, subject, prosthesis, settings, coordinate_map="auto", loads=loads)
     trial = read_trial(path, spec=spec, channel_map=settings.channel_map)
+    if grf is not None:
+        from mocap_id.io.external_loads import read_ground_reactions, with_ground_reactions
+
+        trial = with_ground_reactions(trial, read_ground_reactions(grf, loads))
+    elif loads is not None:
+        raise ValidationError(f"trial '{path}': an ExternalLoads file ({loads}) needs its ground-reaction file (grf)")
     static_trial = read_trial(static, spec=spec, channel_map=settings.channel_map) if static is not None else None
     return analyze_trial(trial, subject, prosthesis, settings, static=static_trial)

@@ -17,6 +17,20 @@ Manifest, TOML (paths and globs relative to the manifest's folder)::
     segment = "thigh"
     fraction = 0.5
 
+    [[subjects]]                # OpenSim files: a trial is a table with its ground reactions
+    id = "W01"
+    height_m = 1.83
+    mass_kg = 85.1
+    sex = "male"
+    side = "none"
+    loads = "W01/grf.xml"       # optional ExternalLoads for every trial of the subject (a trial's own wins)
+    trials = [{ file = "W01/walk.trc", grf = "W01/walk_grf.mot" },
+              { file = "W01/ik_walk2.mot", grf = "W01/walk2_grf.mot", loads = "W01/grf2.xml" }]
+    [subjects.virtual_socket]
+    side = "right"
+    segment = "thigh"
+    fraction = 0.5
+
 Any other field of a subject file (``[segment_lengths]``, ``[tables]``) is accepted too; every subject is
 validated by :func:`mocap_id.model.subject.subject_from_mapping`.
 
@@ -24,9 +38,12 @@ Manifest, CSV (header row, one row per subject or per trial; rows sharing a ``su
 subject columns must agree or be left empty)::
 
     subject_id,height_m,mass_kg,sex,side,residual_fraction,prosthesis,virtual_socket_side,
-    virtual_socket_segment,virtual_socket_fraction,trials
+    virtual_socket_segment,virtual_socket_fraction,trials,grf,loads
 
-``trials`` holds one path or glob, or several separated by ``;``. Columns other than ``subject_id``,
+``trials`` holds one path or glob, or several separated by ``;``; ``grf`` (an OpenSim ground-reaction
+``.mot``/``.sto``) and ``loads`` (its ExternalLoads ``.xml``) belong to the row's trial, so a row with ``grf``
+names exactly one trial file (no glob). In TOML a subject's ``grf`` likewise needs exactly one trial, and a
+subject's ``loads`` applies to each of its trials that has a ``grf``. Columns other than ``subject_id``,
 ``height_m``, ``mass_kg``, ``sex``, ``side`` and ``trials`` are optional. (``id`` is accepted for
 ``subject_id`` and ``trial`` for ``trials``.)
 
@@ -50,7 +67,7 @@ from mocap_id.errors import InputFileError, MissingFieldError, MissingFileError,
 from mocap_id.io.toml import read_toml
 
 CSV_COLUMNS = ("subject_id", "height_m", "mass_kg", "sex", "side", "residual_fraction", "prosthesis",
-               "virtual_socket_side", "virtual_socket_segment", "virtual_socket_fraction", "trials")
+               "virtual_socket_side", "virtual_socket_segment", "virtual_socket_fraction", "trials", "grf", "loads")
 _CSV_ALIASES = {"id": "subject_id", "trial": "trials"}
 _CSV_REQUIRED = ("subject_id", "height_m", "mass_kg", "sex", "side", "trials")
 _CSV_NUMBERS = ("height_m", "mass_kg", "residual_fraction", "virtual_socket_fraction")
@@ -73,6 +90,9 @@ class ManifestSubject:
         A shipped prosthesis name or an absolute file path; ``None`` for the default.
     trials : tuple of Path
         Absolute trial paths, in manifest order (globs expanded and sorted), without duplicates.
+    inputs : Mapping[Path, Mapping[str, Path]]
+        Trial -> its other input files: ``grf`` (OpenSim ground reactions) and ``loads`` (ExternalLoads XML),
+        absolute; trials without any are absent.
     """
 
     id: str
@@ -80,6 +100,11 @@ class ManifestSubject:
     source: str
     prosthesis: str | None
     trials: tuple[Path, ...]
+    inputs: Mapping[Path, Mapping[str, Path]] = None  # type: ignore[assignment]
+
+    def inputs_of(self, trial: Path) -> dict[str, Path]:
+        """The ``grf`` / ``loads`` files of one trial (empty when it has none)."""
+        return dict((self.inputs or {}).get(trial, {}))
 
 
 @dataclass(frozen=True)
@@ -143,15 +168,16 @@ def _entries_from_toml(p: Path) -> list:
             raise MissingFieldError(f"{where}: required field 'id' is missing")
         sid = _check_id(where, s["id"])
         where = f"manifest '{p}' subject '{sid}' (entry {k})"
-        d = {key: v for key, v in s.items() if key not in ("trials", "prosthesis")}
+        d = {key: v for key, v in s.items() if key not in ("trials", "prosthesis", "grf", "loads")}
         if "trials" not in s:
             raise MissingFieldError(f"{where}: required field 'trials' is missing (paths or globs)")
         trials = s["trials"]
-        if isinstance(trials, str):
+        if isinstance(trials, (str, Mapping)):
             trials = [trials]
-        if not isinstance(trials, list) or not trials or not all(isinstance(t, str) and t for t in trials):
+        if not isinstance(trials, list) or not trials:
             raise ValidationError(f"{where}: field 'trials' must be a non-empty list of paths or globs, "
                                   f"got {s['trials']!r}")
+        trials = [_trial_entry(where, t, s.get("grf"), s.get("loads"), len(trials)) for t in trials]
         pros = s.get("prosthesis")
         if pros is not None and not (isinstance(pros, str) and pros):
             raise ValidationError(f"{where}: field 'prosthesis' must be a shipped name or a file, got {pros!r}")
@@ -200,9 +226,13 @@ def _entries_from_csv(p: Path) -> list:
                     raise ValidationError(f"{where}: field '{h}' must be a number, got {c!r}") from None
             else:
                 fields[h] = c
+        fields.pop("grf", None)
+        fields.pop("loads", None)
         patterns = [t.strip() for t in cells["trials"].split(";") if t.strip()]
         if not patterns:
             raise MissingFieldError(f"{where}: required field 'trials' is empty")
+        patterns = [_trial_entry(where, t, cells.get("grf") or None, cells.get("loads") or None, len(patterns))
+                    for t in patterns]
         if sid not in merged:
             merged[sid] = [where, fields, patterns]
             continue
@@ -261,7 +291,15 @@ def _subject(p: Path, where: str, sid: str, d: dict, prosthesis: str | None, pat
             pros = str(f.resolve())
     trials: list[Path] = []
     seen: set[Path] = set()
-    for pat in patterns:
+    inputs: dict[Path, dict[str, Path]] = {}
+    for pat, extra in patterns:
+        files = {}
+        for k, v in extra.items():
+            f = Path(v) if Path(v).is_absolute() else base / v
+            if not f.is_file():
+                raise MissingFileError(f"{where}: field '{k}' of trial '{pat}': the file '{v}' does not exist "
+                                       f"(looked for '{f}')")
+            files[k] = f.resolve()
         full = pat if Path(pat).is_absolute() else str(base / pat)
         if any(ch in pat for ch in "*?["):
             hits = sorted(Path(h) for h in glob.glob(full, recursive=True) if Path(h).is_file())
@@ -278,13 +316,52 @@ def _subject(p: Path, where: str, sid: str, d: dict, prosthesis: str | None, pat
             if h not in seen:
                 seen.add(h)
                 trials.append(h)
+                if files:
+                    inputs[h] = files
     stems: dict[str, Path] = {}
     for t in trials:
         if t.stem in stems:
             raise ValidationError(f"{where}: field 'trials': '{stems[t.stem]}' and '{t}' have the same stem "
                                   f"'{t.stem}' and would share the output folder {sid}/{t.stem}/")
         stems[t.stem] = t
-    return ManifestSubject(id=sid, definition=d, source=where, prosthesis=pros, trials=tuple(trials))
+    return ManifestSubject(id=sid, definition=d, source=where, prosthesis=pros, trials=tuple(trials),
+                           inputs=inputs)
+
+
+def _trial_entry(where: str, entry: Any, grf: Any, loads: Any, n: int) -> tuple[str, dict[str, str]]:
+    """One trial of a manifest: ``(pattern, {"grf": ..., "loads": ...})`` from a path or a TOML table
+    ``{ file, grf, loads }``; the subject's (or CSV row's) ``grf`` / ``loads`` are the defaults."""
+    if isinstance(entry, Mapping):
+        unknown = sorted(set(entry) - {"file", "grf", "loads"})
+        if unknown or not isinstance(entry.get("file"), str) or not entry.get("file"):
+            raise ValidationError(f"{where}: a trial table needs file = \"...\" and may have grf and loads; got "
+                                  f"{dict(entry)!r}")
+        pat, own = entry["file"], {k: entry[k] for k in ("grf", "loads") if k in entry}
+    elif isinstance(entry, str) and entry:
+        pat, own = entry, {}
+    else:
+        raise ValidationError(f"{where}: field 'trials' must hold paths, globs or {{ file, grf, loads }} tables, "
+                              f"got {entry!r}")
+    extra: dict[str, str] = {}
+    for k, default in (("grf", grf), ("loads", loads)):
+        v = own.get(k, default)
+        if v is None:
+            continue
+        if not isinstance(v, str) or not v:
+            raise ValidationError(f"{where}: field '{k}' must be a file path, got {v!r}")
+        extra[k] = v
+    if "grf" in own or (grf is not None and "grf" in extra):
+        if "grf" not in own and n != 1:
+            raise ValidationError(f"{where}: field 'grf' belongs to one trial but the subject lists {n}; give each "
+                                  "trial as { file = ..., grf = ... }")
+        if any(ch in pat for ch in "*?["):
+            raise ValidationError(f"{where}: trial '{pat}' with a grf must be one file, not a glob")
+    if "loads" in extra and "grf" not in extra:
+        if "loads" in own:
+            raise ValidationError(f"{where}: trial '{pat}' has loads but no grf (the ExternalLoads file applies a "
+                                  "ground-reaction file)")
+        del extra["loads"]  # a subject's loads apply to its trials that have ground reactions
+    return pat, extra
 
 
 # ------------------------------------------------------------------------------------------------ batch record
