@@ -1,0 +1,212 @@
+"""OpenSim workflows through the front door (issue 16): ``mocap-id analyze`` with ``--grf``/``--loads`` on the
+Rajagopal et al. (2016) example data (OpenSim's example models), by IK coordinates and by markers, and in a batch.
+
+The IK coordinates are produced here by OpenSim's own ScaleTool and InverseKinematicsTool (the test extra's
+``opensim`` wheel) with the data's setup files, as the data's upstream pipeline does."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from tests.test_cli_analyze import run
+
+_OSIM = textwrap.dedent("""
+    import os, sys
+    import opensim as osim
+    base, which = sys.argv[1], sys.argv[2]
+    os.chdir(os.path.join(base, "Scale"))
+    if which == "walk":
+        osim.ScaleTool("scale_setup_walk_scaleOnly.xml").run()
+        osim.ScaleTool("scale_setup_walk.xml").run()
+    else:
+        osim.ScaleTool("scale_setup_run.xml").run()
+    os.chdir(os.path.join(base, "IK"))
+    os.makedirs("results_" + which, exist_ok=True)
+    osim.InverseKinematicsTool("ik_setup_" + which + ".xml").run()
+""")
+
+
+def _subject(path: Path, height: float, mass: float) -> Path:
+    path.write_text(f'id = "S"\nheight_m = {height}\nmass_kg = {mass}\nsex = "male"\nside = "none"\n\n'
+                    '[virtual_socket]\nside = "right"\nsegment = "thigh"\nfraction = 0.5\n', encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def raj(shared_data):
+    d = shared_data / "opensim-rajagopal"
+    if not d.is_dir():
+        pytest.skip(f"{d} is absent")
+    return d
+
+
+def _ik(raj: Path, tmp: Path, which: str) -> Path:
+    pytest.importorskip("opensim")
+    base = tmp / "pipe"
+    if not base.exists():
+        for sub in ("ExpData", "IK", "ID", "Scale", "Model"):
+            shutil.copytree(raj / sub, base / sub)
+        for f in base.rglob("*"):
+            f.chmod(0o755 if f.is_dir() else 0o644)
+        shutil.copy(raj / "Model" / "Rajagopal2016.osim", base / "generic_unscaled.osim")
+    r = subprocess.run([sys.executable, "-c", _OSIM, str(base), which], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return base / "IK" / f"results_{which}" / f"ik_output_{which}.mot"
+
+
+@pytest.fixture(scope="module")
+def ik_walk(raj, tmp_path_factory):
+    return _ik(raj, tmp_path_factory.mktemp("osim"), "walk")
+
+
+def _summary(out: Path) -> dict:
+    (s,) = out.glob("*/summary.json")
+    return json.loads(s.read_text(encoding="utf-8"))
+
+
+def test_ik_route_walk_end_to_end(raj, ik_walk, tmp_path):
+    subj = _subject(tmp_path / "S.toml", 1.829, 85.0668)  # Scale/scale_setup_walk_scaleOnly.xml
+    out = tmp_path / "out"
+    r = run("analyze", str(ik_walk), "--grf", str(raj / "ExpData" / "grf_walk.mot"), "--loads",
+            str(raj / "ID" / "grf_walk.xml"), "--subject", str(subj), "--out", str(out), "--format", "csv",
+            "--time-range", "0.45,1.8", "-v", cwd=tmp_path)  # the ID setup's time range
+    assert r.returncode == 0, r.stderr
+    s = _summary(out)
+    eq = s["equivalence_max_abs_Nm"]
+    assert set(eq) == {"knee_r", "ankle_r"} and max(eq.values()) <= 1e-9  # docs/FORMATS.md §Tolerances row 1
+    # the ExternalLoads file put each plate's forces on its foot: both feet carried plate loads
+    assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
+    assert s["support"]["l"]["contact constraint"] == 0 and s["support"]["r"]["contact constraint"] == 0
+    sides = {a["plate"]: a["side"] for a in s["ground_reactions"]["assignment"]}
+    assert sides == {"r": "r", "l": "l"}
+    # issue 16's target for walking: the ankle's peak plantarflexor moment -2.0..-0.9 N·m/kg on both sides
+    for side in "lr":
+        assert -2.0 <= s["peak_torques"][f"ankle_{side}"]["min_Nm_per_kg"] <= -0.9
+    assert s["file"]["coordinate_map_choice"]["map"] == "opensim_rajagopal"
+    assert s["file"]["time_range_s"] == [0.45, 1.8]
+    # -v says what was read: angle units as the file said, the GRF file and each set's foot
+    assert "units: angles in deg (inDegrees=yes)" in r.stderr
+    assert "2000 Hz; force N, point m, torque N·m" in r.stderr
+    assert "set r (ground_force_r_v*, ground_force_r_p*, ground_torque_r_*) -> right foot (ExternalLoads" in r.stderr
+    assert "set l (ground_force_l_v*, ground_force_l_p*, ground_torque_l_*) -> left foot" in r.stderr
+
+
+def test_ik_route_walk_whole_trial_runs(raj, ik_walk, tmp_path):
+    # without a time range the whole IK file is analyzed; the left foot's first and last stances have no plate
+    # data and are solved with contact constraints (reported, not hidden)
+    subj = _subject(tmp_path / "S.toml", 1.829, 85.0668)
+    out = tmp_path / "out"
+    r = run("analyze", str(ik_walk), "--grf", str(raj / "ExpData" / "grf_walk.mot"), "--loads",
+            str(raj / "ID" / "grf_walk.xml"), "--subject", str(subj), "--out", str(out), "--format", "csv",
+            cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    s = _summary(out)
+    assert max(s["equivalence_max_abs_Nm"].values()) <= 1e-9
+    assert s["analyzed_frames"]["count"] == 238
+    assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
+    assert s["support"]["l"]["contact constraint"] > 0
+
+
+@pytest.mark.slow
+def test_ik_route_run_end_to_end(raj, tmp_path):
+    ik = _ik(raj, tmp_path, "run")
+    subj = _subject(tmp_path / "S.toml", 1.800, 72.840)  # Scale/scale_setup_run.xml
+    out = tmp_path / "out"
+    r = run("analyze", str(ik), "--grf", str(raj / "ExpData" / "grf_run.mot"), "--loads",
+            str(raj / "ID" / "grf_run.xml"), "--subject", str(subj), "--out", str(out), "--format", "csv",
+            "--time-range", "0.832,1.546", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    s = _summary(out)
+    assert max(s["equivalence_max_abs_Nm"].values()) <= 1e-9
+    assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
+    # the older-header GRF file (datarows/datacolumns) and its R_/L_ sets went to the right feet
+    assert {a["plate"]: a["side"] for a in s["ground_reactions"]["assignment"] if a["side"] in "lr"} == \
+        {"R": "r", "L": "l"}
+    # running ankle moments are larger; the height-and-mass model gives about -3.6..-3.8 N·m/kg here (issue 16's
+    # -3.5 target is for a subject from the scaled .osim, a later part): a loose sanity band until then
+    for side in "lr":
+        assert -4.5 <= s["peak_torques"][f"ankle_{side}"]["min_Nm_per_kg"] <= -2.0
+
+
+def test_marker_route_stops_at_the_marker_map_with_one_line(raj, tmp_path):
+    # the Rajagopal marker set needs a marker map (issue 16 item 3, a later part): today the TRC, the GRF, the
+    # ExternalLoads and the static trial are all read, and the run stops with one line naming the map
+    subj = _subject(tmp_path / "S.toml", 1.829, 85.0668)
+    d = raj / "ExpData"
+    r = run("analyze", str(d / "motion_capture_walk.trc"), "--grf", str(d / "grf_walk.mot"), "--loads",
+            str(raj / "ID" / "grf_walk.xml"), "--static", str(d / "static_walk_1.trc"), "--subject", str(subj),
+            "--out", str(tmp_path / "out"), "--format", "csv", cwd=tmp_path)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    errs = [ln for ln in r.stderr.splitlines() if ln.startswith("mocap-id: error")]
+    assert len(errs) == 1 and "marker map 'plugin_gait'" in errs[0] and "--markers FILE.toml" in errs[0]
+    # the lists are cut with a count: one readable line, not ~950 characters
+    assert "more)" in errs[0] and len(errs[0]) < 700
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_a_grf_file_given_as_the_trial_says_to_use_grf(raj, tmp_path):
+    r = run("analyze", str(raj / "ExpData" / "grf_walk.mot"), "--out", str(tmp_path / "o"), cwd=tmp_path)
+    assert r.returncode == 1 and "holds ground reactions" in r.stderr and "--grf" in r.stderr
+
+
+def test_loads_without_grf_is_an_error(raj, tmp_path):
+    r = run("analyze", str(raj / "ExpData" / "motion_capture_walk.trc"), "--loads",
+            str(raj / "ID" / "grf_walk.xml"), "--out", str(tmp_path / "o"), cwd=tmp_path)
+    assert r.returncode == 1 and "give the ground-reaction file too (--grf" in r.stderr
+
+
+def test_batch_manifest_takes_grf_and_loads_per_trial(raj, ik_walk, tmp_path):
+    man = tmp_path / "m.toml"
+    man.write_text(textwrap.dedent(f"""
+        [[subjects]]
+        id = "W"
+        height_m = 1.829
+        mass_kg = 85.0668
+        sex = "male"
+        side = "none"
+        loads = "{raj / 'ID' / 'grf_walk.xml'}"
+        trials = [{{ file = "{ik_walk}", grf = "{raj / 'ExpData' / 'grf_walk.mot'}" }}]
+        [subjects.virtual_socket]
+        side = "right"
+        segment = "thigh"
+        fraction = 0.5
+    """), encoding="utf-8")
+    from mocap_id.io.manifest import load_manifest
+
+    m = load_manifest(man)
+    (s,) = m.subjects
+    assert s.inputs_of(ik_walk.resolve()) == {"grf": (raj / "ExpData" / "grf_walk.mot").resolve(),
+                                              "loads": (raj / "ID" / "grf_walk.xml").resolve()}
+    r = run("batch", str(man), "--out", str(tmp_path / "b"), "--format", "csv", "--workers", "1", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "b" / "W" / ik_walk.stem / "summary.json").read_text(encoding="utf-8"))
+    assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
+    assert s["file"]["grf_file"]["feet_from"].endswith("grf_walk.xml")
+
+
+def test_manifest_grf_rules(raj, tmp_path):
+    from mocap_id.errors import ValidationError
+    from mocap_id.io.manifest import load_manifest
+
+    trc = raj / "ExpData" / "motion_capture_walk.trc"
+    grf = raj / "ExpData" / "grf_walk.mot"
+    man = tmp_path / "m.csv"
+    man.write_text("subject_id,height_m,mass_kg,sex,side,trials,grf,loads\n"
+                   f"A,1.8,80,male,none,{trc};{raj / 'ExpData' / 'motion_capture_run.trc'},{grf},\n",
+                   encoding="utf-8")
+    with pytest.raises(ValidationError, match=r"field 'grf' belongs to one trial but the subject lists 2"):
+        load_manifest(man)
+    man.write_text("subject_id,height_m,mass_kg,sex,side,trials,grf,loads\n"
+                   f"A,1.8,80,male,none,{trc},{grf},{raj / 'ID' / 'grf_walk.xml'}\n"
+                   f"A,,,,,{raj / 'ExpData' / 'motion_capture_run.trc'},,\n", encoding="utf-8")
+    (s,) = load_manifest(man).subjects
+    assert s.inputs_of(trc.resolve())["grf"] == grf.resolve()
+    assert s.inputs_of((raj / "ExpData" / "motion_capture_run.trc").resolve()) == {}
