@@ -210,3 +210,12 @@ def test_manifest_grf_rules(raj, tmp_path):
     (s,) = load_manifest(man).subjects
     assert s.inputs_of(trc.resolve())["grf"] == grf.resolve()
     assert s.inputs_of((raj / "ExpData" / "motion_capture_run.trc").resolve()) == {}
+
+
+def test_an_ik_file_with_static_or_markers_is_an_error_not_ignored(raj, tmp_path):
+    ik = tmp_path / "ik.mot"  # the route is refused before the file is analyzed: a minimal IK file is enough
+    ik.write_text("Coordinates\nversion=1\nnRows=1\nnColumns=2\ninDegrees=yes\nendheader\ntime\thip_flexion_r\n"
+                  "0\t1\n", encoding="utf-8")
+    r = run("analyze", str(ik), "--static", str(raj / "ExpData" / "static_walk_1.trc"), "--out",
+            str(tmp_path / "o"), cwd=tmp_path)
+    assert r.returncode == 1 and "apply to marker trials only" in r.stderr

@@ -162,3 +162,18 @@ def test_sigterm_during_cli_analyze_leaves_nothing_hidden(tmp_path):
     o = tmp_path / "o"
     hidden = [c.name for c in o.iterdir() if c.name.startswith(".")] if o.exists() else []
     assert hidden == []
+
+
+def test_a_c3d_record_name_with_control_characters_is_escaped_in_the_message(tmp_path):
+    from mocap_id.io.c3d import read_c3d
+
+    p = _c3d_copy(tmp_path)
+    raw = bytearray(p.read_bytes())
+    start = (raw[0] - 1) * 512 + 4  # the first parameter record: name length, group id, name ("POINT")
+    raw[start + 1] = 0  # group id 0: a damaged section
+    raw[start + 4] = 0x0A  # "PO\nNT"
+    p.write_bytes(bytes(raw))
+    with pytest.raises(InputFileError) as e:
+        read_c3d(p)
+    msg = str(e.value)
+    assert "record 'PO\\x0aNT' at byte" in msg and "\n" not in msg

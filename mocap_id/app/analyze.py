@@ -125,6 +125,10 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
             if prosthesis_only:
                 raise ValidationError(f"'{p}': --prosthesis-only needs socket markers; an IK coordinates file has "
                                       "none")
+            if static is not None or marker_map is not None:
+                raise ValidationError(f"'{p}' is an IK coordinates file: a static trial and a marker map (--static, "
+                                      "--markers) apply to marker trials only; its segment lengths come from the "
+                                      "subject file")
         else:
             trial = read_trial(p, channel_map=st.channel_map, allow_truncated=allow_truncated)
             if ground is not None:

@@ -83,7 +83,7 @@ def _walk_parameters(buf: bytes, base: int, processor: int
             break
         offset = struct.unpack(e + "h", buf[p:p + 2])[0]
         record_end = p + offset if offset > 0 else end
-        where = f"record '{name}' at byte {base + pos}"
+        where = f"record {_shown(name.encode('latin-1'))[1:]} at byte {base + pos}"  # file bytes, escaped
         if gid == 0:
             problem = f"{where} has group id 0"
             break
