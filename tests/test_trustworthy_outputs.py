@@ -177,3 +177,15 @@ def test_a_c3d_record_name_with_control_characters_is_escaped_in_the_message(tmp
         read_c3d(p)
     msg = str(e.value)
     assert "record 'PO\\x0aNT' at byte" in msg and "\n" not in msg
+
+
+def test_time_range_cuts_a_marker_trial(tmp_path):
+    import json
+
+    r = run("analyze", str(SAMPLE / "Gait.c3d"), "--subject", str(SAMPLE / "gait_subject.toml"), "--time-range",
+            "2.0,3.5", "--out", str(tmp_path / "o"), "--format", "csv", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "o" / "Gait" / "summary.json").read_text(encoding="utf-8"))
+    fr = s["analyzed_frames"]
+    assert fr["t0_s"] >= 2.0 and fr["t1_s"] <= 3.5 and s["file"]["time_range_s"] == [2.0, 3.5]
+    assert max(s["equivalence_max_abs_Nm"].values()) <= 1e-9
