@@ -117,7 +117,8 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
         t0 = time.perf_counter()
         ik = p.suffix.lower() in (".mot", ".sto")
         if ik:
-            from mocap_id.app.pipeline import analyze_ik, is_ik_file
+            from mocap_id.app.opensim_input import is_ik_file
+            from mocap_id.app.pipeline import analyze_ik
 
             if not is_ik_file(p):
                 raise ValidationError(f"'{p}' holds ground reactions (ground_force_* columns), not a trial: give "

@@ -33,6 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from mocap_id._version import __version__
+from mocap_id.app.opensim_input import assign_loads, ik_coordinate_map, is_ik_file
 from mocap_id.app.result import SCHEMA_VERSION, AnalysisResult, ProsthesisResult
 from mocap_id.dynamics.inverse import PlanarWrench, SubsystemID, equivalence, subsystem_id
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
@@ -50,7 +51,7 @@ from mocap_id.kinematics.events import (
 )
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
 from mocap_id.kinematics.gait_cycles import domains, spatiotemporal, strides
-from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, assign_plates, bin_index, block_edges
+from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, bin_index, block_edges
 from mocap_id.model.build import SystemModels, build_models
 from mocap_id.model.prosthesis import Prosthesis
 from mocap_id.model.subject import Subject
@@ -256,7 +257,7 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     grf: dict[str, PlanarWrench] = {}
     foot_loads = None
     if plates:
-        foot_loads = _assign_loads(plates, feet, time, settings, trial.metadata)
+        foot_loads = assign_loads(plates, feet, time, settings, trial.metadata)
         grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
                                settings.plate_threshold_N) for s in legs}
     sets = []
@@ -273,53 +274,6 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
                      time=time, landmarks=landmarks, coords=joint_coordinates, q=q, v=v, a=a,
                      deriv_settings=dict(derivatives.settings), feet=feet, foot_loads=foot_loads, grf=grf,
                      events=events, domains=dom, legs=legs, marker_map=mmap, length_source=length_source)
-
-
-def _assign_loads(plates: list[PlateSignal], feet: Mapping[str, FootLandmarks], time: np.ndarray,
-                  settings: AnalysisSettings, file_md: Mapping[str, Any]):
-    """Plates to feet: by the COP (:func:`assign_plates`), or — when an ExternalLoads file said which foot each
-    force set is applied to (``plate_feet`` with ``plate_feet_source``) — to that foot, as OpenSim applies it."""
-    plate_feet = dict(file_md.get("plate_feet") or {}) if file_md.get("plate_feet_source") else {}
-    if not plate_feet:
-        return assign_plates(plates, feet, time, threshold_N=settings.plate_threshold_N)
-    from mocap_id.kinematics.plates import SIDES, FootLoads
-
-    side_of = {"right": "r", "left": "l"}
-    by_side: dict[str, list[PlateSignal]] = {}
-    for pl in plates:
-        s = side_of[plate_feet[pl.name]]
-        if s in feet:
-            by_side.setdefault(s, []).append(pl)
-    # one foot at a time, so each set can only go to its own foot (a tolerance no COP can exceed)
-    parts = {s: assign_plates(ps, {s: feet[s]}, time, threshold_N=settings.plate_threshold_N, tolerance_m=1e9)
-             for s, ps in by_side.items()}
-    if not parts:
-        return assign_plates([], feet, time, threshold_N=settings.plate_threshold_N)
-    any_part = next(iter(parts.values()))
-    n = np.asarray(time).size
-    loads = {s: (parts[s] if s in parts else any_part).loads[s] for s in SIDES}
-    contacts = {s: (parts[s].contacts[s] if s in parts else ()) for s in SIDES}
-    src = Path(str(file_md["plate_feet_source"])).name
-
-    def by_file(a):
-        if a.side in SIDES:
-            d = a.distance_r_m if a.side == "r" else a.distance_l_m
-            return replace(a, reason=f"ExternalLoads {src}: set {a.plate!r} on the {plate_feet[a.plate]} foot "
-                                     f"(median COP distance to its sole {d:.3f} m)")
-        return replace(a, reason=f"{a.reason} (set {a.plate!r} of ExternalLoads {src})")
-
-    assignments = tuple(sorted((by_file(a) for part in parts.values() for a in part.assignments),
-                               key=lambda a: (a.start, a.plate)))
-    shared = np.zeros(n, bool)
-    unassigned = np.zeros(n, bool)
-    for part in parts.values():
-        shared |= part.shared
-        unassigned |= part.unassigned
-    st = {**dict(any_part.settings), "plates": [pl.name for pl in plates],
-          "assignment": f"by the ExternalLoads file {file_md['plate_feet_source']} (each force set on the foot "
-                        "it is applied to)", "plate_feet": plate_feet}
-    st.pop("tolerance_m", None)
-    return FootLoads(any_part.time, loads, assignments, contacts, shared, unassigned, st)
 
 
 def _feet_from_q(models: SystemModels, q: np.ndarray, legs: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -366,7 +320,7 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     foot_loads, grf = None, {}
     if grf_trial is not None and grf_trial.force_plates:
         plates = _sagittal_plates(grf_trial, frame, settings.plate_threshold_N)
-        foot_loads = _assign_loads(plates, feet, time, settings, grf_trial.metadata)
+        foot_loads = assign_loads(plates, feet, time, settings, grf_trial.metadata)
         grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
                                settings.plate_threshold_N) for s in legs}
     sets = []
@@ -410,7 +364,7 @@ def analyze_ik(ik_path: str | Path, grf_path: str | Path | None = None, subject=
 
     choice = None
     if coordinate_map == "auto":
-        coordinate_map, why = _ik_coordinate_map(ik_path)
+        coordinate_map, why = ik_coordinate_map(ik_path)
         choice = {"map": coordinate_map, "why": why}
     coords = read_mot(ik_path, coordinate_map=coordinate_map)
     if choice is not None:
@@ -429,30 +383,6 @@ def analyze_ik(ik_path: str | Path, grf_path: str | Path | None = None, subject=
     merged = replace(coords, force_plates=grf.force_plates if grf is not None else (),
                      metadata={**dict(coords.metadata), "grf_file": None if grf is None else grf_summary(grf)})
     return _analyze_prepared(merged, prepared)
-
-
-def _ik_coordinate_map(path: str | Path) -> tuple[str, str]:
-    """Which shipped coordinate map fits an IK file, and why (see :func:`analyze_ik`)."""
-    from mocap_id.io.opensim import read_sto
-
-    _, _, cols = read_sto(path)
-    if any(c in cols for c in ("knee_angle_r_beta", "knee_angle_l_beta")):
-        return "opensim_rajagopal", "a knee_angle_*_beta column (Rajagopal 2016 family: knee angle + in flexion)"
-    knees = [np.asarray(cols[c], float) for c in ("knee_angle_r", "knee_angle_l") if c in cols]
-    vals = np.concatenate(knees) if knees else np.zeros(0)
-    vals = vals[np.isfinite(vals)]
-    if vals.size and float(np.median(vals)) > 0:
-        return "opensim_rajagopal", "knee_angle_* mostly positive (knee angle + in flexion)"
-    return "opensim_gait2392", ("knee_angle_* mostly negative (gait2392: + in extension)" if vals.size
-                                else "no knee_angle columns; the default gait2392 map")
-
-
-def is_ik_file(path: str | Path) -> bool:
-    """Whether a ``.mot``/``.sto`` file holds joint coordinates (an IK result) rather than ground reactions."""
-    from mocap_id.io.opensim import read_sto
-
-    _, _, cols = read_sto(path)
-    return not any("ground_force" in c for c in cols)
 
 
 def _metadata(trial: Trial, prepared: _Prepared, **extra: Any) -> dict[str, Any]:
