@@ -219,3 +219,17 @@ def test_an_ik_file_with_static_or_markers_is_an_error_not_ignored(raj, tmp_path
     r = run("analyze", str(ik), "--static", str(raj / "ExpData" / "static_walk_1.trc"), "--out",
             str(tmp_path / "o"), cwd=tmp_path)
     assert r.returncode == 1 and "apply to marker trials only" in r.stderr
+
+
+def test_sto_works_like_mot_for_ik_and_grf(raj, ik_walk, tmp_path):
+    ik = tmp_path / "ik_walk.sto"
+    ik.write_bytes(ik_walk.read_bytes())
+    grf = tmp_path / "grf_walk.sto"
+    grf.write_bytes((raj / "ExpData" / "grf_walk.mot").read_bytes())
+    subj = _subject(tmp_path / "S.toml", 1.829, 85.0668)
+    r = run("analyze", str(ik), "--grf", str(grf), "--loads", str(raj / "ID" / "grf_walk.xml"), "--subject",
+            str(subj), "--out", str(tmp_path / "out"), "--format", "csv", "--time-range", "0.45,1.8",
+            cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    s = _summary(tmp_path / "out")
+    assert s["file"]["format"] == "STO" and s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
