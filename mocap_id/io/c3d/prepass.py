@@ -83,7 +83,8 @@ def _walk_parameters(buf: bytes, base: int, processor: int
             break
         offset = struct.unpack(e + "h", buf[p:p + 2])[0]
         record_end = p + offset if offset > 0 else end
-        where = f"record {_shown(name.encode('latin-1'))[1:]} at byte {base + pos}"  # file bytes, escaped
+        # file bytes, escaped (bytes.upper() changes ASCII letters only, so every byte stays one byte)
+        where = f"record {_shown(buf[pos + 2:pos + 2 + n].strip().upper())[1:]} at byte {base + pos}"
         if gid == 0:
             problem = f"{where} has group id 0"
             break
