@@ -33,6 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from mocap_id._version import __version__
+from mocap_id.app.opensim_input import assign_loads, ik_coordinate_map, is_ik_file
 from mocap_id.app.result import SCHEMA_VERSION, AnalysisResult, ProsthesisResult
 from mocap_id.app.validity import frame_status_counts, frame_validity, warn_invalid
 from mocap_id.dynamics.inverse import PlanarWrench, SubsystemID, equivalence, subsystem_id
@@ -51,7 +52,7 @@ from mocap_id.kinematics.events import (
 )
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
 from mocap_id.kinematics.gait_cycles import domains, spatiotemporal, strides
-from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, assign_plates, bin_index, block_edges
+from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, bin_index, block_edges
 from mocap_id.model.build import SystemModels, build_models
 from mocap_id.model.prosthesis import Prosthesis
 from mocap_id.model.subject import Subject
@@ -257,7 +258,7 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     grf: dict[str, PlanarWrench] = {}
     foot_loads = None
     if plates:
-        foot_loads = assign_plates(plates, feet, time, threshold_N=settings.plate_threshold_N)
+        foot_loads = assign_loads(plates, feet, time, settings, trial.metadata)
         grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
                                settings.plate_threshold_N) for s in legs}
     sets = []
@@ -320,7 +321,7 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     foot_loads, grf = None, {}
     if grf_trial is not None and grf_trial.force_plates:
         plates = _sagittal_plates(grf_trial, frame, settings.plate_threshold_N)
-        foot_loads = assign_plates(plates, feet, time, threshold_N=settings.plate_threshold_N)
+        foot_loads = assign_loads(plates, feet, time, settings, grf_trial.metadata)
         grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
                                settings.plate_threshold_N) for s in legs}
     sets = []
@@ -348,19 +349,40 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
 
 def analyze_ik(ik_path: str | Path, grf_path: str | Path | None = None, subject=None, prosthesis=None,
                settings: AnalysisSettings | None = None, *,
-               coordinate_map: str = "opensim_gait2392") -> AnalysisResult:
-    """Analyze joint coordinates straight from an OpenSim IK file (``.mot``) with an optional GRF ``.mot``.
+               coordinate_map: str = "opensim_gait2392", loads: str | Path | None = None,
+               time_range: tuple[float, float] | None = None) -> AnalysisResult:
+    """Analyze joint coordinates straight from an OpenSim IK file (``.mot``/``.sto``) with an optional GRF file.
 
     ``coordinate_map`` names how OpenSim's columns become the model's coordinates ("opensim_gait2392": knee +
-    in extension, flipped; "opensim_rajagopal": knee + in flexion) and which pelvis-to-hip offset is used; a TOML
-    path gives your own map (the gait2392 hip offset is then assumed)."""
-    from mocap_id.io.opensim import read_grf_mot, read_mot
+    in extension, flipped; "opensim_rajagopal": knee + in flexion; "auto": the Rajagopal map when the file has
+    a ``knee_angle_*_beta`` column or its knee angles are mostly positive, else gait2392 — the choice and why are
+    in ``metadata["file"]["coordinate_map_choice"]``) and which pelvis-to-hip offset is used; a TOML path gives
+    your own map (the gait2392 hip offset is then assumed). ``loads`` is the OpenSim ExternalLoads XML that says
+    which GRF column set acts on which foot (without it the sets are assigned by their COP). ``time_range``
+    (t0, t1) s analyzes only those frames, like the ``time_range`` of OpenSim's ID setup."""
+    from mocap_id.io.external_loads import grf_summary, read_ground_reactions
+    from mocap_id.io.opensim import read_mot
 
+    choice = None
+    if coordinate_map == "auto":
+        coordinate_map, why = ik_coordinate_map(ik_path)
+        choice = {"map": coordinate_map, "why": why}
     coords = read_mot(ik_path, coordinate_map=coordinate_map)
-    grf = read_grf_mot(grf_path) if grf_path is not None else None
+    if choice is not None:
+        coords = replace(coords, metadata={**dict(coords.metadata), "coordinate_map_choice": choice})
+    if time_range is not None:
+        from mocap_id.io.time_range import clip_time_range
+
+        coords = clip_time_range(coords, *time_range)
+    grf = read_ground_reactions(grf_path, loads) if grf_path is not None else None
+    if grf is not None and coords.time.size and grf.time.size and (
+            grf.time[-1] < coords.time[0] or grf.time[0] > coords.time[-1]):
+        raise ValidationError(f"ground reactions '{grf.source}' ({grf.time[0]:.3f}-{grf.time[-1]:.3f} s) and IK "
+                              f"file '{coords.source}' ({coords.time[0]:.3f}-{coords.time[-1]:.3f} s) do not "
+                              "overlap in time; both must share one clock")
     prepared = _prepare_ik(coords, grf, subject, prosthesis, settings, coordinate_map)
     merged = replace(coords, force_plates=grf.force_plates if grf is not None else (),
-                     metadata={**dict(coords.metadata), "grf_file": None if grf is None else dict(grf.metadata)})
+                     metadata={**dict(coords.metadata), "grf_file": None if grf is None else grf_summary(grf)})
     return _analyze_prepared(merged, prepared)
 
 
@@ -641,19 +663,29 @@ def _load_cell(trial: Trial, frames: slice, time: np.ndarray, deriv_settings: Ma
                  "resampling": "block average per marker frame, then the kinematics' filter"}
 
 
-def read_trial(path: str | Path, *, spec: str | None = None, channel_map: str | None = None) -> Trial:
-    """Read a trial by its suffix: .c3d (ezc3d, guarded), .trc (OpenSim markers), or delimited text with a
-    ``spec`` (e.g. "leg2d")."""
+def read_trial(path: str | Path, *, spec: str | None = None, channel_map: str | None = None,
+               allow_truncated: bool = False) -> Trial:
+    """Read a trial by its suffix: .c3d (ezc3d, guarded; ``allow_truncated`` reads the frames a cut file
+    holds), .trc (OpenSim markers), or delimited text with a ``spec`` (e.g. "leg2d"). An OpenSim ``.mot``/``.sto``
+    is refused with the route that reads it (:func:`analyze_ik`, or ``--grf`` for ground reactions)."""
     p = Path(path)
     suf = p.suffix.lower()
     if suf == ".c3d":
         from mocap_id.io.c3d import read_c3d
 
-        return read_c3d(p, channel_map=channel_map)
+        return read_c3d(p, channel_map=channel_map, allow_truncated=allow_truncated)
     if suf == ".trc":
         from mocap_id.io.opensim import read_trc
 
         return read_trc(p)
+    if suf in (".mot", ".sto") and spec is None:
+        from mocap_id.errors import InputFileError
+
+        if p.is_file() and not is_ik_file(p):
+            raise InputFileError(f"'{p}' holds ground reactions (ground_force_* columns), not a trial: give it with "
+                                 "--grf next to the trial (a .trc, or an IK .mot)")
+        raise InputFileError(f"'{p}' is an OpenSim coordinates file: analyze it with analyze_ik (the CLI's "
+                             "'mocap-id analyze IK.mot --grf GRF.mot' does)")
     if spec is not None:
         from mocap_id.io.delimited import read_delimited
 
@@ -664,15 +696,26 @@ def read_trial(path: str | Path, *, spec: str | None = None, channel_map: str | 
         from mocap_id.errors import MissingFileError
 
         raise MissingFileError(f"trial file '{p}' does not exist")
-    raise InputFileError(f"trial file '{p}': unknown format '{suf}' (expected .c3d or .trc, or give a delimited-"
-                         "text spec)")
+    raise InputFileError(f"trial file '{p}': unknown format '{suf}' (expected .c3d, .trc, or an OpenSim IK .mot/.sto; "
+                         "or give a delimited-text spec)")
 
 
 def analyze_file(path: str | Path, subject: Subject | str | Path | None = None,
                  prosthesis: Prosthesis | str | Path | None = None, settings: AnalysisSettings | None = None, *,
-                 static: str | Path | None = None, spec: str | None = None) -> AnalysisResult:
-    """Read a trial (and an optional static trial) from disk and :func:`analyze_trial` it."""
+                 static: str | Path | None = None, spec: str | None = None, grf: str | Path | None = None,
+                 loads: str | Path | None = None) -> AnalysisResult:
+    """Read a trial (and an optional static trial) from disk and :func:`analyze_trial` it. An OpenSim IK
+    coordinates ``.mot``/``.sto`` goes to :func:`analyze_ik`; ``grf`` (OpenSim ground reactions) and ``loads``
+    (its ExternalLoads XML) give the ground reactions of a TRC or IK trial."""
     settings = settings or AnalysisSettings()
+    if Path(path).suffix.lower() in (".mot", ".sto") and spec is None:
+        return analyze_ik(path, grf, subject, prosthesis, settings, coordinate_map="auto", loads=loads)
     trial = read_trial(path, spec=spec, channel_map=settings.channel_map)
+    if grf is not None:
+        from mocap_id.io.external_loads import read_ground_reactions, with_ground_reactions
+
+        trial = with_ground_reactions(trial, read_ground_reactions(grf, loads))
+    elif loads is not None:
+        raise ValidationError(f"trial '{path}': an ExternalLoads file ({loads}) needs its ground-reaction file (grf)")
     static_trial = read_trial(static, spec=spec, channel_map=settings.channel_map) if static is not None else None
     return analyze_trial(trial, subject, prosthesis, settings, static=static_trial)
