@@ -84,7 +84,8 @@ def test_ik_route_walk_end_to_end(raj, ik_walk, tmp_path):
     assert set(eq) == {"knee_r", "ankle_r"} and max(eq.values()) <= 1e-9  # docs/FORMATS.md §Tolerances row 1
     # the ExternalLoads file put each plate's forces on its foot: both feet carried plate loads
     assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
-    assert s["support"]["l"]["contact constraint"] == 0 and s["support"]["r"]["contact constraint"] == 0
+    # inside the ID time range every stance is on a plate: nothing estimated off the plates
+    assert all(s["support"][f].get("estimated", 0) == 0 for f in "lr")
     sides = {a["plate"]: a["side"] for a in s["ground_reactions"]["assignment"]}
     assert sides == {"r": "r", "l": "l"}
     # issue 16's target for walking: the ankle's peak plantarflexor moment -2.0..-0.9 N·m/kg on both sides
@@ -101,7 +102,8 @@ def test_ik_route_walk_end_to_end(raj, ik_walk, tmp_path):
 
 def test_ik_route_walk_whole_trial_runs(raj, ik_walk, tmp_path):
     # without a time range the whole IK file is analyzed; the left foot's first and last stances have no plate
-    # data and are solved with contact constraints (reported, not hidden)
+    # data: their ground reactions are estimated off the plates (reported, not hidden), and their frames count as
+    # estimated or invalid, never as measured
     subj = _subject(tmp_path / "S.toml", 1.829, 85.0668)
     out = tmp_path / "out"
     r = run("analyze", str(ik_walk), "--grf", str(raj / "ExpData" / "grf_walk.mot"), "--loads",
@@ -112,7 +114,8 @@ def test_ik_route_walk_whole_trial_runs(raj, ik_walk, tmp_path):
     assert max(s["equivalence_max_abs_Nm"].values()) <= 1e-9
     assert s["analyzed_frames"]["count"] == 238
     assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
-    assert s["support"]["l"]["contact constraint"] > 0
+    assert s["support"]["l"]["estimated"] > 0
+    assert s["frame_status"]["l"]["estimated"] + s["frame_status"]["l"]["invalid"] > 0
 
 
 @pytest.mark.slow
