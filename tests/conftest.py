@@ -20,6 +20,15 @@ def shared_data() -> Path:
 
 
 @pytest.fixture(scope="session")
+def raj(shared_data) -> Path:
+    """The OpenSim-format Rajagopal (2016) walking and running data in ``../shared/data``; skipped where absent."""
+    d = shared_data / "opensim-rajagopal"
+    if not d.is_dir():
+        pytest.skip(f"{d} is absent")
+    return d
+
+
+@pytest.fixture(scope="session")
 def models():
     """The default human–prosthesis models (:func:`mocap_id.load_models` with no arguments)."""
     from mocap_id import load_models

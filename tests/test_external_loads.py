@@ -11,14 +11,6 @@ from mocap_id.io.external_loads import apply_external_loads, read_external_loads
 from mocap_id.io.opensim import read_grf_mot
 
 
-@pytest.fixture(scope="module")
-def raj(shared_data):
-    d = shared_data / "opensim-rajagopal"
-    if not d.is_dir():
-        pytest.skip(f"{d} is absent")
-    return d
-
-
 def _loads(tmp_path, forces: str, name="l.xml", prolog=""):
     p = tmp_path / name
     p.write_text(f'<?xml version="1.0" encoding="UTF-8" ?>\n{prolog}<OpenSimDocument Version="30000">'

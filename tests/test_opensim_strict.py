@@ -13,14 +13,6 @@ from mocap_id.errors import InputFileError
 from mocap_id.io.opensim import read_grf_mot, read_mot, read_sto, read_trc
 
 
-@pytest.fixture(scope="module")
-def raj(shared_data):
-    d = shared_data / "opensim-rajagopal"
-    if not d.is_dir():
-        pytest.skip(f"{d} is absent")
-    return d
-
-
 def _lines(path):
     return path.read_text(encoding="utf-8").split("\n")
 

@@ -39,14 +39,6 @@ def _subject(path: Path, height: float, mass: float) -> Path:
     return path
 
 
-@pytest.fixture(scope="module")
-def raj(shared_data):
-    d = shared_data / "opensim-rajagopal"
-    if not d.is_dir():
-        pytest.skip(f"{d} is absent")
-    return d
-
-
 def _ik(raj: Path, tmp: Path, which: str) -> Path:
     pytest.importorskip("opensim")
     base = tmp / "pipe"
