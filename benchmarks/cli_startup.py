@@ -1,7 +1,9 @@
-"""Start-up cost of the CLI (docs/FORMATS.md §Benchmarks; issue 5): ``mocap-id --help`` against
-``python -c pass``, both as fresh processes in this run. Not a test. The last stdout line is
-``ratio_vs_python=<x>`` (``%.4g``, median over repeats); exits 0 whatever the ratio. Goal: ≤ 10 (lazy imports:
---help must not load pinocchio, numpy or pandas).
+"""Start-up cost of the CLI (docs/FORMATS.md §Benchmarks; issues 5 and 14): ``mocap-id --help`` and an error exit
+(``mocap-id analyze`` of a file that does not exist) against ``python -c pass``, all as fresh processes in this
+run, interleaved so that a load spike hits each alike. Not a test. The last stdout line is
+``ratio_vs_python=<x> ratio_error_exit_vs_python=<y>`` (``%.4g``, medians over repeats); exits 0 whatever the
+ratios. Goals: both ≤ 10 (lazy imports: --help must not load pinocchio, numpy or pandas; analyze checks its
+inputs before importing the science). ``model show`` is timed too (goal ≤ 0.5 s, on stderr).
 
 Run: ``python benchmarks/cli_startup.py [--repeats N]``.
 """
@@ -13,17 +15,28 @@ import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 
+def _once(cmd: list[str]) -> float:
+    t = time.perf_counter()
+    subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
+    return time.perf_counter() - t
+
+
 def _time(cmd: list[str], repeats: int) -> float:
-    out = []
+    return statistics.median(_once(cmd) for _ in range(repeats))
+
+
+def _interleaved(cmds: dict[str, list[str]], repeats: int) -> dict[str, float]:
+    """Median wall time of each command, the commands run in turn ``repeats`` times (s)."""
+    times: dict[str, list[float]] = {k: [] for k in cmds}
     for _ in range(repeats):
-        t = time.perf_counter()
-        subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
-        out.append(time.perf_counter() - t)
-    return statistics.median(out)
+        for k, cmd in cmds.items():
+            times[k].append(_once(cmd))
+    return {k: statistics.median(v) for k, v in times.items()}
 
 
 def main() -> int:
@@ -32,15 +45,21 @@ def main() -> int:
     args = ap.parse_args()
     exe = Path(sys.executable).parent / "mocap-id"
     exe = str(exe) if exe.exists() else shutil.which("mocap-id")
-    base = _time([sys.executable, "-c", "pass"], args.repeats)
     if exe is None:
         print("mocap-id is not installed (pip install -e .)")
-        print("ratio_vs_python=nan")
+        print("ratio_vs_python=nan ratio_error_exit_vs_python=nan")
         return 0
-    _time([exe, "--help"], 2)  # warm the file cache
-    cli = _time([exe, "--help"], args.repeats)
-    print(f"python -c pass: {base * 1e3:.1f} ms; mocap-id --help: {cli * 1e3:.1f} ms (median of {args.repeats})")
-    print(f"ratio_vs_python={cli / base:.4g}")
+    missing = str(Path(tempfile.gettempdir()) / "mocap_id_no_such_trial.c3d")
+    cmds = {"python": [sys.executable, "-c", "pass"], "help": [exe, "--help"],
+            "error": [exe, "analyze", missing], "model_show": [exe, "model", "show"]}
+    for cmd in cmds.values():  # warm the file cache
+        _once(cmd)
+    t = _interleaved(cmds, args.repeats)
+    print(f"python -c pass: {t['python'] * 1e3:.1f} ms; mocap-id --help: {t['help'] * 1e3:.1f} ms; analyze of a "
+          f"missing file: {t['error'] * 1e3:.1f} ms; model show: {t['model_show'] * 1e3:.1f} ms "
+          f"(medians of {args.repeats})")
+    print(f"ratio_vs_python={t['help'] / t['python']:.4g} "
+          f"ratio_error_exit_vs_python={t['error'] / t['python']:.4g}")
     return 0
 
 

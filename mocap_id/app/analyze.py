@@ -55,10 +55,12 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
     import time
     from dataclasses import replace
 
-    from mocap_id.app.pipeline import analyze_prosthesis, analyze_trial, read_trial
-    from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
     from mocap_id.io.settings import load_settings
 
+    # Every input a user can get wrong is checked here, before the science is imported (scipy, pandas and
+    # pinocchio take about a second): a typo answers in a fraction of a second (issue 14).
+    check_inputs(trials, subject=subject, prosthesis=prosthesis, settings=settings, static=static,
+                 formats=formats, marker_map=marker_map)
     st = settings if not isinstance(settings, (str, Path)) and settings is not None else load_settings(settings)
     if marker_map is not None:
         st = replace(st, marker_map=str(marker_map))
@@ -80,6 +82,9 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
             raise ValidationError(f"output format c3d writes a copy of the input C3D with the results added; "
                                   f"{', '.join(not_c3d)} {'is' if len(not_c3d) == 1 else 'are'} not C3D (use csv, "
                                   f"sto or parquet for TRC input)")
+    from mocap_id.app.pipeline import analyze_prosthesis, analyze_trial, read_trial
+    from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
+
     subj = resolve_subject(subject)
     pros = resolve_prosthesis(subj, prosthesis)
     stat = read_trial(static, channel_map=st.channel_map) if static is not None else None
@@ -112,6 +117,76 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
         if progress is not None:
             progress(done[-1], res, i + 1, len(paths))
     return AnalyzeOutcome(trials=tuple(done), default_sample=default_sample)
+
+
+#: Output formats ``analyze`` writes (``mocap_id.io.results.FORMATS``, repeated here so that checking them imports
+#: no numpy; ``tests/test_cli_startup.py`` keeps the two equal).
+OUTPUT_FORMATS = ("csv", "parquet", "sto", "html", "pdf", "c3d")
+#: The trial suffixes ``analyze`` reads (``mocap_id.app.pipeline.read_trial`` without a delimited-text spec).
+TRIAL_SUFFIXES = (".c3d", ".trc")
+#: The prostheses shipped by name (``--prosthesis ampro3``); anything else is a file.
+SHIPPED_PROSTHESES = ("ampro3", "osl-v2")
+
+
+def check_inputs(trials=None, *, subject=None, prosthesis=None, settings=None, static=None,
+                 formats=("csv", "sto", "html", "pdf"), marker_map=None) -> None:
+    """Check what a user names on the command line before any analysis module is imported.
+
+    Standard library only, so that a missing file or a mistyped format is answered within a few tenths of a
+    second; the readers check the files' contents later, with their own messages.
+
+    Parameters
+    ----------
+    trials : iterable of str or Path, optional
+        Trial files; each must exist and end in ``.c3d`` or ``.trc``.
+    subject, settings, static : str or Path, optional
+        Subject TOML, settings TOML and static trial; each must exist when given as a path.
+    prosthesis : str or Path, optional
+        A shipped name (``ampro3``, ``osl-v2``) or a TOML/URDF file that must exist.
+    formats : iterable of str
+        Output formats; each must be one of :data:`OUTPUT_FORMATS`.
+    marker_map : str, optional
+        A shipped map name or a TOML file that must exist.
+
+    Raises
+    ------
+    MissingFileError
+        A named file does not exist.
+    InputFileError
+        A trial file has a suffix that ``analyze`` cannot read.
+    ValidationError
+        An unknown output format.
+    """
+    from mocap_id.errors import InputFileError, MissingFileError
+
+    fmts = [str(f).strip().lower() for f in formats]
+    bad = sorted(set(fmts) - set(OUTPUT_FORMATS))
+    if bad:
+        raise ValidationError(f"unknown output format(s) {', '.join(bad)}; expected some of "
+                              f"{', '.join(OUTPUT_FORMATS)}")
+
+    def exists(path, what: str) -> None:
+        if path is not None and isinstance(path, (str, Path)) and not Path(path).is_file():
+            raise MissingFileError(f"{what} '{path}' does not exist"
+                                   + (" (it is a folder)" if Path(path).is_dir() else ""))
+
+    for p in [*(trials or []), *([static] if static is not None else [])]:
+        p = Path(p)
+        what = "static trial" if static is not None and p == Path(static) else "trial file"
+        if p.suffix.lower() not in TRIAL_SUFFIXES:
+            if not p.exists():
+                raise MissingFileError(f"{what} '{p}' does not exist")
+            raise InputFileError(f"{what} '{p}': unknown format '{p.suffix.lower()}' (expected "
+                                 f"{' or '.join(TRIAL_SUFFIXES)})")
+        exists(p, what)
+    exists(subject, "subject file")
+    exists(settings, "settings file")
+    if (isinstance(prosthesis, (str, Path)) and str(prosthesis).lower() not in SHIPPED_PROSTHESES
+            and not Path(prosthesis).exists()):
+        raise MissingFileError(f"prosthesis '{prosthesis}' is neither a shipped name "
+                               f"({', '.join(SHIPPED_PROSTHESES)}) nor an existing file")
+    if isinstance(marker_map, (str, Path)) and str(marker_map).lower().endswith(".toml"):
+        exists(marker_map, "marker map")
 
 
 def write_results_and_reports(result: Any, out_dir: str | Path, formats: Iterable[str]) -> Path:
