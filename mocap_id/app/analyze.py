@@ -101,7 +101,7 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
             res = analyze_trial(trial, subj, pros, st, static=stat)
             kind = "full system and equivalent subsystem"
         t2 = time.perf_counter()
-        folder = write_results_and_reports(res, out_root / p.stem, formats)
+        folder = write_results_and_reports(res, out_root / p.stem, formats, parallel=True)
         seconds = {"read": t1 - t0, "analysis": t2 - t1, "write": time.perf_counter() - t2}
         md = res.metadata
         entry = {"trial": str(p), "out": str(folder), "analysis": kind, "frames": md["analyzed_frames"]["count"],
@@ -189,10 +189,12 @@ def check_inputs(trials=None, *, subject=None, prosthesis=None, settings=None, s
         exists(marker_map, "marker map")
 
 
-def write_results_and_reports(result: Any, out_dir: str | Path, formats: Iterable[str]) -> Path:
+def write_results_and_reports(result: Any, out_dir: str | Path, formats: Iterable[str], *,
+                              parallel: bool = False) -> Path:
     """Write ``result``'s results folder with :mod:`mocap_id.io.results` and render its reports into it with
     :mod:`mocap_id.report`, all in one temporary folder that replaces ``out_dir`` in a single rename (the reports
-    before ``summary.json``, which is written last and marks the folder complete)."""
+    before ``summary.json``, which is written last and marks the folder complete). ``parallel``: draw the HTML
+    and the PDF in two processes when the machine allows it (:func:`mocap_id.report.render_reports`)."""
     from mocap_id.io.atomic import atomic_folder
     from mocap_id.io.results import check_formats, write_result_files, write_summary
 
@@ -204,7 +206,7 @@ def write_results_and_reports(result: Any, out_dir: str | Path, formats: Iterabl
         if reports:
             from mocap_id.report import render_reports
 
-            render_reports(result, tmp, reports)
+            render_reports(result, tmp, reports, parallel=parallel)
         write_summary(result, tmp)
     return out
 

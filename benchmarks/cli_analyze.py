@@ -1,0 +1,74 @@
+"""Cost of the reports in ``mocap-id analyze`` (docs/FORMATS.md §Benchmarks; issue 14): the default run (tables,
+HTML and PDF) on the Gait sample against the same run with ``--format csv``, both as fresh processes.
+
+Not a test. Run ``python benchmarks/cli_analyze.py [--repeats N]`` (default 5). Each repeat runs the pair back to
+back (in alternating order, so that neither always gets the warmer file cache or the calmer moment); the ratio
+is the median of the paired ratios. The last stdout line is ``ratio_report_vs_tables=<x> seconds_default=<s>``
+(``%.4g``; s: the median wall time of the default run, seconds). Goal: x ≤ 2.0. Exits 0 whatever the ratio.
+stderr shows the medians of both runs and each run's own stage times (read, analysis, write) from ``--json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from mocap_id import sample
+
+
+def _run(exe: str, out: Path, extra: list[str]) -> tuple[float, dict]:
+    cmd = [exe, "analyze", str(sample.path("Gait.c3d")), "--subject", str(sample.path("gait_subject.toml")),
+           "--out", str(out), "--json", "-q", *extra]
+    t = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - t
+    if p.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed: {p.stderr.strip()[-500:]}")
+    return wall, json.loads(p.stdout)["trials"][0]["seconds"]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    exe = Path(sys.executable).parent / "mocap-id"
+    exe = str(exe) if exe.exists() else shutil.which("mocap-id")
+    if exe is None:
+        print("mocap-id is not installed (pip install -e .)")
+        print("ratio_report_vs_tables=nan seconds_default=nan")
+        return 0
+    root = Path(tempfile.mkdtemp(prefix="mocap_id_analyze_bench_"))
+    try:
+        _run(exe, root / "warm", [])  # untimed: font cache, file cache
+        ratios, walls = [], {"default": [], "csv": []}
+        stages = {"default": [], "csv": []}
+        for i in range(args.repeats):
+            order = ("default", "csv") if i % 2 == 0 else ("csv", "default")
+            got = {}
+            for kind in order:
+                w, sec = _run(exe, root / f"{kind}{i}", [] if kind == "default" else ["--format", "csv"])
+                got[kind] = w
+                walls[kind].append(w)
+                stages[kind].append(sec)
+            ratios.append(got["default"] / got["csv"])
+        for kind in ("default", "csv"):
+            med = {k: statistics.median(s[k] for s in stages[kind]) for k in ("read", "analysis", "write")}
+            print(f"{kind}: median wall {statistics.median(walls[kind]):.2f} s (runs "
+                  f"{', '.join(f'{w:.2f}' for w in walls[kind])}); stages read {med['read']:.2f} s, analysis "
+                  f"{med['analysis']:.2f} s, write {med['write']:.2f} s", file=sys.stderr)
+        print(f"ratio_report_vs_tables={statistics.median(ratios):.4g} "
+              f"seconds_default={statistics.median(walls['default']):.4g}")
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
