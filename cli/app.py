@@ -339,6 +339,10 @@ def batch_cmd(
     fmt: str = typer.Option("csv,sto", "--format", help="Comma-separated: csv, parquet, sto, html, pdf."),
     cohort: str = typer.Option("html,pdf", "--cohort-report", help="Cohort report formats: html and/or pdf, or "
                                "'' for none (the PDF is text-heavy: ~4 s for 40 trials)."),
+    trial_timeout: Optional[float] = typer.Option(None, "--trial-timeout", metavar="SECONDS", help="Stop a trial "
+                                                  "still running after this wall time (its worker is killed and "
+                                                  "replaced) and record it as failed (TrialTimeout). Default: the "
+                                                  "settings' trial_timeout_s, 600 s."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (the batch summary) on stdout."),
     quiet: bool = QuietOpt,
     verbose: bool = VerboseOpt,
@@ -368,7 +372,7 @@ def batch_cmd(
         summary = run_batch(manifest, out if out is not None else Path("reports"), workers=workers,
                             scheduler=scheduler, resume=resume, settings=settings,
                             formats=[f for f in fmt.split(",") if f.strip()], progress=progress,
-                            cohort_report=cohort_formats)
+                            cohort_report=cohort_formats, trial_timeout_s=trial_timeout)
     o.detail(f"batch: {summary.counts['trials']} trials on {summary.backend} in {time.perf_counter() - t0:.2f} s; "
              f"record {summary.summary_path}")
     if as_json:

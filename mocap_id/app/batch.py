@@ -207,6 +207,37 @@ def _died(exc: BaseException, how: str) -> dict[str, Any]:
             "error_message": f"the worker process analyzing this trial died ({how}: {exc})"}
 
 
+#: ``error_type`` of a trial stopped by the per-trial timeout (``trial_timeout_s``, ``--trial-timeout``).
+TIMEOUT_ERROR = "TrialTimeout"
+
+
+def _timed_out(limit_s: float, elapsed_s: float) -> dict[str, Any]:
+    return {"status": "failed", "error_type": TIMEOUT_ERROR, "seconds": elapsed_s,
+            "error_message": f"still running after {elapsed_s:.1f} s, over the trial timeout of {limit_s:g} s "
+                             "(settings trial_timeout_s, mocap-id batch --trial-timeout): its worker process was "
+                             "killed and replaced"}
+
+
+def _kill_pool(ex) -> None:
+    """Kill every worker process of the ``ProcessPoolExecutor`` ``ex`` (one of them hangs) and drop the pool.
+
+    ``concurrent.futures`` cannot cancel a running call, so the hung worker is killed; its neighbours go with it
+    (the pool is broken once any worker dies) and the caller reruns their trials in a new pool.
+    """
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    for proc in procs:
+        try:
+            proc.kill()
+        except (OSError, ValueError, AttributeError):  # already gone
+            pass
+    ex.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        try:
+            proc.join(5)
+        except (OSError, ValueError, AssertionError, AttributeError):
+            pass
+
+
 # --------------------------------------------------------------------------------------------- executors
 
 Task = Callable[[Mapping[str, Any]], Mapping[str, Any]]
@@ -214,13 +245,15 @@ OnDone = Callable[[int, Mapping[str, Any]], None]
 
 
 def _run_local(jobs: Sequence[tuple[int, dict]], workers: int, task: Task, on_done: OnDone,
-               then: Callable[[Any], None] | None = None) -> bool:
+               then: Callable[[Any], None] | None = None, timeout: float | None = None) -> bool:
     """A ``spawn`` process pool; a pool broken by a dying worker is replaced and its in-flight trials rerun
     one at a time, so only the trial that kills its process is recorded as failed.
 
-    ``then(executor)``, if given, is called once every trial is settled, with the pool still up and its workers
-    warm (they have imported what the trials needed), unless the last pool was broken. Returns whether it was
-    called."""
+    ``timeout`` (s): a trial running longer (counted from when it was handed to a worker) is recorded as
+    :data:`TIMEOUT_ERROR`; the pool is killed and replaced and the other trials that were in flight rerun first
+    in the new pool (they are known innocent). ``then(executor)``, if given, is called once every trial is
+    settled, with the pool still up and its workers warm (they have imported what the trials needed), unless the
+    last pool was broken or killed. Returns whether it was called."""
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
@@ -231,16 +264,22 @@ def _run_local(jobs: Sequence[tuple[int, dict]], workers: int, task: Task, on_do
         suspects: list[tuple[int, dict]] = []
         ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
         inflight: dict = {}
+        started: dict = {}
+        killed = False
 
         def fill() -> None:
             while queue and len(inflight) < workers:
                 i, job = queue.popleft()
-                inflight[ex.submit(task, job)] = (i, job)
+                f = ex.submit(task, job)
+                inflight[f] = (i, job)
+                started[f] = time.monotonic()
 
         try:
             while queue or inflight:
                 fill()
-                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                left = None if timeout is None else max(0.0, min(started[f] for f in inflight) + timeout
+                                                        - time.monotonic())
+                done, _ = wait(inflight, timeout=left, return_when=FIRST_COMPLETED)
                 settled = []
                 for f in sorted(done, key=lambda f: inflight[f][0]):
                     i, job = inflight.pop(f)
@@ -259,34 +298,58 @@ def _run_local(jobs: Sequence[tuple[int, dict]], workers: int, task: Task, on_do
                     suspects += list(inflight.values())
                     inflight.clear()
                     break
-            if not suspects and not queue and then is not None:
+                now = time.monotonic()
+                expired = [] if timeout is None else [f for f in inflight
+                                                      if not f.done() and now - started[f] >= timeout]
+                if expired:  # a hung trial: kill the pool; the others in flight rerun first in a new one
+                    for f in sorted(expired, key=lambda f: inflight[f][0]):
+                        i, _job = inflight.pop(f)
+                        on_done(i, _timed_out(timeout, now - started[f]))
+                    queue.extendleft(sorted(inflight.values(), key=lambda s: s[0], reverse=True))
+                    inflight.clear()
+                    killed = True
+                    break
+            if not suspects and not killed and not queue and then is not None:
                 then(ex)
                 ex.shutdown(wait=True)
                 return True
         except BaseException:
             ex.shutdown(wait=True, cancel_futures=True)
             raise
+        if killed:
+            _kill_pool(ex)
+            continue
         ex.shutdown(wait=True)
         if suspects:
-            _run_alone(sorted(suspects, key=lambda s: s[0]), ctx, task, on_done)
+            _run_alone(sorted(suspects, key=lambda s: s[0]), ctx, task, on_done, timeout)
     return False
 
 
-def _run_alone(suspects: list[tuple[int, dict]], ctx, task: Task, on_done: OnDone) -> None:
-    """Rerun trials one at a time in a single-worker pool, replaced whenever one of them kills it."""
+def _run_alone(suspects: list[tuple[int, dict]], ctx, task: Task, on_done: OnDone,
+               timeout: float | None = None) -> None:
+    """Rerun trials one at a time in a single-worker pool, replaced whenever one of them kills it or runs over
+    ``timeout`` (s)."""
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
+
+    from concurrent.futures import TimeoutError as FutureTimeout
 
     pending = deque(suspects)
     while pending:
         ex = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init)
+        killed = False
         try:
             while pending:
                 i, job = pending.popleft()
+                t0 = time.monotonic()
                 try:
-                    res = ex.submit(task, job).result()
+                    res = ex.submit(task, job).result(timeout=timeout)
                 except BrokenProcessPool as exc:
                     on_done(i, _died(exc, "it was the only trial in its process"))
+                    break
+                except FutureTimeout:
+                    on_done(i, _timed_out(timeout, time.monotonic() - t0))
+                    killed = True
                     break
                 except Exception as exc:
                     res = {"status": "failed", "error_type": type(exc).__name__, "error_message": str(exc)}
@@ -294,7 +357,10 @@ def _run_alone(suspects: list[tuple[int, dict]], ctx, task: Task, on_done: OnDon
         except BaseException:
             ex.shutdown(wait=True, cancel_futures=True)
             raise
-        ex.shutdown(wait=True)
+        if killed:
+            _kill_pool(ex)
+        else:
+            ex.shutdown(wait=True)
 
 
 def _run_dask(address: str, jobs: Sequence[tuple[int, dict]], task: Task, on_done: OnDone) -> None:
@@ -342,7 +408,8 @@ def _resolve_settings(settings):
 def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = None, scheduler: str | None = None,
               resume: bool = False, settings=None, formats: Iterable[str] = ("csv", "sto"),
               progress: Callable[[TrialRecord, int, int], None] | None = None,
-              cohort_report: Iterable[str] = ("html", "pdf"), _task: Task | None = None) -> BatchSummary:
+              cohort_report: Iterable[str] = ("html", "pdf"), trial_timeout_s: float | None = None,
+              _task: Task | None = None) -> BatchSummary:
     """Analyze every trial of a manifest; results in ``<out>/<subject-id>/<trial-stem>/``.
 
     Parameters
@@ -369,6 +436,10 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
         The cohort report's formats (``<out>/cohort.html``, ``<out>/cohort.pdf``), written once every trial is
         settled; empty for none. A report that cannot be written is a warning and an entry
         ``cohort.report_error`` in the summary, never a lost batch.
+    trial_timeout_s : float, optional
+        Wall time, s, after which a trial still running in the local pool is stopped (its worker killed and
+        replaced) and recorded as failed with ``error_type`` :data:`TIMEOUT_ERROR`; the others finish.
+        Default: the settings' ``trial_timeout_s`` (600 s). Not applied on a Dask cluster.
 
     Returns
     -------
@@ -393,6 +464,9 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
                               f"of {', '.join(FORMATS)}")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ValidationError(f"batch: workers must be a positive integer, got {workers!r}")
+    timeout = st.trial_timeout_s if trial_timeout_s is None else trial_timeout_s
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not 0 < timeout < float("inf"):
+        raise ValidationError(f"batch: the trial timeout must be a positive number of seconds, got {timeout!r}")
     root = Path(out)
     try:
         root.mkdir(parents=True, exist_ok=True)
@@ -418,7 +492,8 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
             digest = f"unreadable: {exc}"
         key = {"trial": str(trial), "sha256": digest, "subject": s.definition,
                "prosthesis": None if p is None else {"spec": p, "sha256": pros_hash[p]},
-               "settings": st.to_dict(), "formats": fmts, "software_version": __version__}
+               "settings": {k: v for k, v in st.to_dict().items() if k != "trial_timeout_s"},  # changes no result
+               "formats": fmts, "software_version": __version__}
         key = json.loads(_canon(key))
         rec = TrialRecord(subject_id=s.id, trial=str(trial), stem=trial.stem, status="pending",
                           out=f"{s.id}/{trial.stem}", key=key)
@@ -494,7 +569,8 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
             else:
                 n = max(1, min(workers or (os.cpu_count() or 1), len(jobs)))
                 # with 2+ workers the cohort report's PDF pages are drawn in the same (warm) pool
-                _run_local(jobs, n, task, on_done, then=(lambda ex: finish(ex, n)) if n > 1 else None)
+                _run_local(jobs, n, task, on_done, then=(lambda ex: finish(ex, n)) if n > 1 else None,
+                           timeout=float(timeout))
         if "cohort" not in finished:
             finish()
     except BaseException:

@@ -58,6 +58,11 @@ class AnalysisSettings:
         (docs/FORMATS.md §Defaults).
     channel_map : str or None
         TOML file renaming the docs/FORMATS.md §Sensor channels for this lab.
+    trial_timeout_s : float
+        ``mocap-id batch`` only: wall time, s, after which a trial still running is stopped (its worker process
+        killed and replaced) and recorded as failed (``TrialTimeout``). Generous by default (600 s; a trial
+        of a few thousand frames takes seconds), so that only a hung trial reaches it. Not part of the resume key:
+        it never changes a result.
     """
 
     derivative: str = DERIVATIVE_METHODS[0]
@@ -74,12 +79,13 @@ class AnalysisSettings:
     kinematic_events: str = "zeni"
     lengths_from_markers: bool = True
     channel_map: str | None = None
+    trial_timeout_s: float = 600.0
 
     def __post_init__(self) -> None:
         if self.derivative not in DERIVATIVE_METHODS:
             raise ValidationError(f"settings: derivative must be one of {', '.join(DERIVATIVE_METHODS)}; "
                                   f"got {self.derivative!r}")
-        for k in ("window_s", "cutoff_hz", "savgol_window_s", "plate_threshold_N"):
+        for k in ("window_s", "cutoff_hz", "savgol_window_s", "plate_threshold_N", "trial_timeout_s"):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValidationError(f"settings: {k} must be a positive number, got {v!r}")
