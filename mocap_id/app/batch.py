@@ -330,9 +330,8 @@ def _run_alone(suspects: list[tuple[int, dict]], ctx, task: Task, on_done: OnDon
     """Rerun trials one at a time in a single-worker pool, replaced whenever one of them kills it or runs over
     ``timeout`` (s)."""
     from concurrent.futures import ProcessPoolExecutor
-    from concurrent.futures.process import BrokenProcessPool
-
     from concurrent.futures import TimeoutError as FutureTimeout
+    from concurrent.futures.process import BrokenProcessPool
 
     pending = deque(suspects)
     while pending:
