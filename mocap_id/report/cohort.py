@@ -493,7 +493,7 @@ def _table_page(title: str, header: Sequence[str], rows: Sequence[Sequence[str]]
         # each row ~17 pt high (0.82 of 595 pt holds ROWS_PER_PAGE + header), the table hangs from the top
         row_h = min(1.0 / (len(rows) + 1), 17.0 / (0.82 * 8.27 * 72))
         widths = [max(len(str(c)) for c in [hd, *(r[i] for r in rows)]) + 2 for i, hd in enumerate(header)]
-        widths = [min(w, 70) for w in widths]
+        widths = [min(w, MAX_COLUMN_CHARS) for w in widths]
         left = [0] + ([list(header).index("message")] if "message" in header else [])  # prose reads left-aligned
         # a monospace character is ~0.6 em wide: the font size that fits the row in the axes' width
         width_pt = 0.94 * fig.get_figwidth() * 72 * 0.99
@@ -505,13 +505,20 @@ def _table_page(title: str, header: Sequence[str], rows: Sequence[Sequence[str]]
     return fig
 
 
+#: Widest column of a PDF table page, characters (with its 2 characters of padding); a cell is cut at one less.
+MAX_COLUMN_CHARS = 70
+#: Width the failure messages are wrapped to in the PDF: the widest column minus its padding, so that no wrapped
+#: line is cut (wrapping at 110 into a 70-character column dropped the end of every line).
+MESSAGE_CHARS = MAX_COLUMN_CHARS - 2
+
+
 def _short_failures(rows: list[list[str]]) -> list[list[str]]:
     """The PDF's failure table: the message wrapped (a table cell does not wrap), the file path dropped."""
     import textwrap
 
     out = []
     for sid, stem, typ, msg, _ in rows:
-        lines = textwrap.wrap(msg, 110) or [""]
+        lines = textwrap.wrap(msg, MESSAGE_CHARS) or [""]
         out.append([sid, stem, typ, lines[0]])
         out += [["", "", "", ln] for ln in lines[1:]]
     return out
