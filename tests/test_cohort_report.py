@@ -147,7 +147,7 @@ def test_cohort_html_tables_equal_cohort_csv(batch):
             r = st[(c["subject_id"], c["trial"], label)]
             assert r["intact (other side)"] == f"{c[f'{key}_{ins}_mean']:.3g}"
             assert r["prosthetic (virtual socket side)"] == f"{c[f'{key}_{ps}_mean']:.3g}"
-            assert r["SI %"] == f"{c[f'{key}_si_pct']:.3g}"
+            assert r["SI %"] == f"{c[f'{key}_si_pct'] + 0.0:.2f}"  # to 0.01 %: below that it is symmetric
             # the symmetry index is intact vs prosthetic, as docs/FORMATS.md §Result tables and the per-trial
             # report define it
             i, q = c[f"{key}_{ins}_mean"], c[f"{key}_{ps}_mean"]

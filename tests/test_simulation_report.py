@@ -139,3 +139,43 @@ def test_pdf_rasterizes(report, tmp_path):
     assert len(pngs) == len(simulation_pdf_pages())
     for png in pngs:  # every page has ink (text pages > 0.5 %)
         assert _ink(png) > 0.005, png.name
+
+
+# --------------------------------------------------------------------------- issue 14: what a reader sees
+
+
+def _ctx(setup):
+    from mocap_id.report.simulation import _Ctx
+
+    models, gait, study = setup
+    return _Ctx(study, models, gait, report_data(study, models, gait))
+
+
+def test_skipped_poincare_page_says_so_and_how_to_run_it(setup):
+    from matplotlib.text import Text
+
+    from mocap_id.report.simulation import fig_poincare
+
+    fig = fig_poincare(_ctx(setup))
+    text = " ".join(t.get_text() for t in fig.findobj(Text))
+    assert "skipped" in text and "--no-poincare" in text and "mocap-id simulate" in text
+    assert "StudySettings" not in text
+    assert not fig.axes  # no empty eigenvalue planes
+
+
+def test_fig6_titles_fit_and_off_scale_samples_are_not_drawn(setup):
+    from mocap_id.report.simulation import fig6_tracking
+
+    fig = fig6_tracking(_ctx(setup))
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    for ax in fig.axes:
+        box = ax.title.get_window_extent(renderer)
+        # the title inside the page, to a pixel (anti-aliasing rounds extents outward)
+        assert box.x0 >= page.x0 - 1 and box.x1 <= page.x1 + 1, ax.get_title()
+        lo, hi = ax.get_ylim()
+        for line in ax.get_lines():
+            y = np.asarray(line.get_ydata(), float)
+            y = y[np.isfinite(y)]
+            assert y.size == 0 or (y.min() >= lo and y.max() <= hi), "a curve leaves its axis"

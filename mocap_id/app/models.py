@@ -68,6 +68,42 @@ class ModelDescription:
         return "\n".join(lines)
 
 
+#: Metrics of ``model check`` that have no bound, and why (they are printed for contrast, never pass or fail).
+UNBOUNDED_METRICS = {
+    "g3_block_constrained_rel_max": (
+        "no bound, for contrast only: with the contact constraint, the block of D⁻¹(B + Jᵀλ_g) coupling the human "
+        "inputs to the prosthesis rows has no structural zero (a relative size of a few per cent or more is "
+        "expected, not an error); the structural zero the separation rests on is that of the unconstrained D⁻¹B "
+        "(ĝ₃ʳ, paper eq. 13; docs/THEORY.md), g3_block_rel_max, bounded by 1e-10"),
+}
+
+
+@dataclass(frozen=True)
+class ModelCheckOutcome:
+    """What ``mocap-id model check`` prints: the model check (:class:`mocap_id.dynamics.checks.ModelCheck`, whose
+    attributes it forwards) and, in ``to_dict``, why a metric without a bound has none."""
+
+    check: Any
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.check, name)
+
+    @property
+    def passed(self) -> bool:
+        """Whether every bounded metric is within its bound (docs/FORMATS.md §Tolerances)."""
+        return bool(self.check.passed)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The check as JSON: every metric, its bound in ``bounds``, and ``unbounded`` (metric -> why)."""
+        d = self.check.to_dict()
+        d["unbounded"] = {k: v for k, v in UNBOUNDED_METRICS.items() if k in d}
+        return d
+
+    def to_text(self) -> str:
+        """The check as the terminal table."""
+        return self.check.to_text()
+
+
 def describe_model(subject=None, prosthesis=None) -> ModelDescription:
     """The scaled model for ``mocap-id model show``."""
     return ModelDescription(load_models(subject, prosthesis))
@@ -90,11 +126,13 @@ def check_model(subject=None, prosthesis=None, n_states: int = 200, seed: int = 
         n_t = max(1, min(n_states, 40))  # per domain; each state is a pair of 12x12 affine solves
         rep = theorem_report(models, gait, n_states=n_t, seed=seed)
     except ValidationError as exc:
-        return replace(check, theorems={"theorem1_max_abs_Nm": float("nan"), "theorem2_max_abs_Nm": float("nan"),
-                                        "gait": f"not applicable: {exc}", "n_states": 0})
-    return replace(check, theorems={"theorem1_max_abs_Nm": max(rep.theorem1_max_abs_Nm.values()),
-                                    "theorem2_max_abs_Nm": max(rep.theorem2_max_abs_Nm.values()),
-                                    "gait": f"{DEFAULT_GAIT} (shipped optimized gait)", "n_states": n_t})
+        return ModelCheckOutcome(replace(check, theorems={"theorem1_max_abs_Nm": float("nan"),
+                                                          "theorem2_max_abs_Nm": float("nan"),
+                                                          "gait": f"not applicable: {exc}", "n_states": 0}))
+    return ModelCheckOutcome(replace(check, theorems={"theorem1_max_abs_Nm": max(rep.theorem1_max_abs_Nm.values()),
+                                                      "theorem2_max_abs_Nm": max(rep.theorem2_max_abs_Nm.values()),
+                                                      "gait": f"{DEFAULT_GAIT} (shipped optimized gait)",
+                                                      "n_states": n_t}))
 
 
 def export_urdf(path: str | Path, subject=None, prosthesis=None, which: str = "full") -> Path:

@@ -235,7 +235,7 @@ def spatiotemporal_trial_rows(data: CohortData) -> list[list[str]]:
         for key, label, unit in _st_present(data.table):
             rows.append([r["subject_id"], r["trial"], label, unit, _num(_col(r, f"{key}_{side.intact}_mean"), ".3g"),
                          _num(_col(r, f"{key}_{side.prosthetic_or_right}_mean"), ".3g"),
-                         _num(_col(r, f"{key}_si_pct"), ".3g")])
+                         content.symmetry_text(_col(r, f"{key}_si_pct"))])
     return rows
 
 
@@ -250,7 +250,7 @@ def spatiotemporal_subject_rows(data: CohortData) -> list[list[str]]:
         for key, label, unit in _st_present(data.table):
             rows.append([s, label, unit, str(len(g)), _num(_mean(g, f"{key}_{side.intact}_mean"), ".3g"),
                          _num(_mean(g, f"{key}_{side.prosthetic_or_right}_mean"), ".3g"),
-                         _num(_mean(g, f"{key}_si_pct"), ".3g")])
+                         content.symmetry_text(_mean(g, f"{key}_si_pct"))])
     return rows
 
 

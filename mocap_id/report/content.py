@@ -38,6 +38,64 @@ def _fmt(x: Any, digits: int = 3) -> str:
     return str(x)
 
 
+#: What an unset setting means, said in the report instead of Python's ``None``.
+SETTING_DEFAULTS = {"marker_map": "by subject (plugin_gait, or plugin_gait_prosthesis for an amputee)",
+                    "vertical": "detected", "forward": "detected", "channel_map": "the standard channel names"}
+
+
+def setting_text(key: str, value: Any) -> str:
+    """One analysis setting as a reader reads it: ``None`` says what is used instead, lists are joined, booleans
+    are yes/no, numbers are short (no Python repr ever reaches a report).
+
+    Parameters
+    ----------
+    key : str
+        The settings key (docs/FORMATS.md §Settings).
+    value : Any
+        Its value as ``summary.json`` holds it.
+
+    Returns
+    -------
+    str
+        ``"<key>: <value>"``.
+    """
+    if value is None:
+        text = SETTING_DEFAULTS.get(key, "not set")
+    elif isinstance(value, bool):
+        text = "yes" if value else "no"
+    elif isinstance(value, (list, tuple)):
+        text = " > ".join(str(v) for v in value) if key == "event_precedence" else ", ".join(map(str, value))
+    elif isinstance(value, float):
+        text = f"{value:g}"
+    else:
+        text = str(value)
+    unit = (" s" if key.endswith("_s") else " Hz" if key.endswith("_hz") else " N" if key.endswith("_N") else
+            " frames" if key == "max_gap" else "")
+    return f"{key}: {text}{unit if value is not None and not isinstance(value, (bool, list, tuple)) else ''}"
+
+
+def symmetry_text(si_pct: Any) -> str:
+    """A symmetry index, %, to 0.01 % (a difference below that is symmetric: floating-point noise such as 4.73e-06
+    reads "0.00"); "–" when it was not computed."""
+    try:
+        v = float(si_pct)
+    except (TypeError, ValueError):
+        return "–"
+    if not np.isfinite(v):
+        return "–"
+    v = round(v, 2)
+    return f"{v + 0.0:.2f}"  # + 0.0: no "-0.00"
+
+
+def ratio_text(ratio: Any) -> str:
+    """A prosthetic/intact ratio to 3 decimals; "–" when not computed."""
+    try:
+        v = float(ratio)
+    except (TypeError, ValueError):
+        return "–"
+    return f"{v:.3f}" if np.isfinite(v) else "–"
+
+
 def title_block(result: Any, summary: Mapping[str, Any]) -> list[tuple[str, str]]:
     """(label, value) rows of the title block."""
     sw = summary.get("software", {})
@@ -114,13 +172,23 @@ def title_block(result: Any, summary: Mapping[str, Any]) -> list[tuple[str, str]
         rows.append(("Segment lengths from", str(summary["segment_lengths_source"])))
     st = summary.get("settings")
     if st:
-        rows.append(("Settings", "; ".join(f"{k} = {v}" for k, v in st.items())))
+        rows.append(("Settings", "; ".join(setting_text(k, v) for k, v in st.items())))
     return rows
 
 
 def _short(d: Mapping[str, Any]) -> str:
-    keys = [k for k in ("name", "id", "kind", "joints", "mass_kg") if k in d]
-    return ", ".join(f"{k} {d[k]}" for k in keys) or ", ".join(list(d)[:5])
+    """A prosthesis as a reader names it: "AMPRO3-informed, 6.34 kg (joints knee, ankle)"."""
+    parts = [str(d.get("name") or d.get("id") or d.get("kind") or "prosthesis")]
+    try:
+        parts.append(f"{float(d['mass_kg']):.3g} kg")
+    except (KeyError, TypeError, ValueError):
+        pass
+    joints = d.get("joints")
+    text = ", ".join(parts)
+    if isinstance(joints, (list, tuple)) and joints:
+        text += f" (joints {', '.join(map(str, joints))})"
+    src = d.get("source")
+    return text + (f"; {src}" if src else "")
 
 
 def notes(summary: Mapping[str, Any]) -> list[str]:
@@ -168,10 +236,13 @@ def spatiotemporal_rows(result: Any, T: Mapping[str, pd.DataFrame]) -> tuple[lis
                 r.append("–")
                 continue
             mean, sd, n = float(m["mean"].iloc[0]), float(m["sd"].iloc[0]), int(m["n"].iloc[0])
-            r.append(f"{mean:.3g} ± {sd:.2g} (n={n})" if np.isfinite(sd) else f"{mean:.3g} (n={n}, no SD)")
+            if n == 0 or not np.isfinite(mean):
+                r.append("not computed (no complete stride)")
+            else:
+                r.append(f"{mean:.3g} ± {sd:.2g} (n={n})" if np.isfinite(sd) else f"{mean:.3g} (n={n}, no SD)")
         if Y is not None and not Y.empty and key in set(Y["parameter"]):
             y = Y[Y["parameter"] == key].iloc[0]
-            r += [_fmt(float(y["si_pct"]), 3), _fmt(float(y["ratio"]), 3)]
+            r += [symmetry_text(y["si_pct"]), ratio_text(y["ratio"])]
         else:
             r += ["–", "–"]
         rows.append(r)

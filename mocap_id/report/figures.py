@@ -259,10 +259,12 @@ def fig_fig1(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     axes = fig.subplots(len(joints), 1, sharex=True, squeeze=False)[:, 0]
     t = S.index.to_numpy()
     LC = T.get("subsystem_torques_load_cell")
+    able = getattr(result, "metadata", {}).get("prosthesis") is None  # a virtual socket: there is no prosthesis
+    whole = "whole body" if able else "human + prosthesis"
     for ax, j in zip(axes, joints):
         if "torques" in T and j in T["torques"]:
             ax.plot(t, T["torques"][j].to_numpy(), color="#1f77b4", lw=3.0, alpha=0.6,
-                    label="full system $u_s$ (human + prosthesis)")
+                    label=f"full system $u_s$ ({whole})")
         ax.plot(t, S[j].to_numpy(), color="k", lw=1.1, ls="--", label=r"subsystem $\bar u$ (fed $F_f$)")
         if LC is not None and j in LC:
             ax.plot(t, LC[j].to_numpy(), color="#9467bd", lw=1.0, label=r"subsystem $\bar u$ (load-cell $F_f$)")
@@ -363,7 +365,9 @@ def fig_residuals(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
 
 def fig_support(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     """Timeline: per foot, frames loaded from a plate, solved with contact constraints, or in swing; domains."""
-    fig = new_figure((PAGE_SIZE_IN[0], 4.2), left=0.17, right=0.98, top=0.88, bottom=0.25)
+    # A4 like every other page (a short figure made the PDF's last page 841 x 302 pt): the timeline on the upper
+    # half, the frame counts per foot and source below it
+    fig = new_figure(left=0.17, right=0.98, top=0.9, bottom=0.56)
     ax = fig.add_subplot()
     D = T["domains"]
     t = D.index.to_numpy()
@@ -388,9 +392,17 @@ def fig_support(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     ax.invert_yaxis()
     ax.grid(alpha=0.3, axis="x")
     ax.set_xlim(t[0] - dt, t[-1] + dt)
-    fig.legend(loc="lower center", bbox_to_anchor=(0.5, 0.0), ncols=len(seen), fontsize=8)
+    fig.legend(loc="upper center", bbox_to_anchor=(0.5, 0.47), ncols=len(seen), fontsize=8)
     fig.suptitle("Where each foot's load came from: force plate, contact constraint (no plate) or swing; "
                  "and the hybrid-system domain")
+    y = 0.38
+    fig.text(0.17, y, "Frames per source", fontsize=10, weight="bold", va="top")
+    for c in rows:
+        y -= 0.035
+        counts = D[c].astype(str).value_counts()
+        name = side_label(result, c[-1]) if c.startswith("support_") else "domain"
+        fig.text(0.17, y, f"{name}: " + ", ".join(f"{lab} {n} ({100 * n / len(D):.0f} %)"
+                                                    for lab, n in counts.items()), fontsize=9, va="top")
     return fig
 
 

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+import textwrap
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -138,7 +139,8 @@ def title_rows(study, models, gait) -> list[tuple[str, str]]:
                  + ("5 Model 2 with the nominal-model prosthesis law" if study.run5 is not None else "5 not run")),
         ("Integrator", (f"solve_ivp {ist.method}, rtol {st.rtol:g}, atol {ist.atol:g}, max step {ist.max_dt:g} s, "
                        f"Baumgarte ω {ist.baumgarte:g} rad/s, μ {ist.mu:g}")),
-        ("Poincaré map", "not computed (settings)" if not st.poincare else
+        ("Poincaré map", "skipped (--no-poincare; run mocap-id simulate without it to compute it)"
+         if not st.poincare else
          ("failed: " + str(study.poincare_error)) if study.fixed_point is None else
          f"two-step map, fixed point residual {study.fixed_point.residual:.3g} "
          f"({'converged' if study.fixed_point.converged else 'NOT converged'})"),
@@ -357,6 +359,7 @@ def fig6_tracking(c: _Ctx) -> Figure:
     handles, missing = [], []
     peaks: list[list[str]] = [[] for _ in _FIG6_PANELS]
     data: list[list[np.ndarray]] = [[] for _ in _FIG6_PANELS]
+    curves: list[list[tuple]] = [[] for _ in _FIG6_PANELS]
     for key, label, ls in _FIG6_RUNS:
         errs = c.output_errors(key)
         if errs is None:
@@ -374,13 +377,14 @@ def fig6_tracking(c: _Ctx) -> Figure:
                     ys += [Y[:, k], [np.nan]]
             if ts:
                 y = np.concatenate(ys)
-                ax.plot(np.concatenate(ts), y, color=RUN_COLORS[key], ls=ls, lw=1.5)
+                curves[p].append((np.concatenate(ts), y, key, ls))
                 data[p].append((y[np.isfinite(y)], r.sim.status == "completed"))
                 peaks[p].append(f"{label.split(' (')[0].split(':')[0]} {np.nanmax(np.abs(y)):.2g}")
-    for ax, pk, dat, (_, title) in zip(axes, peaks, data, _FIG6_PANELS):  # 1e-13 lies on the zero line: say so
-        ax.axhline(0, color="0.6", lw=0.5)
+    for ax, pk, dat, cv, (_, title) in zip(axes, peaks, data, curves, _FIG6_PANELS):
+        ax.axhline(0, color="0.6", lw=0.5)  # 1e-13 lies on the zero line: the title says the peaks
         y = np.concatenate([d for d, _ in dat]) if dat else np.zeros(0)
         ok = [d for d, done in dat if done and d.size]
+        lo = hi = pad = None
         if y.size:  # a run that blew up must not flatten the others: the completed runs' range, widened 3×
             ref = np.concatenate(ok) if ok else y
             lo, hi = min(float(ref.min()), 0.0), max(float(ref.max()), 0.0)
@@ -389,10 +393,20 @@ def fig6_tracking(c: _Ctx) -> Figure:
                 lo, hi = max(lo - w, min(float(y.min()), 0.0)), min(hi + w, max(float(y.max()), 0.0))
             pad = 0.08 * (hi - lo) if hi > lo else 1e-12
             ax.set_ylim(lo - pad, hi + pad)
-            n_off = int(np.sum((y < lo - pad) | (y > hi + pad)))
-            if n_off:
-                pk = pk + [f"{n_off} samples off scale"]
-        ax.set_title(title + ("\nmax |y|: " + ", ".join(pk) if pk else ""), fontsize=9.5)
+        off_runs = []
+        for t_, y_, key, ls in cv:
+            if lo is not None:  # samples beyond the axis are not drawn (they drew as vertical lines leaving it)
+                off = (y_ < lo - pad) | (y_ > hi + pad)
+                if off.any():
+                    off_runs.append(f"{key.replace('run', 'run ')}: {int(off.sum())} samples off scale, not drawn")
+                    y_ = np.where(off, np.nan, y_)
+            ax.plot(t_, y_, color=RUN_COLORS[key], ls=ls, lw=1.5)
+        if off_runs:
+            ax.text(0.99, 0.03, "; ".join(off_runs), transform=ax.transAxes, ha="right", va="bottom", fontsize=7.5,
+                    color="0.25", bbox={"facecolor": "white", "edgecolor": "0.8", "alpha": 0.85, "pad": 2})
+        # wrapped to the panel's width (about 75 characters at 9 pt): a long line was cut at the page's edge
+        head = textwrap.fill("max |y|: " + ", ".join(pk), 75) if pk else ""
+        ax.set_title(title + ("\n" + head if head else ""), fontsize=9)
         ax.set_ylabel("y = actual − desired", fontsize=9)
         ax.grid(alpha=0.3)
     for ax in axes[2:]:
@@ -401,6 +415,11 @@ def fig6_tracking(c: _Ctx) -> Figure:
     extra = f"  (not run: {', '.join(missing)})" if missing else ""
     fig.suptitle(f"Fig. 6: prosthesis (separable) output errors, Model 1 vs Model 2 (+24.9 kg human){extra}")
     return fig
+
+
+#: What the report says when the study skipped the Poincaré map, and how to compute it.
+POINCARE_SKIPPED = ("Poincaré map skipped: this study was run with --no-poincare.\nTo compute the fixed point and its "
+                    "eigenvalues, run mocap-id simulate without --no-poincare\n(about 30 two-step simulations more).")
 
 
 def fig_poincare(c: _Ctx) -> Figure:
@@ -436,9 +455,13 @@ def fig_poincare(c: _Ctx) -> Figure:
         mags = ", ".join(f"{m:.3g}" for m in sorted(np.abs(ev), reverse=True)[:8])
         head = (f"max |λ| = {fp.spectral_radius:.4g}: {verdict}; fixed point residual {fp.residual:.3g} "
                 f"({'converged' if fp.converged else 'not converged'}); largest |λ|: {mags}")
+    elif not st.settings.poincare:  # nothing to draw: say so on the page instead of two empty planes
+        fig.clear()
+        fig.text(0.5, 0.6, POINCARE_SKIPPED, ha="center", va="center", fontsize=12, wrap=True)
+        fig.suptitle("Step-to-step stability: eigenvalues of the two-step Poincaré map of run 1 at its fixed point")
+        return fig
     else:
-        head = ("not computed (StudySettings(poincare=False))" if not st.settings.poincare else
-                f"fixed point not found: {st.poincare_error}" if fp is None else "no non-trivial eigenvalue")
+        head = f"fixed point not found: {st.poincare_error}" if fp is None else "no non-trivial eigenvalue"
         _say(axes[0], head)
     fig.text(0.5, 0.925, head, ha="center", va="top", fontsize=9.5)
     fig.suptitle("Step-to-step stability: eigenvalues of the two-step Poincaré map of run 1 at its fixed point")
