@@ -60,3 +60,20 @@ def test_no_fork_with_a_foreign_thread(monkeypatch):
     finally:
         stop.set()
         t.join()
+
+
+def test_drawn_texts_are_the_texts_a_draw_shows(result):
+    """drawn_texts skips only hidden axes (whose ticks a draw never creates): on every figure of the trial
+    report it finds every non-empty text findobj finds, so the standard-font check misses no character."""
+    from matplotlib.text import Text
+
+    from mocap_id.report.figures import figure_list
+    from mocap_id.report.pdf_report import build_pages, drawn_texts
+
+    T = result.tables()
+    for fig in [fn(result, T) for _, _, fn in figure_list(result)] + list(build_pages(result, T, figures=[])):
+        mine = set(map(id, drawn_texts(fig)))
+        for t in fig.findobj(Text):
+            visible_axis = all(a.axison for a in fig.axes if t in a.findobj(Text)) if t.get_text() else True
+            if t.get_text() and visible_axis:
+                assert id(t) in mine, t.get_text()

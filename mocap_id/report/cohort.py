@@ -456,26 +456,39 @@ def _chunks(rows: list, n: int = ROWS_PER_PAGE) -> list[list]:
     return [rows[i:i + n] for i in range(0, len(rows), n)] or [[]]
 
 
-def _line_table(ax, header: Sequence[str], rows: Sequence[Sequence[str]], chars: Sequence[int], fontsize: float,
-                top: float, row_h: float, left_col: Sequence[int] = (0,)) -> None:
+def _area(fig: Figure, rect: tuple[float, float, float, float]):
+    """The transform of a rectangle of ``fig`` (figure fractions ``(x, y, w, h)``) as a unit square: what a
+    table page draws in, without an ``Axes`` (an axes with its hidden axis and ticks cost ~0.1 s a page to build;
+    a cohort PDF has dozens of table pages)."""
+    from matplotlib.transforms import Bbox, BboxTransformTo, TransformedBbox
+
+    return BboxTransformTo(TransformedBbox(Bbox.from_bounds(*rect), fig.transFigure))
+
+
+def _line_table(fig: Figure, area, header: Sequence[str], rows: Sequence[Sequence[str]], chars: Sequence[int],
+                fontsize: float, top: float, row_h: float, left_col: Sequence[int] = (0,)) -> None:
     """A table drawn as one monospace line of text per row (plus light rules) instead of one artist per cell:
     the cohort PDF has thousands of cells, and matplotlib's Table spent ~1.6 ms on each (9 s of a 40-trial
-    batch's report); this draws the same grid in a few ms a page. ``chars``: column widths in characters;
-    ``row_h``: row height in axes fraction, the table hanging from ``top``."""
-    ax.set_axis_off()
+    batch's report); this draws the same grid in a few ms a page. ``area``: the transform of the table's
+    rectangle (:func:`_area`); ``chars``: column widths in characters; ``row_h``: row height as a fraction of
+    the area, the table hanging from ``top``."""
+    from matplotlib.collections import LineCollection
+
     n = len(rows)
 
     def line(cells):
         return "".join((str(c)[:w - 1].ljust(w) if k in left_col else str(c)[:w - 1].center(w))
                        for k, (c, w) in enumerate(zip(cells, chars)))
 
-    ax.add_patch(plt_rectangle((0.0, top - row_h), 1.0, row_h, facecolor="#eeeeee", edgecolor="none",
-                               transform=ax.transAxes))
-    ax.hlines(top - row_h * np.arange(n + 2), 0.0, 1.0, transform=ax.transAxes, colors="0.8", lw=0.5)
-    kw = {"family": "monospace", "fontsize": fontsize, "va": "center", "ha": "left", "transform": ax.transAxes}
-    ax.text(0.003, top - row_h / 2, line(header), weight="bold", **kw)
+    fig.add_artist(plt_rectangle((0.0, top - row_h), 1.0, row_h, facecolor="#eeeeee", edgecolor="none",
+                                 transform=area))
+    ys = top - row_h * np.arange(n + 2)
+    fig.add_artist(LineCollection([[(0.0, y), (1.0, y)] for y in ys], colors="0.8", linewidths=0.5,
+                                  transform=area))
+    kw = {"family": "monospace", "fontsize": fontsize, "va": "center", "ha": "left", "transform": area}
+    fig.text(0.003, top - row_h / 2, line(header), weight="bold", **kw)
     for k, r in enumerate(rows):
-        ax.text(0.003, top - row_h * (k + 1.5), line(r), **kw)
+        fig.text(0.003, top - row_h * (k + 1.5), line(r), **kw)
 
 
 def _table_page(title: str, header: Sequence[str], rows: Sequence[Sequence[str]], note: str = "",
@@ -485,10 +498,9 @@ def _table_page(title: str, header: Sequence[str], rows: Sequence[Sequence[str]]
     fig = new_figure()
     fig.set_layout_engine(None)
     fig.text(0.5, 1 - _MARGIN_PT / _H_PT, title, ha="center", va="top", fontsize=13, weight="bold")
-    ax = fig.add_axes((0.03, 0.08, 0.94, 0.82))
+    area = _area(fig, (0.03, 0.08, 0.94, 0.82))
     if not rows:
-        ax.set_axis_off()
-        ax.text(0.5, 0.9, empty, ha="center", fontsize=11)
+        fig.text(0.5, 0.9, empty, ha="center", fontsize=11, transform=area)
     else:
         # each row ~17 pt high (0.82 of 595 pt holds ROWS_PER_PAGE + header), the table hangs from the top
         row_h = min(1.0 / (len(rows) + 1), 17.0 / (0.82 * 8.27 * 72))
@@ -498,7 +510,7 @@ def _table_page(title: str, header: Sequence[str], rows: Sequence[Sequence[str]]
         # a monospace character is ~0.6 em wide: the font size that fits the row in the axes' width
         width_pt = 0.94 * fig.get_figwidth() * 72 * 0.99
         size = min(7.5 if len(header) < 8 else 7.0, width_pt / (0.6 * sum(widths)))
-        _line_table(ax, list(header), [list(r) for r in rows], widths, fontsize=size, top=1.0, row_h=row_h,
+        _line_table(fig, area, list(header), [list(r) for r in rows], widths, fontsize=size, top=1.0, row_h=row_h,
                     left_col=left)
     if note:
         fig.text(0.03, 0.045, note, fontsize=7.5, color="0.3", va="top", wrap=True)
