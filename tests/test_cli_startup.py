@@ -70,3 +70,17 @@ def test_shipped_prosthesis_names_are_the_models():
     from mocap_id.model.prosthesis import SHIPPED
 
     assert set(SHIPPED_PROSTHESES) == set(SHIPPED)
+
+
+def test_model_show_does_not_load_pinocchio(tmp_path):
+    """``model show`` prints the specs (segments, masses, inertias); building the Pinocchio models it does not
+    need cost ~0.2 s of its start-up."""
+    probe = ("import sys; from mocap_id.cli.app import main; rc = main(['model', 'show', '--json']); "
+             "print('PIN', 'pinocchio' in sys.modules, file=sys.stderr); sys.exit(rc)")
+    p = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "PIN False" in p.stderr
+    import json
+
+    d = json.loads(p.stdout)
+    assert len(d["coordinates"]) == 12 and d["segments"] and d["total_mass_kg"] > 0

@@ -11,15 +11,40 @@ from typing import Any
 
 from mocap_id._plain import plain
 from mocap_id.errors import ValidationError
-from mocap_id.io.definitions import load_models
-from mocap_id.model.build import SystemModels
+
+
+def load_models(subject=None, prosthesis=None):
+    """:func:`mocap_id.io.definitions.load_models`, imported when called (it loads Pinocchio, which
+    ``model show`` does not need)."""
+    from mocap_id.io.definitions import load_models as load
+
+    return load(subject, prosthesis)
+
+
+@dataclass(frozen=True)
+class ModelSpecs:
+    """The full-system and subsystem model specs without their Pinocchio models: what ``model show`` reads
+    (``.full.spec``, ``.sub.spec``, like :class:`mocap_id.model.build.SystemModels`)."""
+
+    full: Any
+    sub: Any
+
+
+@dataclass(frozen=True)
+class _Spec:
+    spec: Any
 
 
 @dataclass(frozen=True)
 class ModelDescription:
-    """What ``mocap-id model show`` prints: every segment's parameters and where they came from."""
+    """What ``mocap-id model show`` prints: every segment's parameters and where they came from.
 
-    models: SystemModels
+    ``models`` has ``.full.spec`` and ``.sub.spec``: a :class:`mocap_id.model.build.SystemModels` or, from
+    :func:`describe_model`, a :class:`ModelSpecs` (no Pinocchio import: ``model show`` answers in a few tenths of a
+    second).
+    """
+
+    models: Any
 
     def to_dict(self) -> dict[str, Any]:
         spec = self.models.full.spec
@@ -105,8 +130,26 @@ class ModelCheckOutcome:
 
 
 def describe_model(subject=None, prosthesis=None) -> ModelDescription:
-    """The scaled model for ``mocap-id model show``."""
-    return ModelDescription(load_models(subject, prosthesis))
+    """The scaled model for ``mocap-id model show``: its specs only (segments, masses, lengths, inertias and their
+    sources), not the Pinocchio models, which showing them does not need.
+
+    Parameters
+    ----------
+    subject : Subject, str or Path, optional
+        A subject or its TOML file; default the paper's subject.
+    prosthesis : Prosthesis, str or Path, optional
+        A prosthesis, a shipped name or a TOML/URDF file; default ``ampro3`` for an amputee.
+
+    Returns
+    -------
+    ModelDescription
+    """
+    from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
+    from mocap_id.model.spec import full_system_spec, subsystem_spec
+
+    subj = resolve_subject(subject)
+    full = full_system_spec(subj, resolve_prosthesis(subj, prosthesis))
+    return ModelDescription(ModelSpecs(_Spec(full), _Spec(subsystem_spec(full))))
 
 
 def check_model(subject=None, prosthesis=None, n_states: int = 200, seed: int = 0):
