@@ -396,7 +396,7 @@ def fig_support(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     fig.suptitle("Where each foot's load came from: force plate, contact constraint (no plate) or swing; "
                  "and the hybrid-system domain")
     y = 0.38
-    fig.text(0.17, y, "Frames per source", fontsize=10, weight="bold", va="top")
+    fig.text(0.17, y, "Frames per load source and per domain", fontsize=10, weight="bold", va="top")
     for c in rows:
         y -= 0.035
         counts = D[c].astype(str).value_counts()
