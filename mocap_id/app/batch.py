@@ -567,9 +567,11 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
                 _run_dask(scheduler, jobs, task, on_done)
             else:
                 n = max(1, min(workers or (os.cpu_count() or 1), len(jobs)))
-                # with 2+ workers the cohort report's PDF pages are drawn in the same (warm) pool
-                _run_local(jobs, n, task, on_done, then=(lambda ex: finish(ex, n)) if n > 1 else None,
-                           timeout=float(timeout))
+                # The cohort report is drawn here, after the pool: since its table pages stopped building an Axes
+                # each, drawing them in the pool's workers (each re-reading the cohort) cost more than it saved
+                # (measured, benchmarks/batch.py: the cohort tail 6.3 s here vs 9.7 s pooled for 160 trials,
+                # 7.4 s vs 8.5 s for 40). render_cohort_reports(executor=...) still can.
+                _run_local(jobs, n, task, on_done, timeout=float(timeout))
         if "cohort" not in finished:
             finish()
     except BaseException:
