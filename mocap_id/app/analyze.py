@@ -64,10 +64,12 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
     import time
     from dataclasses import replace
 
-    from mocap_id.app.pipeline import analyze_prosthesis, analyze_trial, read_trial
-    from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
     from mocap_id.io.settings import load_settings
 
+    # Every input a user can get wrong is checked here, before the science is imported (scipy, pandas and
+    # pinocchio take about a second): a typo answers in a fraction of a second (issue 14).
+    check_inputs(trials, subject=subject, prosthesis=prosthesis, settings=settings, static=static,
+                 formats=formats, marker_map=marker_map)
     st = settings if not isinstance(settings, (str, Path)) and settings is not None else load_settings(settings)
     if marker_map is not None:
         st = replace(st, marker_map=str(marker_map))
@@ -96,6 +98,9 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
     if loads is not None and grf is None:
         raise ValidationError("an ExternalLoads file (--loads) says how a ground-reaction file is applied; give the "
                               "ground-reaction file too (--grf GRF.mot)")
+    from mocap_id.app.pipeline import analyze_prosthesis, analyze_trial, read_trial
+    from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
+
     subj = resolve_subject(subject)
     if prosthesis is not None and not subj.is_amputee:
         raise ValidationError(f"a prosthesis ({prosthesis}) was given but the subject is able-bodied (side = "
@@ -152,7 +157,7 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
             res = analyze_trial(trial, subj, pros, st, static=stat)
             kind = "full system and equivalent subsystem"
         t2 = time.perf_counter()
-        folder = write_results_and_reports(res, out_root / p.stem, formats)
+        folder = write_results_and_reports(res, out_root / p.stem, formats, parallel=True)
         seconds = {"read": t1 - t0, "analysis": t2 - t1, "write": time.perf_counter() - t2}
         md = res.metadata
         entry = {"trial": str(p), "out": str(folder), "analysis": kind, "frames": md["analyzed_frames"]["count"],
@@ -170,10 +175,81 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
     return AnalyzeOutcome(trials=tuple(done), default_sample=default_sample)
 
 
-def write_results_and_reports(result: Any, out_dir: str | Path, formats: Iterable[str]) -> Path:
+#: The trial suffixes ``analyze`` reads (``mocap_id.app.pipeline.read_trial`` without a delimited-text spec; an
+#: OpenSim ``.mot``/``.sto`` as the trial is an IK coordinates file).
+TRIAL_SUFFIXES = (".c3d", ".trc", ".mot", ".sto")
+
+
+def check_inputs(trials=None, *, subject=None, prosthesis=None, settings=None, static=None,
+                 formats=("csv", "sto", "html", "pdf"), marker_map=None) -> None:
+    """Check what a user names on the command line before any analysis module is imported.
+
+    Standard library only, so that a missing file or a mistyped format is answered within a few tenths of a
+    second; the readers check the files' contents later, with their own messages.
+
+    Parameters
+    ----------
+    trials : iterable of str or Path, optional
+        Trial files; each must exist and end in ``.c3d`` or ``.trc``.
+    subject, settings, static : str or Path, optional
+        Subject TOML, settings TOML and static trial; each must exist when given as a path.
+    prosthesis : str or Path, optional
+        A shipped name (``ampro3``, ``osl-v2``) or a TOML/URDF file that must exist.
+    formats : iterable of str
+        Output formats; each must be one of ``mocap_id.io.results.FORMATS``.
+    marker_map : str, optional
+        A shipped map name or a TOML file that must exist.
+
+    Raises
+    ------
+    MissingFileError
+        A named file does not exist.
+    InputFileError
+        A trial file has a suffix that ``analyze`` cannot read.
+    ValidationError
+        An unknown output format.
+    """
+    from mocap_id.errors import InputFileError, MissingFileError
+
+    fmts = [str(f).strip().lower() for f in formats]
+    from mocap_id.io.results import FORMATS as OUTPUT_FORMATS  # standard library only (numpy when exporting)
+    from mocap_id.model.prosthesis import SHIPPED as SHIPPED_PROSTHESES
+
+    bad = sorted(set(fmts) - set(OUTPUT_FORMATS))
+    if bad:
+        raise ValidationError(f"unknown output format(s) {', '.join(bad)}; expected some of "
+                              f"{', '.join(OUTPUT_FORMATS)}")
+
+    def exists(path, what: str) -> None:
+        if path is not None and isinstance(path, (str, Path)) and not Path(path).is_file():
+            raise MissingFileError(f"{what} '{path}' does not exist"
+                                   + (" (it is a folder)" if Path(path).is_dir() else ""))
+
+    for p in [*(trials or []), *([static] if static is not None else [])]:
+        p = Path(p)
+        what = "static trial" if static is not None and p == Path(static) else "trial file"
+        if p.suffix.lower() not in TRIAL_SUFFIXES:
+            if not p.exists():
+                raise MissingFileError(f"{what} '{p}' does not exist")
+            raise InputFileError(f"{what} '{p}': unknown format '{p.suffix.lower()}' (expected "
+                                 f"{' or '.join(TRIAL_SUFFIXES)})")
+        exists(p, what)
+    exists(subject, "subject file")
+    exists(settings, "settings file")
+    if (isinstance(prosthesis, (str, Path)) and str(prosthesis).lower() not in SHIPPED_PROSTHESES
+            and not Path(prosthesis).exists()):
+        raise MissingFileError(f"prosthesis '{prosthesis}' is neither a shipped name "
+                               f"({', '.join(SHIPPED_PROSTHESES)}) nor an existing file")
+    if isinstance(marker_map, (str, Path)) and str(marker_map).lower().endswith(".toml"):
+        exists(marker_map, "marker map")
+
+
+def write_results_and_reports(result: Any, out_dir: str | Path, formats: Iterable[str], *,
+                              parallel: bool = False) -> Path:
     """Write ``result``'s results folder with :mod:`mocap_id.io.results` and render its reports into it with
     :mod:`mocap_id.report`, all in one temporary folder that replaces ``out_dir`` in a single rename (the reports
-    before ``summary.json``, which is written last and marks the folder complete)."""
+    before ``summary.json``, which is written last and marks the folder complete). ``parallel``: draw the HTML
+    and the PDF in two processes when the machine allows it (:func:`mocap_id.report.render_reports`)."""
     from mocap_id.io.atomic import atomic_folder
     from mocap_id.io.results import check_formats, write_result_files, write_summary
 
@@ -185,7 +261,7 @@ def write_results_and_reports(result: Any, out_dir: str | Path, formats: Iterabl
         if reports:
             from mocap_id.report import render_reports
 
-            render_reports(result, tmp, reports)
+            render_reports(result, tmp, reports, parallel=parallel)
         write_summary(result, tmp)
     return out
 

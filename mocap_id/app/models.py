@@ -11,15 +11,40 @@ from typing import Any
 
 from mocap_id._plain import plain
 from mocap_id.errors import ValidationError
-from mocap_id.io.definitions import load_models
-from mocap_id.model.build import SystemModels
+
+
+def load_models(subject=None, prosthesis=None):
+    """:func:`mocap_id.io.definitions.load_models`, imported when called (it loads Pinocchio, which
+    ``model show`` does not need)."""
+    from mocap_id.io.definitions import load_models as load
+
+    return load(subject, prosthesis)
+
+
+@dataclass(frozen=True)
+class ModelSpecs:
+    """The full-system and subsystem model specs without their Pinocchio models: what ``model show`` reads
+    (``.full.spec``, ``.sub.spec``, like :class:`mocap_id.model.build.SystemModels`)."""
+
+    full: Any
+    sub: Any
+
+
+@dataclass(frozen=True)
+class _Spec:
+    spec: Any
 
 
 @dataclass(frozen=True)
 class ModelDescription:
-    """What ``mocap-id model show`` prints: every segment's parameters and where they came from."""
+    """What ``mocap-id model show`` prints: every segment's parameters and where they came from.
 
-    models: SystemModels
+    ``models`` has ``.full.spec`` and ``.sub.spec``: a :class:`mocap_id.model.build.SystemModels` or, from
+    :func:`describe_model`, a :class:`ModelSpecs` (no Pinocchio import: ``model show`` answers in a few tenths of a
+    second).
+    """
+
+    models: Any
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (JSON-ready): coordinates, groups, segments (SI units) and the model's metadata."""
@@ -70,9 +95,63 @@ class ModelDescription:
         return "\n".join(lines)
 
 
+#: Metrics of ``model check`` that have no bound, and why (they are printed for contrast, never pass or fail).
+UNBOUNDED_METRICS = {
+    "g3_block_constrained_rel_max": (
+        "no bound, for contrast only: with the contact constraint, the block of D⁻¹(B + Jᵀλ_g) coupling the human "
+        "inputs to the prosthesis rows has no structural zero (a relative size of a few per cent or more is "
+        "expected, not an error); the structural zero the separation rests on is that of the unconstrained D⁻¹B "
+        "(ĝ₃ʳ, paper eq. 13; docs/THEORY.md), g3_block_rel_max, bounded by 1e-10"),
+}
+
+
+@dataclass(frozen=True)
+class ModelCheckOutcome:
+    """What ``mocap-id model check`` prints: the model check (:class:`mocap_id.dynamics.checks.ModelCheck`, whose
+    attributes it forwards) and, in ``to_dict``, why a metric without a bound has none."""
+
+    check: Any
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.check, name)
+
+    @property
+    def passed(self) -> bool:
+        """Whether every bounded metric is within its bound (docs/FORMATS.md §Tolerances)."""
+        return bool(self.check.passed)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The check as JSON: every metric, its bound in ``bounds``, and ``unbounded`` (metric -> why)."""
+        d = self.check.to_dict()
+        d["unbounded"] = {k: v for k, v in UNBOUNDED_METRICS.items() if k in d}
+        return d
+
+    def to_text(self) -> str:
+        """The check as the terminal table."""
+        return self.check.to_text()
+
+
 def describe_model(subject=None, prosthesis=None) -> ModelDescription:
-    """The scaled model for ``mocap-id model show``."""
-    return ModelDescription(load_models(subject, prosthesis))
+    """The scaled model for ``mocap-id model show``: its specs only (segments, masses, lengths, inertias and their
+    sources), not the Pinocchio models, which showing them does not need.
+
+    Parameters
+    ----------
+    subject : Subject, str or Path, optional
+        A subject or its TOML file; default the paper's subject.
+    prosthesis : Prosthesis, str or Path, optional
+        A prosthesis, a shipped name or a TOML/URDF file; default ``ampro3`` for an amputee.
+
+    Returns
+    -------
+    ModelDescription
+    """
+    from mocap_id.io.definitions import resolve_prosthesis, resolve_subject
+    from mocap_id.model.spec import full_system_spec, subsystem_spec
+
+    subj = resolve_subject(subject)
+    full = full_system_spec(subj, resolve_prosthesis(subj, prosthesis))
+    return ModelDescription(ModelSpecs(_Spec(full), _Spec(subsystem_spec(full))))
 
 
 def check_model(subject=None, prosthesis=None, n_states: int = 200, seed: int = 0):
@@ -92,11 +171,13 @@ def check_model(subject=None, prosthesis=None, n_states: int = 200, seed: int = 
         n_t = max(1, min(n_states, 40))  # per domain; each state is a pair of 12x12 affine solves
         rep = theorem_report(models, gait, n_states=n_t, seed=seed)
     except ValidationError as exc:
-        return replace(check, theorems={"theorem1_max_abs_Nm": float("nan"), "theorem2_max_abs_Nm": float("nan"),
-                                        "gait": f"not applicable: {exc}", "n_states": 0})
-    return replace(check, theorems={"theorem1_max_abs_Nm": max(rep.theorem1_max_abs_Nm.values()),
-                                    "theorem2_max_abs_Nm": max(rep.theorem2_max_abs_Nm.values()),
-                                    "gait": f"{DEFAULT_GAIT} (shipped optimized gait)", "n_states": n_t})
+        return ModelCheckOutcome(replace(check, theorems={"theorem1_max_abs_Nm": float("nan"),
+                                                          "theorem2_max_abs_Nm": float("nan"),
+                                                          "gait": f"not applicable: {exc}", "n_states": 0}))
+    return ModelCheckOutcome(replace(check, theorems={"theorem1_max_abs_Nm": max(rep.theorem1_max_abs_Nm.values()),
+                                                      "theorem2_max_abs_Nm": max(rep.theorem2_max_abs_Nm.values()),
+                                                      "gait": f"{DEFAULT_GAIT} (shipped optimized gait)",
+                                                      "n_states": n_t}))
 
 
 def export_urdf(path: str | Path, subject=None, prosthesis=None, which: str = "full") -> Path:

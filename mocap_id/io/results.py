@@ -34,12 +34,13 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from mocap_id.errors import ValidationError
 from mocap_id.io.atomic import atomic_folder
+
+if TYPE_CHECKING:  # numpy only where the C3D export needs it: checking formats stays light
+    import numpy as np
 
 #: Formats of a results folder: tables and copies written here, reports rendered by ``mocap_id.report``.
 TABLE_FORMATS = ("csv", "parquet", "sto", "c3d")
@@ -179,6 +180,8 @@ def c3d_points(result: Any) -> tuple[dict[str, np.ndarray], dict[str, str], dict
     ``points[label]`` is (n_file_frames, 3) in deg, N·mm/kg or W/kg with Nexus's signs (module docstring), NaN
     outside the analyzed frames; ``groups`` maps ANGLES / MOMENTS / POWERS to their labels.
     """
+    import numpy as np
+
     md = result.metadata
     frames = md["analyzed_frames"]
     first, count, total = int(frames["first"]), int(frames["count"]), int(frames["of"])

@@ -66,6 +66,11 @@ class AnalysisSettings:
         "estimate" (default) — heel and toe forces, pushing and inside the friction cone, fitted to the
         whole-body dynamics (mocap_id.dynamics.ground_estimate); "contact_constraints" — the paper's two-sided
         flat-foot constraint solve, exact for model-consistent (simulated) trials.
+    trial_timeout_s : float
+        ``mocap-id batch`` only: wall time, s, after which a trial still running is stopped (its worker process
+        killed and replaced) and recorded as failed (``TrialTimeout``). Generous by default (600 s; a trial
+        of a few thousand frames takes seconds), so that only a hung trial reaches it. Not part of the resume key:
+        it never changes a result.
     """
 
     derivative: str = DERIVATIVE_METHODS[0]
@@ -83,12 +88,13 @@ class AnalysisSettings:
     lengths_from_markers: bool = True
     channel_map: str | None = None
     ground_reactions_off_plates: str = "estimate"
+    trial_timeout_s: float = 600.0
 
     def __post_init__(self) -> None:
         if self.derivative not in DERIVATIVE_METHODS:
             raise ValidationError(f"settings: derivative must be one of {', '.join(DERIVATIVE_METHODS)}; "
                                   f"got {self.derivative!r}")
-        for k in ("window_s", "cutoff_hz", "savgol_window_s", "plate_threshold_N"):
+        for k in ("window_s", "cutoff_hz", "savgol_window_s", "plate_threshold_N", "trial_timeout_s"):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValidationError(f"settings: {k} must be a positive number, got {v!r}")

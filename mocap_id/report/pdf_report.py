@@ -160,20 +160,45 @@ def core_fonts_can_draw(fig: Figure) -> bool:
     """Whether every text of ``fig``, spelled with :data:`CORE_FONTS_SPELLING`, is in
     :data:`CORE_FONTS_ENCODING` (tick labels are formatted at draw time: numbers, or mathtext, which is drawn
     with embedded fonts either way)."""
-    from matplotlib.text import Text
-
     try:
-        for t in fig.findobj(Text):
+        for t in drawn_texts(fig):
             t.get_text().translate(CORE_FONTS_SPELLING).encode(CORE_FONTS_ENCODING)
     except UnicodeEncodeError:
         return False
     return True
 
 
-def _spell_for_core_fonts(fig: Figure) -> None:
+def drawn_texts(artist: Any):
+    """Every :class:`matplotlib.text.Text` under ``artist`` that a draw can show (depth first).
+
+    Like ``artist.findobj(Text)``, but it does not descend into an axis that is not drawn (``set_axis_off``):
+    asking such an axis for its children makes matplotlib create its ticks, which a draw never would —
+    measured 4.5 s of the 32 s a 40-trial cohort PDF took, for its table pages.
+
+    Parameters
+    ----------
+    artist : matplotlib.artist.Artist
+        A figure, axes or any artist.
+
+    Yields
+    ------
+    matplotlib.text.Text
+    """
+    from matplotlib.axis import Axis
     from matplotlib.text import Text
 
-    for t in fig.findobj(Text):
+    stack = [artist]
+    while stack:
+        a = stack.pop()
+        if isinstance(a, Text):
+            yield a
+        if isinstance(a, Axis) and not (a.get_visible() and a.axes is not None and a.axes.axison):
+            continue
+        stack.extend(reversed(a.get_children()))
+
+
+def _spell_for_core_fonts(fig: Figure) -> None:
+    for t in drawn_texts(fig):
         s = t.get_text()
         if s.translate(CORE_FONTS_SPELLING) != s:
             t.set_text(s.translate(CORE_FONTS_SPELLING))
@@ -228,11 +253,14 @@ def render_pdf(result: Any, path: str | os.PathLike, *, T: Mapping[str, pd.DataF
                summary: Mapping[str, Any] | None = None, figures: Sequence[Figure] | None = None) -> Path:
     """Write the PDF report of ``result`` (``AnalysisResult`` or ``ProsthesisResult``) to ``path``: the pages
     :func:`pdf_pages` lists (``T``, ``summary``, ``figures``: already computed, as for :func:`build_pages`).
-    Written atomically (:func:`mocap_id.io.atomic.atomic_write`); returns the path."""
+    Written atomically (:func:`mocap_id.io.atomic.atomic_write`); returns the path. Pages whose text the PDF
+    standard fonts can draw use them (:func:`write_pdf`'s ``core_fonts``: nothing embedded, measured ~0.1-0.3 s
+    less for Gait.c3d's report); the others (ū, θ) embed DejaVu as before."""
     from mocap_id.io.atomic import atomic_write
 
     def write(tmp: str) -> None:
         write_pdf(build_pages(result, T, summary, figures), Path(tmp),
-                  f"mocap_id report: {Path(str(result.trial)).name}", expected=len(pdf_pages(result)))
+                  f"mocap_id report: {Path(str(result.trial)).name}", expected=len(pdf_pages(result)),
+                  core_fonts=True)
 
     return atomic_write(path, write, "PDF report", suffix=".pdf")
