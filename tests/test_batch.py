@@ -313,3 +313,23 @@ def test_the_main_process_of_a_batch_loads_no_dynamics(tmp_path):
                        encoding="utf-8")
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "LOADED=", r.stdout
+
+
+def test_cohort_table_takes_a_joint_without_valid_frames(tmp_path):
+    """A joint whose every frame is invalid has no peak (``null`` in summary.json): its cohort cells are empty,
+    and the other joints are still tabulated."""
+    import json
+
+    from mocap_id.app.batch import TrialRecord, cohort_table
+
+    folder = tmp_path / "S01" / "walk"
+    folder.mkdir(parents=True)
+    peaks = {"hip_l": None, "knee_l": {"max_Nm": 40.0, "min_Nm": -20.0, "max_Nm_per_kg": 0.6,
+                                        "min_Nm_per_kg": -0.3}}
+    (folder / "summary.json").write_text(json.dumps({"subject": {"mass_kg": 66.0}, "peak_torques": peaks,
+                                                     "equivalence_max_abs_Nm": {"knee_r": 1e-13}}))
+    rec = TrialRecord(subject_id="S01", trial=str(tmp_path / "walk.c3d"), stem="walk", status="ok",
+                      out="S01/walk")
+    df = cohort_table(tmp_path, [rec])
+    assert df.loc[0, "knee_l_max_Nm"] == 40.0
+    assert df["hip_l_max_Nm"].isna().all()

@@ -655,7 +655,7 @@ def cohort_table(root: str | Path, records: Sequence[TrialRecord]):
             row[f"equivalence_{j}_max_abs_Nm"] = v
         for j, pk in (s.get("peak_torques") or {}).items():
             for k in ("max_Nm", "min_Nm", "max_Nm_per_kg", "min_Nm_per_kg"):
-                row[f"{j}_{k}"] = pk.get(k)
+                row[f"{j}_{k}"] = (pk or {}).get(k)  # a joint with no valid frame has no peak (null)
         sp = read_result_table(folder, "spatiotemporal_summary")
         if sp is not None and {"parameter", "side", "mean"} <= set(sp.columns):
             for _, x in sp.iterrows():
