@@ -364,8 +364,15 @@ def test_smooth_like_savgol():
     t = np.arange(300) * 0.002
     x = np.sin(15 * t)
     kin = differentiate(t, x, method="savgol", savgol_window_s=0.04, savgol_order=2)
-    out = smooth_like(t, x, kin.settings)
-    np.testing.assert_array_equal(out.values, signal.savgol_filter(x, 21, 2, mode="interp"))
+    # Issue 12 item 5: the ground reactions go through the operator of the accelerations, not the deriv=0
+    # smoothing. The identity: smoothing the three-point second differences of x gives the Savitzky-Golay
+    # acceleration, at every sample (ends included); 1e-9 of the 225 rad/s² amplitude is rounding.
+    d2 = np.zeros_like(x)
+    d2[1:-1] = (x[:-2] - 2 * x[1:-1] + x[2:]) / 0.002**2
+    out = smooth_like(t, d2, kin.settings)
+    np.testing.assert_allclose(out.values, kin.acceleration, rtol=0, atol=1e-9 * 225)
+    assert not np.allclose(smooth_like(t, x, kin.settings).values, signal.savgol_filter(x, 21, 2, mode="interp"),
+                           rtol=0, atol=1e-6)
 
 
 def test_smooth_like_bad_settings():
@@ -500,7 +507,7 @@ def test_settings_say_what_was_done():
             "initial_conditions",
             "uniform_rtol",
         },
-        "savgol": {"savgol_window_s", "window_samples", "savgol_order", "uniform_rtol"},
+        "savgol": {"savgol_window_s", "window_samples", "savgol_order", "uniform_rtol", "force_smoothing"},
     }
     for method, keys in expected.items():
         assert set(differentiate(t, np.sin(t), method=method).settings) == common | keys

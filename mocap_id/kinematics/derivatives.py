@@ -14,7 +14,8 @@ docs/FORMATS.md §Defaults "derivatives"):
     of the filtered signal. Needs uniform sampling.
 ``"savgol"``
     Savitzky-Golay fit (``savgol_window_s = 0.1`` s, ``savgol_order = 3``); position, velocity and acceleration are the
-    value and derivatives of the local polynomial. Needs uniform sampling.
+    value and derivatives of the local polynomial. Needs uniform sampling. Ground reactions go through the
+    operator of the accelerations (:func:`smooth_like`), not the plain Savitzky-Golay smoothing.
 
 Every method returns a :class:`Derivatives` whose ``settings`` dict records exactly what was done (plain
 Python numbers and strings, ready for a result's JSON metadata).
@@ -525,10 +526,10 @@ def _savgol(t: np.ndarray, x: np.ndarray, window_s: float, order: int, rtol: flo
             f"the Savitzky-Golay window of {window_s:.6g} s holds {length} samples but the data have only "
             f"{t.size}; record longer or shorten savgol_window_s"
         )
-    out = [
-        signal.savgol_filter(x, length, order, deriv=d, delta=dt, axis=0, mode="interp")
-        for d in ((0, 1, 2) if derivs else (0,))
-    ]
+    if derivs:
+        out = [signal.savgol_filter(x, length, order, deriv=d, delta=dt, axis=0, mode="interp") for d in (0, 1, 2)]
+    else:  # ground reactions: the operator the accelerations went through (see _savgol_force_smoothing)
+        out = [_savgol_force_smoothing(x, length, order, dt)]
     settings = {
         "method": "savgol",
         "savgol_window_s": window_s,
@@ -538,8 +539,47 @@ def _savgol(t: np.ndarray, x: np.ndarray, window_s: float, order: int, rtol: flo
         "uniform_rtol": rtol,
         "edges": f"the polynomial fitted to the first/last {length} samples is evaluated there "
         f"(scipy savgol_filter mode='interp')",
+        "force_smoothing": "the Savitzky-Golay second-derivative filter written as a smoothing of the discrete "
+        "second differences (its weights summed twice), applied to the ground reactions: m*a and F go through "
+        "one linear operator, ends included",
     }
     return out, settings
+
+
+def _second_difference_form(h2: np.ndarray, dt: float) -> np.ndarray:
+    """Weights ``k`` (length ``len(h2) - 2``) with ``h2 @ x == k @ D2x``, ``D2x[c] = (x[c-1] - 2 x[c] +
+    x[c+1]) / dt**2`` at the interior samples ``c = 1 .. len(h2) - 2`` of the window.
+
+    Exists because ``h2`` annihilates constants and ramps (a second-derivative filter exact for polynomials of
+    degree >= 1): ``k`` is ``h2`` summed twice, times ``dt**2``, and sums to 1 (exact on ``t**2 / 2``)."""
+    return np.cumsum(np.cumsum(h2))[:-2] * dt**2
+
+
+def _savgol_force_smoothing(x: np.ndarray, length: int, order: int, dt: float) -> np.ndarray:
+    """Smooth ``x`` (n,) or (n, k) with the operator ``S`` for which the Savitzky-Golay acceleration is
+    ``S(D2 x)`` (``D2``: the three-point second difference).
+
+    The plain Savitzky-Golay smoothing (``deriv=0``) has another frequency response than the second-derivative
+    filter divided by that of ``d2/dt2`` (0.95 against 0.75 at 300 Hz for a 21-sample window at 10 kHz), so
+    ``m a`` and a smoothed ``F`` would disagree at impacts. Here the force at sample ``i`` gets the weights of
+    the acceleration at ``i`` re-expressed on the second differences (:func:`_second_difference_form`): in the
+    interior a fixed kernel of ``length - 2`` samples, at the first and last ``length // 2`` samples the rows
+    of the end polynomial fits (scipy ``savgol_filter``'s ``mode='interp'``), exactly as for the
+    accelerations."""
+    n, half = x.shape[0], length // 2
+    flat = x.reshape(n, -1)
+    k = _second_difference_form(signal.savgol_coeffs(length, order, deriv=2, delta=dt, use="dot"), dt)
+    y = np.empty_like(flat)
+    for col in range(flat.shape[1]):  # interior: correlate with k centred on the sample
+        y[:, col] = np.correlate(np.pad(flat[:, col], half - 1), k, mode="valid")
+    for i in range(half):  # the end rows, from the polynomial fitted to the first / last `length` samples
+        head = _second_difference_form(
+            signal.savgol_coeffs(length, order, deriv=2, delta=dt, pos=i, use="dot"), dt)
+        tail = _second_difference_form(
+            signal.savgol_coeffs(length, order, deriv=2, delta=dt, pos=length - 1 - i, use="dot"), dt)
+        y[i] = head @ flat[1:length - 1]
+        y[n - 1 - i] = tail @ flat[n - length + 1:n - 1]
+    return y.reshape(x.shape)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -688,8 +728,10 @@ def smooth_like(t: Any, x: Any, settings: Mapping[str, Any]) -> Smoothed:
     - ``"window"``: :func:`window_average` over the same ``window_s`` (the paper: ground reactions averaged
       over the same window); the window is truncated at the ends in the same way.
     - ``"butterworth"``: :func:`zero_lag_butterworth` with the same ``cutoff_hz`` and ``order``.
-    - ``"savgol"``: the Savitzky-Golay smoothing (``deriv=0``) with the same ``savgol_window_s`` and
-      ``savgol_order``.
+    - ``"savgol"``: the operator the Savitzky-Golay accelerations went through, with the same
+      ``savgol_window_s`` and ``savgol_order``: its second-derivative filter re-expressed as a smoothing of the
+      three-point second differences (not the ``deriv=0`` smoothing, whose frequency response differs), so that
+      ``m a - F`` is as small as with the other methods.
 
     Parameters
     ----------
