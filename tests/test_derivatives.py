@@ -439,13 +439,17 @@ def test_non_uniform_time_refused_naming_largest_deviation(method):
 
 
 def test_time_stamps_printed_with_four_decimals_are_uniform_enough():
-    # 120 Hz written with 4 decimals (TRC/MOT style): steps of 0.0083 or 0.0084 s, 1.2 % off the median,
-    # within the default 5 %; the rate is taken from the mean step, so it is still 120 Hz.
+    # 120 Hz written with 4 decimals (TRC/MOT style): steps of 0.0083 or 0.0084 s. Recognised as the nominal
+    # 120 Hz rounded (issue 12 item 6), so the exact stamps i/120 are used, whatever uniform_rtol says.
     t = np.round(np.arange(360) / 120.0, 4)
-    d = differentiate(t, np.sin(t), method="butterworth")
-    assert d.settings["sample_rate_hz"] == pytest.approx(120.0, rel=1e-4)  # end stamps rounded by <= 5e-5 s
+    for rtol in (0.05, 0.01):
+        d = differentiate(t, np.sin(t), method="butterworth", uniform_rtol=rtol)
+        assert d.settings["sample_rate_hz"] == pytest.approx(120.0, rel=1e-12)
+        assert d.settings["time_stamps"].startswith("nominal rate 120 Hz")
+    # real jitter of the same size (not decimals rounded) is not rounding: kept, and refused at 1 %
+    jitter = np.arange(360) / 120.0 + np.where(np.arange(360) % 2, 5e-5, 0.0) + 1.234567e-7
     with pytest.raises(DataQualityError, match="allowed 1 %"):
-        differentiate(t, np.sin(t), method="butterworth", uniform_rtol=0.01)
+        differentiate(jitter, np.sin(jitter), method="butterworth", uniform_rtol=0.01)
 
 
 def test_window_that_does_not_average_is_refused():
@@ -491,7 +495,7 @@ def test_results_are_read_only_and_do_not_alias_inputs():
 
 def test_settings_say_what_was_done():
     t = np.arange(200) * 0.01
-    common = {"method", "sample_rate_hz", "n_samples", "differentiation", "edges"}
+    common = {"method", "sample_rate_hz", "n_samples", "differentiation", "edges", "time_stamps"}
     expected = {
         "window": {"window_s", "window_rule", "window_samples", "averaged"},
         "butterworth": {

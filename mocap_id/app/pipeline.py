@@ -244,6 +244,7 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     derivatives = differentiate(time, q, method=settings.derivative, **settings.derivative_options())
     q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
                np.asarray(derivatives.acceleration))
+    time = np.asarray(derivatives.time)  # the nominal rate's exact stamps if the file's are them rounded
 
     side = models.side
     amp = subj.is_amputee
@@ -311,6 +312,7 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     derivatives = differentiate(time, q, method=settings.derivative, **settings.derivative_options())
     q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
                np.asarray(derivatives.acceleration))
+    time = np.asarray(derivatives.time)  # the nominal rate's exact stamps if the file's are them rounded
     frame = SagittalFrame.from_axes(vertical=settings.vertical or "+y", forward=settings.forward or "+x",
                                     method={"vertical": "OpenSim ground frame (y up) or the settings override",
                                             "forward": "OpenSim ground frame (x forward) or the settings override"})

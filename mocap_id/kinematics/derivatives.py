@@ -38,6 +38,7 @@ from scipy import signal
 from mocap_id._validate import positive_number
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
 from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS, DERIVATIVE_METHODS
+from mocap_id.kinematics.time_stamps import nominal_time_stamps
 
 __all__ = [
     "Derivatives",
@@ -70,7 +71,8 @@ class Derivatives:
     Attributes
     ----------
     time : ndarray, shape (n,)
-        s, the time stamps used.
+        s, the time stamps used: the input's, or the nominal rate's exact stamps when the input is them
+        rounded (``settings["time_stamps"]`` says which).
     position : ndarray, shape like ``x``: (n,) or (n, k)
         Units of ``x``. The input itself for ``method="window"``; the filtered or fitted signal otherwise.
     velocity : ndarray, shape like ``position``
@@ -81,7 +83,9 @@ class Derivatives:
         What was done, for result metadata: ``method``, the method's options (``window_s``; ``cutoff_hz``,
         ``order``, ``passes``, ``winter_correction``, ``cutoff_per_pass_hz``, ``padding``, ``pad_samples``;
         ``savgol_window_s``, ``savgol_order``; ``window_samples``: samples per window, the median for ``"window"``),
-        ``sample_rate_hz``, ``n_samples``, ``differentiation``, ``edges``.
+        ``sample_rate_hz``, ``n_samples``, ``differentiation``, ``edges``, ``time_stamps`` (``"as in the
+        file"``, or the nominal rate whose exact stamps replaced rounded printed ones:
+        :func:`mocap_id.kinematics.time_stamps.nominal_time_stamps`).
         JSON-serialisable; treat as read-only.
 
     The arrays are read-only.
@@ -692,7 +696,7 @@ def differentiate(t: Any, x: Any, method: str = "window", **options: Any) -> Der
     >>> differentiate(t, t, method="butterworth").settings["cutoff_per_pass_hz"]  # doctest: +ELLIPSIS
     7.43...
     """
-    tt = _check_time(t)
+    tt, stamps = nominal_time_stamps(_check_time(t))  # printed stamps rounded: the nominal rate's exact ones
     xx = _check_samples(tt, x)
     opts = _options(method, options)
     if method == "window":
@@ -713,6 +717,7 @@ def differentiate(t: Any, x: Any, method: str = "window", **options: Any) -> Der
         "analytic derivatives of the local Savitzky-Golay polynomial" if method == "savgol" else _CENTRAL
     )
     settings["n_samples"] = int(tt.size)
+    settings["time_stamps"] = stamps
     return Derivatives(time=tt, position=p, velocity=v, acceleration=a, settings=settings)
 
 
@@ -787,7 +792,7 @@ def smooth_like(t: Any, x: Any, settings: Mapping[str, Any]) -> Smoothed:
     if "uniform_rtol" in settings:
         opts["uniform_rtol"] = settings["uniform_rtol"]
     opts = _options(method, opts)
-    tt = _check_time(t)
+    tt, stamps = nominal_time_stamps(_check_time(t))
     xx = _check_samples(tt, x)
     if method == "window":
         new = _window_settings(tt, opts["window_s"])
@@ -798,4 +803,5 @@ def smooth_like(t: Any, x: Any, settings: Mapping[str, Any]) -> Smoothed:
         (y,), new = _savgol(tt, xx, opts["savgol_window_s"], opts["savgol_order"], opts["uniform_rtol"],
                             derivs=False)
     new["n_samples"] = int(tt.size)
+    new["time_stamps"] = stamps
     return Smoothed(time=tt, values=y, settings=new)
