@@ -94,8 +94,11 @@ def analysis_lines(entry: Mapping[str, Any], metadata: Mapping[str, Any]) -> lis
                                                 "savgol_order") if k in d]
         if d.get("sample_rate_hz") is not None:
             params.append(f"at {_num(d['sample_rate_hz'], '.4g')} Hz")
+        fit = d.get("fitted")
+        how = (f"; {fit['fitted']} fitted to the trial (Winter's residual analysis: cut-off "
+               f"{_num(fit['cutoff_hz'], '.3g')} Hz)" if isinstance(fit, dict) else "")
         lines.append(f"filter/derivatives: {d.get('method')}" + (f" ({', '.join(params)})" if params else "")
-                     + ("; ground reactions filtered the same way" if gr else ""))
+                     + how + ("; ground reactions filtered the same way" if gr else ""))
     ev = md.get("events") or {}
     if ev:
         prec = _g(md, "settings", "event_precedence")

@@ -97,7 +97,7 @@ def test_cohort_html_names_every_trial_and_the_failure(batch):
     assert (row["subject"], row["trial"], row["error"], row["message"]) == ("S02", "broken", f.error_type,
                                                                             f.error_message)
     assert "4 trials: 3 ok (3 computed, 0 reused), 1 failed" in text
-    assert str(b.manifest) in text and "Settings" in text and "cutoff_hz = 6.0" in text
+    assert str(b.manifest) in text and "Settings" in text and "cutoff_hz = fitted" in text  # the default (issue 12 item 4)
     assert "Sagittal plane only" in text
     # each axis's sign convention, as in the per-trial report (the curves are PNGs: their captions and the
     # table notes say it in text)

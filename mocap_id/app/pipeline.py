@@ -41,6 +41,7 @@ from mocap_id.io.settings import AnalysisSettings
 from mocap_id.io.trial import Trial
 from mocap_id.kinematics import markers
 from mocap_id.kinematics.coordinates import coordinates_from_landmarks, segment_lengths_from_static
+from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS
 from mocap_id.kinematics.derivatives import differentiate, smooth_like
 from mocap_id.kinematics.events import (
     events_from_kinematics,
@@ -51,6 +52,7 @@ from mocap_id.kinematics.events import (
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
 from mocap_id.kinematics.gait_cycles import domains, spatiotemporal, strides
 from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, assign_plates, bin_index, block_edges
+from mocap_id.kinematics.residual_analysis import fitted_derivative_options
 from mocap_id.model.build import SystemModels, build_models
 from mocap_id.model.prosthesis import Prosthesis
 from mocap_id.model.subject import Subject
@@ -92,6 +94,23 @@ def _unwrap_angles(q: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
         if not n.endswith(("_x", "_y")):
             q[:, i] = np.unwrap(q[:, i])
     return q
+
+
+def _differentiate_trial(time: np.ndarray, q: np.ndarray, settings):
+    """:func:`differentiate` with the settings' options, ``"fitted"`` ones fitted to this trial's coordinates
+    (Winter's residual analysis; docs/FORMATS.md §Defaults "derivatives"), the fit recorded in the settings."""
+    opts, fit = fitted_derivative_options(time, q, settings.derivative, settings.derivative_options())
+    derivatives = differentiate(time, q, method=settings.derivative, **opts)
+    if fit is not None:
+        derivatives.settings["fitted"] = fit
+    else:
+        derivatives.settings["fitted"] = "no: the value given in the settings"
+    return derivatives
+
+
+def _options_used(deriv_settings: Mapping[str, Any]) -> dict[str, Any]:
+    """The options (numbers) a trial's kinematics were differentiated with, from their recorded settings."""
+    return {k: deriv_settings[k] for k in DERIVATIVE_DEFAULTS[deriv_settings["method"]] if k in deriv_settings}
 
 
 def _sagittal_plates(trial: Trial, frame: SagittalFrame, threshold: float) -> list[PlateSignal]:
@@ -241,7 +260,7 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     else:  # single leg: only the subsystem coordinates exist
         q = _unwrap_angles(np.asarray(joint_coordinates.subsystem_q, float),
                            tuple(joint_coordinates.subsystem_names))
-    derivatives = differentiate(time, q, method=settings.derivative, **settings.derivative_options())
+    derivatives = _differentiate_trial(time, q, settings)
     q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
                np.asarray(derivatives.acceleration))
     time = np.asarray(derivatives.time)  # the nominal rate's exact stamps if the file's are them rounded
@@ -309,7 +328,7 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     time = np.asarray(coords_trial.time, float)
     names = models.full.names
     q = _unwrap_angles(np.asarray(joint_coordinates.q, float), names)
-    derivatives = differentiate(time, q, method=settings.derivative, **settings.derivative_options())
+    derivatives = _differentiate_trial(time, q, settings)
     q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
                np.asarray(derivatives.acceleration))
     time = np.asarray(derivatives.time)  # the nominal rate's exact stamps if the file's are them rounded
@@ -530,7 +549,7 @@ def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None
         sub_names = tuple(joint_coordinates.subsystem_names)
         q_sub = _unwrap_angles(np.asarray(joint_coordinates.subsystem_q, float), sub_names)
         derivatives = differentiate(prepared.time, q_sub, method=prepared.settings.derivative,
-                                    **prepared.settings.derivative_options())
+                                    **_options_used(prepared.deriv_settings))  # the full system's filter
         q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
                    np.asarray(derivatives.acceleration))
     else:

@@ -24,6 +24,7 @@ from mocap_id.io.toml import read_toml
 from mocap_id.kinematics.defaults import (
     DERIVATIVE_DEFAULTS,
     DERIVATIVE_METHODS,
+    FITTED,
     MAX_GAP_FRAMES,
     PLATE_DEFAULTS,
 )
@@ -39,7 +40,10 @@ class AnalysisSettings:
         "window": the paper's central differences with accelerations averaged over ``window_s`` (default);
         "butterworth": zero-lag 2nd order run both ways, Winter-corrected, ``cutoff_hz``;
         "savgol": Savitzky–Golay over ``savgol_window_s`` with ``savgol_order``.
-    window_s, cutoff_hz, savgol_window_s, savgol_order : float, float, float, int
+    window_s, cutoff_hz : float or "fitted"
+        s and Hz. ``"fitted"`` (default): fitted to the trial by Winter's residual analysis (docs/FORMATS.md
+        §Defaults "derivatives"); a number is used as given (``window_s = 0.05`` is the paper's fixed window).
+    savgol_window_s, savgol_order : float, int
     plate_threshold_N : float
         Vertical load below which a plate is unloaded (no COP), N.
     max_gap : int
@@ -61,8 +65,8 @@ class AnalysisSettings:
     """
 
     derivative: str = DERIVATIVE_METHODS[0]
-    window_s: float = DERIVATIVE_DEFAULTS["window"]["window_s"]
-    cutoff_hz: float = DERIVATIVE_DEFAULTS["butterworth"]["cutoff_hz"]
+    window_s: float | str = FITTED
+    cutoff_hz: float | str = FITTED
     savgol_window_s: float = DERIVATIVE_DEFAULTS["savgol"]["savgol_window_s"]
     savgol_order: int = DERIVATIVE_DEFAULTS["savgol"]["savgol_order"]
     plate_threshold_N: float = PLATE_DEFAULTS["threshold_N"]
@@ -81,8 +85,11 @@ class AnalysisSettings:
                                   f"got {self.derivative!r}")
         for k in ("window_s", "cutoff_hz", "savgol_window_s", "plate_threshold_N"):
             v = getattr(self, k)
+            if k in ("window_s", "cutoff_hz") and v == FITTED:
+                continue
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValidationError(f"settings: {k} must be a positive number, got {v!r}")
+                alt = ' or "fitted"' if k in ("window_s", "cutoff_hz") else ""
+                raise ValidationError(f"settings: {k} must be a positive number{alt}, got {v!r}")
         if not (isinstance(self.max_gap, int) and self.max_gap >= 0):
             raise ValidationError(f"settings: max_gap must be a non-negative integer, got {self.max_gap!r}")
         bad = set(self.event_precedence) - {"file", "plate", "kinematics"}

@@ -19,6 +19,11 @@ DERIVATIVE_DEFAULTS = {
     "savgol": {"savgol_window_s": 0.1, "savgol_order": 3, "uniform_rtol": 0.05},
 }
 
+#: The value of ``window_s`` / ``cutoff_hz`` in the analysis settings that asks for a value fitted to the trial
+#: (Winter's residual analysis, :mod:`mocap_id.kinematics.residual_analysis`); the analysis default. The numbers
+#: above stay the defaults of the functions of this floor.
+FITTED = "fitted"
+
 #: Defaults of the force-plate assignment to feet.
 PLATE_DEFAULTS = {
     "threshold_N": 20.0,  # vertical load below which a plate is unloaded (no COP)

@@ -103,7 +103,11 @@ def title_block(result: Any, summary: Mapping[str, Any]) -> list[tuple[str, str]
             rows.append(("  assignment", "no plate assigned to a foot"))
     if der:
         extra = {k: der[k] for k in ("window_s", "cutoff_hz", "window_samples", "order") if k in der}
-        rows.append(("Derivatives", f"method {der.get('method')}" + "".join(f", {k} = {v}" for k, v in extra.items())))
+        fit = der.get("fitted")
+        how = (f" ({fit.get('fitted')} fitted to the trial: Winter's residual analysis, cut-off "
+               f"{_fmt(fit.get('cutoff_hz'), 3)} Hz)" if isinstance(fit, Mapping) else "")
+        rows.append(("Derivatives", f"method {der.get('method')}" + "".join(f", {k} = {v}" for k, v in extra.items())
+                     + how))
     ev = summary.get("events")
     if isinstance(ev, Mapping):
         rows.append(("Gait events", f"{ev.get('count')} from {', '.join(ev.get('sources', [])) or '–'}"))
