@@ -101,3 +101,27 @@ def test_gait_c3d_summary_reports_the_fit(tmp_path):
     toml.write_text("window_s = 0.05\n")
     s = run(tmp_path / "paper", "--settings", str(toml))
     assert s["derivatives"]["window_s"] == 0.05 and s["derivatives"]["fitted"].startswith("no")
+
+
+def test_a_smoothed_away_impact_is_warned_with_its_numbers():
+    import warnings
+
+    from mocap_id.app.pipeline import _warn_if_peak_smoothed
+    from mocap_id.kinematics.derivatives import differentiate, smooth_like
+
+    t = np.arange(300) / FS
+    stance = np.where((t > 1.0) & (t < 1.6), 700.0 * np.sin(np.pi * (t - 1.0) / 0.6), 0.0)  # a 0.6 s stance
+    impact = stance + np.where(np.abs(t - 1.03) < 0.015, 800.0, 0.0)  # a 30 ms, 800 N heel-strike transient
+    settings = differentiate(t, np.sin(t), window_s=0.05).settings
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        _warn_if_peak_smoothed(t, stance, smooth_like(t, stance, settings).values, settings)
+    assert not got  # a 5-sample average keeps a 0.6 s half-sine's peak to 1 %
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        _warn_if_peak_smoothed(t, impact, smooth_like(t, impact, settings).values, settings)
+    (w,) = got
+    # 3 samples (1.02-1.04 s) carry the 800 N: the 5-sample mean keeps ~3/5 of it; the 946 N peak (at 1.04 s,
+    # on the rising half-sine) loses 26 %, over the 10 % that warns
+    msg = str(w.message)
+    assert "window_s = 0.05" in msg and "from 946 N (t = 1.040 s" in msg and "(26 % removed)" in msg

@@ -124,6 +124,27 @@ def _sagittal_plates(trial: Trial, frame: SagittalFrame, threshold: float) -> li
     return out
 
 
+#: Fraction of the vertical ground-reaction peak the smoothing may remove before a warning (impacts).
+_PEAK_LOSS_WARN = 0.10
+
+
+def _warn_if_peak_smoothed(t: np.ndarray, fy: np.ndarray, fy_smoothed: np.ndarray,
+                           settings: Mapping[str, Any]) -> None:
+    """Warn, with the numbers, when the filter removes more than 10 % of a foot's vertical peak (an impact the
+    kinematics' filter cannot follow; docs/FORMATS.md §Defaults "derivatives")."""
+    if fy.size == 0 or not np.isfinite(fy).any():
+        return
+    k = int(np.nanargmax(fy))
+    peak, kept = float(fy[k]), float(np.nanmax(fy_smoothed))
+    if peak > 0 and (peak - kept) > _PEAK_LOSS_WARN * peak:
+        what = ", ".join(f"{n} = {settings[n]:.4g}" for n in ("window_s", "cutoff_hz", "savgol_window_s")
+                         if isinstance(settings.get(n), (int, float)))
+        warnings.warn(f"the {settings.get('method')} filter ({what}) lowers a foot's vertical ground-reaction "
+                      f"peak from {peak:.0f} N (t = {t[k]:.3f} s, at the marker rate) to {kept:.0f} N "
+                      f"({100 * (peak - kept) / peak:.0f} % removed): the kinetics near that impact are "
+                      "smoothed alike; a shorter window or higher cut-off keeps more of it", stacklevel=3)
+
+
 def _filter_load(t: np.ndarray, w: PlanarWrench, settings: Mapping[str, Any], threshold_N: float) -> PlanarWrench:
     """Filter a foot's marker-rate load exactly like the kinematics, keeping all of it.
 
@@ -141,6 +162,7 @@ def _filter_load(t: np.ndarray, w: PlanarWrench, settings: Mapping[str, Any], th
     y_surface = float(np.median(w.point[has, 1])) if has.any() else 0.0
     Fs = smooth_like(t, F, settings).values
     Ms = smooth_like(t, Mo, settings).values
+    _warn_if_peak_smoothed(t, F[:, 1], Fs[:, 1], settings)
     cop_ok = Fs[:, 1] > threshold_N
     point = np.zeros((t.size, 2))
     moment = Ms.copy()
