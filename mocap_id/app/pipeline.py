@@ -519,7 +519,9 @@ def _analyze_prepared(trial: Trial, prepared: _Prepared) -> AnalysisResult:
     strides_by_side = {s: strides(prepared.events, s) for s in legs}
     try:
         spt = spatiotemporal(prepared.events, prepared.feet, time, pelvis_x=prepared.landmarks[f"hip_{side}"][:, 0],
-                             prosthesis_side=side)
+                             prosthesis_side=side, able_bodied=not prepared.subject.is_amputee,
+                             treadmill="treadmill" in str(prepared.frame.method.get("forward", "")),
+                             belt_speed_m_s=prepared.settings.treadmill_speed_m_s)
     except (ValidationError, DataQualityError) as exc:
         warnings.warn(f"trial '{trial.source}': no spatiotemporal parameters: {exc}", stacklevel=2)
         spt = None

@@ -62,6 +62,9 @@ class AnalysisSettings:
         (docs/FORMATS.md §Defaults).
     channel_map : str or None
         TOML file renaming the docs/FORMATS.md §Sensor channels for this lab.
+    treadmill_speed_m_s : float or None
+        m/s, belt speed of a trial detected as treadmill: lengths and speeds add the belt's travel. None
+        (default): on a treadmill they are not applicable (NaN); overground trials ignore it.
     """
 
     derivative: str = DERIVATIVE_METHODS[0]
@@ -78,6 +81,7 @@ class AnalysisSettings:
     kinematic_events: str = "zeni"
     lengths_from_markers: bool = True
     channel_map: str | None = None
+    treadmill_speed_m_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.derivative not in DERIVATIVE_METHODS:
@@ -90,6 +94,9 @@ class AnalysisSettings:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 alt = ' or "fitted"' if k in ("window_s", "cutoff_hz") else ""
                 raise ValidationError(f"settings: {k} must be a positive number{alt}, got {v!r}")
+        v = self.treadmill_speed_m_s
+        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ValidationError(f"settings: treadmill_speed_m_s must be a number >= 0 m/s, got {v!r}")
         if not (isinstance(self.max_gap, int) and self.max_gap >= 0):
             raise ValidationError(f"settings: max_gap must be a non-negative integer, got {self.max_gap!r}")
         bad = set(self.event_precedence) - {"file", "plate", "kinematics"}

@@ -382,6 +382,9 @@ def spatiotemporal(
     pelvis_x: Any | None = None,
     prosthesis_side: str | None = None,
     strict: bool = False,
+    treadmill: bool = False,
+    belt_speed_m_s: float | None = None,
+    able_bodied: bool = False,
 ) -> Spatiotemporal:
     """Spatiotemporal parameters per stride, mean ± SD per side, and symmetry.
 
@@ -410,6 +413,16 @@ def spatiotemporal(
         Needed for the symmetry table (empty otherwise).
     strict : bool
         Passed to :func:`strides`.
+    treadmill : bool
+        The trial is on a treadmill (no net progression; :func:`mocap_id.kinematics.frame.detect_sagittal_frame`
+        says so). The lab displacements then miss the belt's: with ``belt_speed_m_s`` the belt's travel
+        ``v (t_b - t_a)`` is added to every length and pelvis progression (so speed is the belt speed plus the
+        subject's drift); without it speeds and lengths are NaN (not applicable), said in ``settings``.
+    belt_speed_m_s : float, optional
+        m/s, the belt speed (the ``treadmill_speed_m_s`` setting); used only with ``treadmill``.
+    able_bodied : bool
+        Label the symmetry table ``left`` / ``right`` (SI = 2 (X_left - X_right) / (X_left + X_right) x 100 %,
+        ratio right / left) instead of intact / prosthesis; needs only the events of both sides.
 
     Returns
     -------
@@ -438,6 +451,16 @@ def spatiotemporal(
         if px.shape != (n,):
             raise ValidationError(f"pelvis_x: expected shape ({n},), got {px.shape}")
     p = None if prosthesis_side is None else _side(prosthesis_side, "prosthesis_side")
+    if able_bodied:
+        p = "r"  # the symmetry table compares left (first) with right
+    belt = 0.0
+    if treadmill:
+        if belt_speed_m_s is None:
+            belt = float("nan")  # lengths and speeds not applicable: the belt's travel is unknown
+        elif not (isinstance(belt_speed_m_s, (int, float)) and np.isfinite(belt_speed_m_s) and belt_speed_m_s >= 0):
+            raise ValidationError(f"belt_speed_m_s must be a finite number >= 0 m/s, got {belt_speed_m_s!r}")
+        else:
+            belt = float(belt_speed_m_s)
     stance_of = {s: _side_state([e for e in evs if e.side == s], True) for s in SIDES}
     rows = []
     for side in SIDES:
@@ -449,13 +472,14 @@ def spatiotemporal(
             inside = [x for x in c_strikes if t0 < x < t2]
             tc = inside[-1] if inside else float("nan")
             T = st.duration
-            stride_len = _at(t, heel[side], t2) - _at(t, heel[side], t0)
-            step_len = _at(t, heel[side], t2) - _at(t, heel[c], tc) if inside else float("nan")
+            stride_len = _at(t, heel[side], t2) - _at(t, heel[side], t0) + belt * (t2 - t0)
+            step_len = _at(t, heel[side], t2) - _at(t, heel[c], tc) + belt * (t2 - tc) if inside else float("nan")
             ds = _overlap(t0, t1, iv_c) if (lo_c <= t0 and t1 <= hi_c) else float("nan")
             rows.append({
                 "side": side, "stride": k, "strike_s": t0, "off_s": t1, "next_strike_s": t2,
                 "speed_m_s": stride_len / T,
-                "speed_pelvis_m_s": (_at(t, px, t2) - _at(t, px, t0)) / T if px is not None else float("nan"),
+                "speed_pelvis_m_s": ((_at(t, px, t2) - _at(t, px, t0)) / T + belt if px is not None
+                                     else float("nan")),
                 "cadence_steps_min": 120.0 / T,
                 "stride_time_s": T,
                 "step_time_s": t2 - tc,
@@ -480,7 +504,8 @@ def spatiotemporal(
                          "sd": float(v.std(ddof=1)) if v.size > 1 else float("nan"), "n": int(v.size),
                          "unit": unit})
     summary = pd.DataFrame(summ).set_index(["parameter", "side"])
-    sym_cols = ["intact", "prosthesis", "si_pct", "ratio", "unit"]
+    first, second = ("left", "right") if able_bodied else ("intact", "prosthesis")
+    sym_cols = [first, second, "si_pct", "ratio", "unit"]
     if p is None:
         symmetry = pd.DataFrame(columns=sym_cols, index=pd.Index([], name="parameter"))
     else:
@@ -489,7 +514,7 @@ def spatiotemporal(
         xp = np.array([summary.loc[(nm, p), "mean"] for nm in PARAMETERS], dtype=float)
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = np.where(xi != 0, xp / np.where(xi != 0, xi, 1.0), np.nan)
-        symmetry = pd.DataFrame({"intact": xi, "prosthesis": xp, "si_pct": symmetry_index(xi, xp),
+        symmetry = pd.DataFrame({first: xi, second: xp, "si_pct": symmetry_index(xi, xp),
                                  "ratio": ratio, "unit": list(PARAMETERS.values())},
                                 index=pd.Index(list(PARAMETERS), name="parameter"))
     settings = {
@@ -498,9 +523,13 @@ def spatiotemporal(
         "lengths": "heel x at the strikes, linear interpolation at the event times",
         "cadence": "120 / stride time (two steps per stride), steps/min",
         "double_support": "time both feet are in stance during the stride's stance, % of the stride",
-        "symmetry_index": "Robinson et al. 1987: 2 (X_intact - X_pros) / (X_intact + X_pros) x 100 %, "
-                          "on the side means",
-        "prosthesis_side": p,
+        "symmetry_index": (f"Robinson et al. 1987: 2 (X_{first} - X_{second}) / (X_{first} + X_{second}) x 100 %, "
+                           "on the side means"),
+        "prosthesis_side": None if able_bodied else p,
+        "progression": ("overground: lengths from the heel's lab displacement" if not treadmill else
+                        f"treadmill: the belt's travel at {belt:g} m/s added to every length" if np.isfinite(belt)
+                        else "treadmill without a belt speed (treadmill_speed_m_s): speeds, stride and step "
+                             "lengths not applicable (NaN)"),
     }
     return Spatiotemporal(per, summary, symmetry, settings)
 
