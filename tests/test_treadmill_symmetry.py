@@ -58,6 +58,9 @@ def test_able_bodied_symmetry_is_left_right():
     assert list(st.symmetry.columns) == ["left", "right", "si_pct", "ratio", "unit"]
     assert set(st.symmetry.index) == set(PARAMETERS)
     assert st.settings["prosthesis_side"] is None and "X_left - X_right" in st.settings["symmetry_index"]
+    # a virtual socket on the left: the same orientation as the reports (other side first), named by side
+    st = spatiotemporal(evs, feet, T, prosthesis_side="l", able_bodied=True)
+    assert list(st.symmetry.columns)[:2] == ["right", "left"] and "X_right - X_left" in st.settings["symmetry_index"]
     amp = spatiotemporal(evs, feet, T, prosthesis_side="r")
     assert list(amp.symmetry.columns)[:2] == ["intact", "prosthesis"]
 

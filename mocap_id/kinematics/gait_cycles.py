@@ -421,8 +421,11 @@ def spatiotemporal(
     belt_speed_m_s : float, optional
         m/s, the belt speed (the ``treadmill_speed_m_s`` setting); used only with ``treadmill``.
     able_bodied : bool
-        Label the symmetry table ``left`` / ``right`` (SI = 2 (X_left - X_right) / (X_left + X_right) x 100 %,
-        ratio right / left) instead of intact / prosthesis; needs only the events of both sides.
+        Label the symmetry table's side columns ``left`` / ``right`` instead of intact / prosthesis. The
+        orientation stays the per-trial and cohort reports' (the other side first, the virtual-socket side
+        ``prosthesis_side`` second: SI = 2 (X_other - X_socket) / (X_other + X_socket) x 100 %, ratio
+        socket / other), said in ``settings["symmetry_index"]`` with the side names; left first if no side is
+        given.
 
     Returns
     -------
@@ -451,8 +454,8 @@ def spatiotemporal(
         if px.shape != (n,):
             raise ValidationError(f"pelvis_x: expected shape ({n},), got {px.shape}")
     p = None if prosthesis_side is None else _side(prosthesis_side, "prosthesis_side")
-    if able_bodied:
-        p = "r"  # the symmetry table compares left (first) with right
+    if able_bodied and p is None:
+        p = "r"  # no virtual-socket side given: left (first) against right
     belt = 0.0
     if treadmill:
         if belt_speed_m_s is None:
@@ -504,7 +507,8 @@ def spatiotemporal(
                          "sd": float(v.std(ddof=1)) if v.size > 1 else float("nan"), "n": int(v.size),
                          "unit": unit})
     summary = pd.DataFrame(summ).set_index(["parameter", "side"])
-    first, second = ("left", "right") if able_bodied else ("intact", "prosthesis")
+    names = {"l": "left", "r": "right"}
+    first, second = (names[_OTHER[p]], names[p]) if able_bodied and p else ("intact", "prosthesis")
     sym_cols = [first, second, "si_pct", "ratio", "unit"]
     if p is None:
         symmetry = pd.DataFrame(columns=sym_cols, index=pd.Index([], name="parameter"))
