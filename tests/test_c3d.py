@@ -240,8 +240,12 @@ def test_sample01_header_events_and_analog_scaling_from_raw_bytes():
           [trial.analogs[k][0] * 1e3 for k in ("MX1", "MY1", "MZ1")]  # ntmm -> N.m
     np.testing.assert_allclose(got, expected, rtol=1e-6)  # SCALE is stored as float32
     assert trial.analog_units["FX1"] == "N" and trial.analog_units["MX1"] == "N.m"  # 'nt', 'ntmm'
-    # the plates carry a ~20-30 N offset in the frames FORCE_PLATFORM:ZERO calls unloaded: reported
-    assert any("FORCE_PLATFORM:ZERO" in w for w in warns)
+    # the plates carry a ~20-30 N offset in the frames FORCE_PLATFORM:ZERO calls unloaded: removed (issue 12
+    # item 4, as Visual3D does) and recorded, so no warning any more
+    assert not any("FORCE_PLATFORM:ZERO" in w for w in warns)
+    base = [p["baseline_vertical_N"] for p in m["plates"]]
+    np.testing.assert_allclose(base, [21.6, 30.5], atol=0.05)  # medians over the ZERO frames, as read
+    assert all(p["zero_baseline"]["force_N"][2] > 20 for p in m["plates"])  # their means, subtracted
     assert assert_plates_physical(trial) == 2
 
 

@@ -237,6 +237,34 @@ def _nan_plate(name: str, t: np.ndarray, ptype: int | None, threshold: float) ->
                       corners=None, threshold_N=threshold)
 
 
+def _remove_zero_baseline(force: np.ndarray, cop: np.ndarray, free: np.ndarray, corners: np.ndarray,
+                          up: np.ndarray, seg: slice):
+    """Remove a plate's offset measured over its declared unloaded frames (``FORCE_PLATFORM:ZERO``), as
+    Visual3D does: the mean force and the mean moment about the lab origin over those samples are subtracted,
+    and the COP and free moment recomputed on the plate surface (through the corners' centroid, normal ``up``).
+
+    ``force``, ``cop`` (m), ``free`` (N·m): (n, 3) lab frame, the wrench written as a force at the COP plus a
+    free moment along the normal (ezc3d's outputs), so that the moment about the origin is
+    ``cop x force + free``. Returns the corrected three and what was removed (None: nothing, because the ZERO
+    samples are not finite)."""
+    moment = np.cross(cop, force) + free
+    if not (np.isfinite(force[seg]).all() and np.isfinite(moment[seg]).all()) or force[seg].size == 0:
+        return force, cop, free, None
+    b_force, b_moment = force[seg].mean(axis=0), moment[seg].mean(axis=0)
+    f2, m2 = force - b_force, moment - b_moment
+    c0 = np.asarray(corners, float).mean(axis=0)
+    mc = m2 - np.cross(c0, f2)  # about the plate surface's centre
+    fn = f2 @ up
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.cross(up, mc) / fn[:, None]  # the point of the surface where the moment is along the normal
+    cop2 = c0 + r
+    free2 = ((mc - np.cross(r, f2)) @ up)[:, None] * up[None, :]
+    return f2, cop2, free2, {"force_N": b_force.tolist(), "moment_about_origin_Nm": b_moment.tolist(),
+                             "samples": [seg.start, seg.stop],
+                             "rule": "mean wrench over the FORCE_PLATFORM:ZERO frames subtracted; COP and free "
+                                     "moment recomputed on the plate surface (as Visual3D)"}
+
+
 def _build_trial(path: Path, layout: _Layout, raw: Mapping[str, Any], channel_map: Mapping[str, str],
                  threshold: float, convention: str, notes: list[str], allow_truncated: bool = False) -> Trial:
     src = str(path)
@@ -471,16 +499,25 @@ def _build_trial(path: Path, layout: _Layout, raw: Mapping[str, Any], channel_ma
                 meta["stored_force"] += " (as told by plate_force_convention)"
         force = s * plate.force
         up = np.asarray(meta["up_vector"])
+        cop_raw, free_raw = plate.cop, s * plate.free_moment
+        if zero_range is not None:  # the declared unloaded frames' mean wrench is the plate's offset
+            lo, hi = zero_range
+            seg = slice((lo - 1) * max(per_frame, 1), hi * max(per_frame, 1))
+            meta["baseline_vertical_N"] = float(np.median(force[seg] @ up)) if np.isfinite(force[seg]).all() \
+                else None
+            force, cop_raw, free_raw, removed = _remove_zero_baseline(force, cop_raw, free_raw, plate.corners, up,
+                                                                      seg)
+            meta["zero_baseline"] = removed or "not removed: non-finite samples in the FORCE_PLATFORM:ZERO frames"
         vertical = force @ up
         unloaded = ~(np.abs(vertical) >= threshold)
-        cop = plate.cop.copy()
+        cop = cop_raw.copy()
         cop[unloaded] = np.nan
-        free = s * plate.free_moment
+        free = free_raw.copy()
         free[unloaded] = 0.0
         final_plates.append(ForcePlate(name=plate.name, time=plate.time, force=force, cop=cop,
                                        free_moment=free, plate_type=plate.plate_type, corners=plate.corners,
                                        threshold_N=threshold))
-        if zero_range is not None:
+        if zero_range is not None and not isinstance(meta.get("zero_baseline"), dict):
             lo, hi = zero_range
             seg = vertical[(lo - 1) * max(per_frame, 1):hi * max(per_frame, 1)]
             if seg.size and np.all(np.isfinite(seg)):
