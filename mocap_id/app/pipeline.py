@@ -43,6 +43,7 @@ from mocap_id.io.settings import AnalysisSettings
 from mocap_id.io.trial import Trial
 from mocap_id.kinematics import markers
 from mocap_id.kinematics.coordinates import coordinates_from_landmarks, segment_lengths_from_static
+from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS
 from mocap_id.kinematics.derivatives import differentiate, smooth_like
 from mocap_id.kinematics.events import (
     events_from_kinematics,
@@ -53,6 +54,7 @@ from mocap_id.kinematics.events import (
 from mocap_id.kinematics.frame import SagittalFrame, detect_sagittal_frame
 from mocap_id.kinematics.gait_cycles import domains, spatiotemporal, strides
 from mocap_id.kinematics.plates import FootLandmarks, PlateSignal, bin_index, block_edges
+from mocap_id.kinematics.residual_analysis import fitted_derivative_options
 from mocap_id.model.build import SystemModels, build_models
 from mocap_id.model.prosthesis import Prosthesis
 from mocap_id.model.subject import Subject
@@ -96,6 +98,23 @@ def _unwrap_angles(q: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     return q
 
 
+def _differentiate_trial(time: np.ndarray, q: np.ndarray, settings):
+    """:func:`differentiate` with the settings' options, ``"fitted"`` ones fitted to this trial's coordinates
+    (Winter's residual analysis; docs/FORMATS.md §Defaults "derivatives"), the fit recorded in the settings."""
+    opts, fit = fitted_derivative_options(time, q, settings.derivative, settings.derivative_options())
+    derivatives = differentiate(time, q, method=settings.derivative, **opts)
+    if fit is not None:
+        derivatives.settings["fitted"] = fit
+    else:
+        derivatives.settings["fitted"] = "no: the value given in the settings"
+    return derivatives
+
+
+def _options_used(deriv_settings: Mapping[str, Any]) -> dict[str, Any]:
+    """The options (numbers) a trial's kinematics were differentiated with, from their recorded settings."""
+    return {k: deriv_settings[k] for k in DERIVATIVE_DEFAULTS[deriv_settings["method"]] if k in deriv_settings}
+
+
 def _sagittal_plates(trial: Trial, frame: SagittalFrame, threshold: float) -> list[PlateSignal]:
     out = []
     for p in trial.force_plates:
@@ -105,6 +124,27 @@ def _sagittal_plates(trial: Trial, frame: SagittalFrame, threshold: float) -> li
         # The free moment of a level plate is about the vertical axis: it has no sagittal (z) component.
         out.append(PlateSignal(name=p.name, time=p.time, force=F[:, :2], cop=P[:, :2], moment=M[:, 2]))
     return out
+
+
+#: Fraction of the vertical ground-reaction peak the smoothing may remove before a warning (impacts).
+_PEAK_LOSS_WARN = 0.10
+
+
+def _warn_if_peak_smoothed(t: np.ndarray, fy: np.ndarray, fy_smoothed: np.ndarray,
+                           settings: Mapping[str, Any]) -> None:
+    """Warn, with the numbers, when the filter removes more than 10 % of a foot's vertical peak (an impact the
+    kinematics' filter cannot follow; docs/FORMATS.md §Defaults "derivatives")."""
+    if fy.size == 0 or not np.isfinite(fy).any():
+        return
+    k = int(np.nanargmax(fy))
+    peak, kept = float(fy[k]), float(np.nanmax(fy_smoothed))
+    if peak > 0 and (peak - kept) > _PEAK_LOSS_WARN * peak:
+        what = ", ".join(f"{n} = {settings[n]:.4g}" for n in ("window_s", "cutoff_hz", "savgol_window_s")
+                         if isinstance(settings.get(n), (int, float)))
+        warnings.warn(f"the {settings.get('method')} filter ({what}) lowers a foot's vertical ground-reaction "
+                      f"peak from {peak:.0f} N (t = {t[k]:.3f} s, at the marker rate) to {kept:.0f} N "
+                      f"({100 * (peak - kept) / peak:.0f} % removed): the kinetics near that impact are "
+                      "smoothed alike; a shorter window or higher cut-off keeps more of it", stacklevel=3)
 
 
 def _filter_load(t: np.ndarray, w: PlanarWrench, settings: Mapping[str, Any], threshold_N: float) -> PlanarWrench:
@@ -124,6 +164,7 @@ def _filter_load(t: np.ndarray, w: PlanarWrench, settings: Mapping[str, Any], th
     y_surface = float(np.median(w.point[has, 1])) if has.any() else 0.0
     Fs = smooth_like(t, F, settings).values
     Ms = smooth_like(t, Mo, settings).values
+    _warn_if_peak_smoothed(t, F[:, 1], Fs[:, 1], settings)
     cop_ok = Fs[:, 1] > threshold_N
     point = np.zeros((t.size, 2))
     moment = Ms.copy()
@@ -243,9 +284,10 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     else:  # single leg: only the subsystem coordinates exist
         q = _unwrap_angles(np.asarray(joint_coordinates.subsystem_q, float),
                            tuple(joint_coordinates.subsystem_names))
-    derivatives = differentiate(time, q, method=settings.derivative, **settings.derivative_options())
+    derivatives = _differentiate_trial(time, q, settings)
     q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
                np.asarray(derivatives.acceleration))
+    time = np.asarray(derivatives.time)  # the nominal rate's exact stamps if the file's are them rounded
 
     side = models.side
     amp = subj.is_amputee
@@ -310,9 +352,10 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     time = np.asarray(coords_trial.time, float)
     names = models.full.names
     q = _unwrap_angles(np.asarray(joint_coordinates.q, float), names)
-    derivatives = differentiate(time, q, method=settings.derivative, **settings.derivative_options())
+    derivatives = _differentiate_trial(time, q, settings)
     q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
                np.asarray(derivatives.acceleration))
+    time = np.asarray(derivatives.time)  # the nominal rate's exact stamps if the file's are them rounded
     frame = SagittalFrame.from_axes(vertical=settings.vertical or "+y", forward=settings.forward or "+x",
                                     method={"vertical": "OpenSim ground frame (y up) or the settings override",
                                             "forward": "OpenSim ground frame (x forward) or the settings override"})
@@ -508,7 +551,9 @@ def _analyze_prepared(trial: Trial, prepared: _Prepared) -> AnalysisResult:
     strides_by_side = {s: strides(prepared.events, s) for s in legs}
     try:
         spt = spatiotemporal(prepared.events, prepared.feet, time, pelvis_x=prepared.landmarks[f"hip_{side}"][:, 0],
-                             prosthesis_side=side)
+                             prosthesis_side=side, able_bodied=not prepared.subject.is_amputee,
+                             treadmill="treadmill" in str(prepared.frame.method.get("forward", "")),
+                             belt_speed_m_s=prepared.settings.treadmill_speed_m_s)
     except (ValidationError, DataQualityError) as exc:
         warnings.warn(f"trial '{trial.source}': no spatiotemporal parameters: {exc}", stacklevel=2)
         spt = None
@@ -547,7 +592,7 @@ def analyze_prosthesis(trial: Trial, subject: Subject | str | Path | None = None
         sub_names = tuple(joint_coordinates.subsystem_names)
         q_sub = _unwrap_angles(np.asarray(joint_coordinates.subsystem_q, float), sub_names)
         derivatives = differentiate(prepared.time, q_sub, method=prepared.settings.derivative,
-                                    **prepared.settings.derivative_options())
+                                    **_options_used(prepared.deriv_settings))  # the full system's filter
         q, v, a = (np.asarray(derivatives.position), np.asarray(derivatives.velocity),
                    np.asarray(derivatives.acceleration))
     else:

@@ -14,7 +14,8 @@ docs/FORMATS.md §Defaults "derivatives"):
     of the filtered signal. Needs uniform sampling.
 ``"savgol"``
     Savitzky-Golay fit (``savgol_window_s = 0.1`` s, ``savgol_order = 3``); position, velocity and acceleration are the
-    value and derivatives of the local polynomial. Needs uniform sampling.
+    value and derivatives of the local polynomial. Needs uniform sampling. Ground reactions go through the
+    operator of the accelerations (:func:`smooth_like`), not the plain Savitzky-Golay smoothing.
 
 Every method returns a :class:`Derivatives` whose ``settings`` dict records exactly what was done (plain
 Python numbers and strings, ready for a result's JSON metadata).
@@ -37,6 +38,7 @@ from scipy import signal
 from mocap_id._validate import positive_number
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
 from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS, DERIVATIVE_METHODS
+from mocap_id.kinematics.time_stamps import nominal_time_stamps
 
 __all__ = [
     "Derivatives",
@@ -69,7 +71,8 @@ class Derivatives:
     Attributes
     ----------
     time : ndarray, shape (n,)
-        s, the time stamps used.
+        s, the time stamps used: the input's, or the nominal rate's exact stamps when the input is them
+        rounded (``settings["time_stamps"]`` says which).
     position : ndarray, shape like ``x``: (n,) or (n, k)
         Units of ``x``. The input itself for ``method="window"``; the filtered or fitted signal otherwise.
     velocity : ndarray, shape like ``position``
@@ -80,7 +83,9 @@ class Derivatives:
         What was done, for result metadata: ``method``, the method's options (``window_s``; ``cutoff_hz``,
         ``order``, ``passes``, ``winter_correction``, ``cutoff_per_pass_hz``, ``padding``, ``pad_samples``;
         ``savgol_window_s``, ``savgol_order``; ``window_samples``: samples per window, the median for ``"window"``),
-        ``sample_rate_hz``, ``n_samples``, ``differentiation``, ``edges``.
+        ``sample_rate_hz``, ``n_samples``, ``differentiation``, ``edges``, ``time_stamps`` (``"as in the
+        file"``, or the nominal rate whose exact stamps replaced rounded printed ones:
+        :func:`mocap_id.kinematics.time_stamps.nominal_time_stamps`).
         JSON-serialisable; treat as read-only.
 
     The arrays are read-only.
@@ -525,10 +530,10 @@ def _savgol(t: np.ndarray, x: np.ndarray, window_s: float, order: int, rtol: flo
             f"the Savitzky-Golay window of {window_s:.6g} s holds {length} samples but the data have only "
             f"{t.size}; record longer or shorten savgol_window_s"
         )
-    out = [
-        signal.savgol_filter(x, length, order, deriv=d, delta=dt, axis=0, mode="interp")
-        for d in ((0, 1, 2) if derivs else (0,))
-    ]
+    if derivs:
+        out = [signal.savgol_filter(x, length, order, deriv=d, delta=dt, axis=0, mode="interp") for d in (0, 1, 2)]
+    else:  # ground reactions: the operator the accelerations went through (see _savgol_force_smoothing)
+        out = [_savgol_force_smoothing(x, length, order, dt)]
     settings = {
         "method": "savgol",
         "savgol_window_s": window_s,
@@ -538,8 +543,47 @@ def _savgol(t: np.ndarray, x: np.ndarray, window_s: float, order: int, rtol: flo
         "uniform_rtol": rtol,
         "edges": f"the polynomial fitted to the first/last {length} samples is evaluated there "
         f"(scipy savgol_filter mode='interp')",
+        "force_smoothing": "the Savitzky-Golay second-derivative filter written as a smoothing of the discrete "
+        "second differences (its weights summed twice), applied to the ground reactions: m*a and F go through "
+        "one linear operator, ends included",
     }
     return out, settings
+
+
+def _second_difference_form(h2: np.ndarray, dt: float) -> np.ndarray:
+    """Weights ``k`` (length ``len(h2) - 2``) with ``h2 @ x == k @ D2x``, ``D2x[c] = (x[c-1] - 2 x[c] +
+    x[c+1]) / dt**2`` at the interior samples ``c = 1 .. len(h2) - 2`` of the window.
+
+    Exists because ``h2`` annihilates constants and ramps (a second-derivative filter exact for polynomials of
+    degree >= 1): ``k`` is ``h2`` summed twice, times ``dt**2``, and sums to 1 (exact on ``t**2 / 2``)."""
+    return np.cumsum(np.cumsum(h2))[:-2] * dt**2
+
+
+def _savgol_force_smoothing(x: np.ndarray, length: int, order: int, dt: float) -> np.ndarray:
+    """Smooth ``x`` (n,) or (n, k) with the operator ``S`` for which the Savitzky-Golay acceleration is
+    ``S(D2 x)`` (``D2``: the three-point second difference).
+
+    The plain Savitzky-Golay smoothing (``deriv=0``) has another frequency response than the second-derivative
+    filter divided by that of ``d2/dt2`` (0.95 against 0.75 at 300 Hz for a 21-sample window at 10 kHz), so
+    ``m a`` and a smoothed ``F`` would disagree at impacts. Here the force at sample ``i`` gets the weights of
+    the acceleration at ``i`` re-expressed on the second differences (:func:`_second_difference_form`): in the
+    interior a fixed kernel of ``length - 2`` samples, at the first and last ``length // 2`` samples the rows
+    of the end polynomial fits (scipy ``savgol_filter``'s ``mode='interp'``), exactly as for the
+    accelerations."""
+    n, half = x.shape[0], length // 2
+    flat = x.reshape(n, -1)
+    k = _second_difference_form(signal.savgol_coeffs(length, order, deriv=2, delta=dt, use="dot"), dt)
+    y = np.empty_like(flat)
+    for col in range(flat.shape[1]):  # interior: correlate with k centred on the sample
+        y[:, col] = np.correlate(np.pad(flat[:, col], half - 1), k, mode="valid")
+    for i in range(half):  # the end rows, from the polynomial fitted to the first / last `length` samples
+        head = _second_difference_form(
+            signal.savgol_coeffs(length, order, deriv=2, delta=dt, pos=i, use="dot"), dt)
+        tail = _second_difference_form(
+            signal.savgol_coeffs(length, order, deriv=2, delta=dt, pos=length - 1 - i, use="dot"), dt)
+        y[i] = head @ flat[1:length - 1]
+        y[n - 1 - i] = tail @ flat[n - length + 1:n - 1]
+    return y.reshape(x.shape)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -652,7 +696,7 @@ def differentiate(t: Any, x: Any, method: str = "window", **options: Any) -> Der
     >>> differentiate(t, t, method="butterworth").settings["cutoff_per_pass_hz"]  # doctest: +ELLIPSIS
     7.43...
     """
-    tt = _check_time(t)
+    tt, stamps = nominal_time_stamps(_check_time(t))  # printed stamps rounded: the nominal rate's exact ones
     xx = _check_samples(tt, x)
     opts = _options(method, options)
     if method == "window":
@@ -673,6 +717,7 @@ def differentiate(t: Any, x: Any, method: str = "window", **options: Any) -> Der
         "analytic derivatives of the local Savitzky-Golay polynomial" if method == "savgol" else _CENTRAL
     )
     settings["n_samples"] = int(tt.size)
+    settings["time_stamps"] = stamps
     return Derivatives(time=tt, position=p, velocity=v, acceleration=a, settings=settings)
 
 
@@ -688,8 +733,10 @@ def smooth_like(t: Any, x: Any, settings: Mapping[str, Any]) -> Smoothed:
     - ``"window"``: :func:`window_average` over the same ``window_s`` (the paper: ground reactions averaged
       over the same window); the window is truncated at the ends in the same way.
     - ``"butterworth"``: :func:`zero_lag_butterworth` with the same ``cutoff_hz`` and ``order``.
-    - ``"savgol"``: the Savitzky-Golay smoothing (``deriv=0``) with the same ``savgol_window_s`` and
-      ``savgol_order``.
+    - ``"savgol"``: the operator the Savitzky-Golay accelerations went through, with the same
+      ``savgol_window_s`` and ``savgol_order``: its second-derivative filter re-expressed as a smoothing of the
+      three-point second differences (not the ``deriv=0`` smoothing, whose frequency response differs), so that
+      ``m a - F`` is as small as with the other methods.
 
     Parameters
     ----------
@@ -745,7 +792,7 @@ def smooth_like(t: Any, x: Any, settings: Mapping[str, Any]) -> Smoothed:
     if "uniform_rtol" in settings:
         opts["uniform_rtol"] = settings["uniform_rtol"]
     opts = _options(method, opts)
-    tt = _check_time(t)
+    tt, stamps = nominal_time_stamps(_check_time(t))
     xx = _check_samples(tt, x)
     if method == "window":
         new = _window_settings(tt, opts["window_s"])
@@ -756,4 +803,5 @@ def smooth_like(t: Any, x: Any, settings: Mapping[str, Any]) -> Smoothed:
         (y,), new = _savgol(tt, xx, opts["savgol_window_s"], opts["savgol_order"], opts["uniform_rtol"],
                             derivs=False)
     new["n_samples"] = int(tt.size)
+    new["time_stamps"] = stamps
     return Smoothed(time=tt, values=y, settings=new)
