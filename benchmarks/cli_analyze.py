@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _cli import mocap_id_exe  # benchmarks/_cli.py, beside this script
+
 from mocap_id import sample
 
 
@@ -38,8 +40,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
-    exe = Path(sys.executable).parent / "mocap-id"
-    exe = str(exe) if exe.exists() else shutil.which("mocap-id")
+    exe = mocap_id_exe()
     if exe is None:
         print("mocap-id is not installed (pip install -e .)")
         print("ratio_report_vs_tables=nan seconds_default=nan")

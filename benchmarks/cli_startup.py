@@ -11,13 +11,14 @@ Run: ``python benchmarks/cli_startup.py [--repeats N]``.
 from __future__ import annotations
 
 import argparse
-import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _cli import mocap_id_exe  # benchmarks/_cli.py, beside this script
 
 
 def _once(cmd: list[str]) -> float:
@@ -43,8 +44,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=15)
     args = ap.parse_args()
-    exe = Path(sys.executable).parent / "mocap-id"
-    exe = str(exe) if exe.exists() else shutil.which("mocap-id")
+    exe = mocap_id_exe()
     if exe is None:
         print("mocap-id is not installed (pip install -e .)")
         print("ratio_vs_python=nan ratio_error_exit_vs_python=nan")
