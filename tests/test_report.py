@@ -94,7 +94,9 @@ def test_html_says_what_it_must(reports, result):
     for row in ("Walking speed", "Cadence", "Step length", "Stride length", "Stance", "Swing", "Double support"):
         assert row in text
     for si in T["symmetry"].query("parameter in ['speed_m_s', 'double_support_pct']")["si_pct"]:
-        assert f"{si:.3g}" in text
+        assert f"{si:.2f}" in text  # symmetry indices to 0.01 % (content.symmetry_text)
+    # an able-bodied trial's symmetry columns name the sides (virtual socket right): left − right, right/left
+    assert "Symmetry index SI % (left − right)/mean" in text and "Ratio right/left" in text
     assert "+ flexion" in text and "+ dorsiflexion" in text and "+ flexor" in text
 
 

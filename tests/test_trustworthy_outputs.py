@@ -77,11 +77,17 @@ def test_a_signal_while_writing_leaves_no_partial_or_hidden_folder(tmp_path, sig
         assert [c.name for c in dst.iterdir()] == ["summary.json"]
 
 
-def test_a_prosthesis_for_an_able_bodied_subject_is_an_error(tmp_path):
+@pytest.mark.parametrize("prosthesis", ["osl-v2", "/nonexistent/P.toml"])
+def test_a_prosthesis_for_an_able_bodied_subject_is_an_error(tmp_path, prosthesis):
+    """Never ignored: a real prosthesis is refused for the able-bodied subject; a path that does not exist is
+    refused first, by the start-up checks, as any missing file is."""
     r = run("analyze", str(SAMPLE / "Gait.c3d"), "--subject", str(SAMPLE / "gait_subject.toml"), "--prosthesis",
-            "/nonexistent/P.toml", "--out", str(tmp_path / "o"), "--format", "csv", cwd=tmp_path)
+            prosthesis, "--out", str(tmp_path / "o"), "--format", "csv", cwd=tmp_path)
     assert r.returncode == 1 and "Traceback" not in r.stderr
-    assert "the subject is able-bodied" in r.stderr and "--prosthesis" in r.stderr
+    if prosthesis == "osl-v2":
+        assert "the subject is able-bodied" in r.stderr and "--prosthesis" in r.stderr
+    else:
+        assert "prosthesis '/nonexistent/P.toml' is neither a shipped name" in r.stderr
     assert not (tmp_path / "o").exists()
 
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mocap_id.report.figures import side_label
+from mocap_id.report.figures import prosthesis_side, side_label
 
 #: Spatiotemporal rows every clinical gait report shows, in order: (parameter, label, unit).
 SPATIOTEMPORAL_ROWS = (
@@ -230,8 +230,7 @@ def spatiotemporal_rows(result: Any, T: Mapping[str, pd.DataFrame]) -> tuple[lis
     if S is None or S.empty:
         return None
     Y = T.get("symmetry")
-    header = ["Parameter", "Unit"] + [side_label(result, s) for s in ("l", "r")] + \
-             ["Symmetry index SI % (intact − prosthetic)/mean", "Ratio prosthetic/intact"]
+    header = ["Parameter", "Unit"] + [side_label(result, s) for s in ("l", "r")] + symmetry_header(result)
     rows = []
     for key, label, unit in SPATIOTEMPORAL_ROWS:
         r = [label, unit]
@@ -254,5 +253,18 @@ def spatiotemporal_rows(result: Any, T: Mapping[str, pd.DataFrame]) -> tuple[lis
     return header, rows
 
 
+def symmetry_header(result: Any) -> list[str]:
+    """The symmetry columns' headers: intact vs prosthetic for an amputee; for an able-bodied subject the sides by
+    name (the other side vs the virtual-socket side), since neither leg is a prosthesis."""
+    ps = prosthesis_side(result)
+    able = getattr(result, "metadata", {}).get("prosthesis") is None
+    if ps is None or not able:
+        return ["Symmetry index SI % (intact − prosthetic)/mean", "Ratio prosthetic/intact"]
+    names = {"l": "left", "r": "right"}
+    other, sock = names["r" if ps == "l" else "l"], names[ps]
+    return [f"Symmetry index SI % ({other} − {sock})/mean", f"Ratio {sock}/{other}"]
+
+
 SI_NOTE = ("Symmetry index SI = 100 · (intact − prosthetic) / mean(intact, prosthetic); 0 % is symmetric. For an "
-           "able-bodied trial 'prosthetic' is the virtual-socket side. A side with one stride has no SD.")
+           "able-bodied trial the sides are named: the other side in place of 'intact', the virtual-socket side in "
+           "place of 'prosthetic'. A side with one stride has no SD.")

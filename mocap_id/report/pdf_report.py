@@ -113,7 +113,7 @@ def _spatiotemporal_page(result: Any, summary: Mapping[str, Any], T: Mapping[str
     ax = fig.add_axes((0.04, 0.42, 0.92, 0.48))
     if st:
         header, rows = st
-        header = header[:4] + ["symmetry index SI %", "ratio prosthetic/intact"]
+        header = header[:4] + ["symmetry index SI %", header[5][0].lower() + header[5][1:]]  # "ratio a/b"
         _table(ax, header, rows, col_widths=[0.15, 0.1, 0.2, 0.2, 0.17, 0.18])
         fig.text(0.04, 0.595, content.SI_NOTE, fontsize=8, va="top", color="0.3")
     else:
