@@ -17,6 +17,14 @@ from mocap_id.dynamics.inverse import FullSystemID, PlanarWrench, SubsystemID
 from mocap_id.kinematics.defaults import PLATE_DEFAULTS
 from mocap_id.kinematics.gait_cycles import normalize_strides
 
+
+def socket_wrench_table(index: pd.Index, F_f_world: np.ndarray, F_f_socket: np.ndarray) -> pd.DataFrame:
+    """``tables/socket_wrench.csv``: F_f by the residual limb on the prosthesis, world axes (N, N, N·m) then socket
+    axes; ``F_f_world``, ``F_f_socket`` shape (n, 3)."""
+    return pd.DataFrame(np.hstack([F_f_world, F_f_socket]), index=index, columns=[
+        "Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N", "Fy_socket_N", "Mz_socket_Nm"])
+
+
 #: Version of the results-folder layout (``summary.json`` ``schema_version``).
 SCHEMA_VERSION = "1.0"
 
@@ -151,8 +159,7 @@ class AnalysisResult:
             out["subsystem_torques_load_cell"] = pd.DataFrame(self._masked(self.sub_load_cell.u_bar, sn),
                                                               index=idx, columns=sn)
         sw = self.full
-        out["socket_wrench"] = pd.DataFrame(np.hstack([sw.F_f_world, sw.F_f_socket]), index=idx, columns=[
-            "Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N", "Fy_socket_N", "Mz_socket_Nm"])
+        out["socket_wrench"] = socket_wrench_table(idx, sw.F_f_world, sw.F_f_socket)
         out["residuals"] = pd.DataFrame(sw.residual, index=idx, columns=["Fx_N", "Fy_N", "Mz_Nm"])
         cols = {}
         thr = float(self.metadata.get("ground_reactions", {}).get("threshold_N", PLATE_DEFAULTS["threshold_N"]))
@@ -298,9 +305,7 @@ class ProsthesisResult:
         idx = pd.Index(self.time, name="time_s")
         return {"kinematics": pd.DataFrame(self.q, index=idx, columns=list(self.names)),
                 "subsystem_torques": pd.DataFrame(self.sub.u_bar, index=idx, columns=list(self.sub.names)),
-                "socket_wrench": pd.DataFrame(np.hstack([self.sub.F_f_world, self.sub.F_f_socket]), index=idx,
-                                              columns=["Fx_world_N", "Fy_world_N", "Mz_Nm", "Fx_socket_N",
-                                                       "Fy_socket_N", "Mz_socket_Nm"]),
+                "socket_wrench": socket_wrench_table(idx, self.sub.F_f_world, self.sub.F_f_socket),
                 "events": self.events.to_frame()}
 
     def summary(self) -> dict[str, Any]:

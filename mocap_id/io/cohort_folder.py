@@ -15,6 +15,7 @@ from typing import Any
 import pandas as pd
 
 from mocap_id.errors import InputFileError
+from mocap_id.io.result_folder import read_json_document
 
 _SIDE_NAME = {"l": "left", "r": "right"}
 
@@ -106,13 +107,8 @@ def load_cohort(folder: str | os.PathLike, batch: Mapping[str, Any] | None = Non
     root = Path(folder)
     if batch is None:
         p = root / "batch_summary.json"
-        if not p.is_file():
-            raise InputFileError(f"'{root}' is not a batch output folder: no batch_summary.json (expected the "
-                                 "folder that 'mocap-id batch' wrote)")
-        try:
-            batch = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise InputFileError(f"cannot read '{p}': {exc}") from None
+        batch = read_json_document(p, f"'{root}' is not a batch output folder: no batch_summary.json (expected "
+                                      "the folder that 'mocap-id batch' wrote)")
         if not isinstance(batch, Mapping) or not isinstance(batch.get("trials"), list):
             raise InputFileError(f"'{p}' is not a batch record (no list of trials)")
     table_ = _read_csv(root / "cohort.csv", "the cohort table")

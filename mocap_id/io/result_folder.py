@@ -73,17 +73,22 @@ class SavedAnalysis(SavedProsthesis):
         return tuple(c for c in kin.columns if not c.endswith(("_vel", "_acc")))
 
 
+def read_json_document(path: Path, missing: str) -> Any:
+    """Parse the JSON file ``path`` that a folder written by mocap_id must hold; :class:`InputFileError` with
+    ``missing`` when it is absent, or naming the file when it cannot be read or parsed."""
+    if not path.is_file():
+        raise InputFileError(missing)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputFileError(f"cannot read '{path}': {exc}") from None
+
+
 def load_results(folder: str | Path) -> SavedProsthesis:
     """Read ``<folder>/summary.json`` and ``<folder>/tables/*.csv`` (written with the ``csv`` format)."""
     root = Path(folder)
-    sj = root / "summary.json"
-    if not sj.is_file():
-        raise InputFileError(f"'{root}' is not a results folder: no summary.json (expected the folder that "
-                             "'mocap-id analyze' wrote)")
-    try:
-        summary = json.loads(sj.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InputFileError(f"cannot read '{sj}': {exc}") from None
+    summary = read_json_document(root / "summary.json", f"'{root}' is not a results folder: no summary.json "
+                                 "(expected the folder that 'mocap-id analyze' wrote)")
     csvs = sorted((root / "tables").glob("*.csv"))
     if not csvs:
         raise InputFileError(f"results folder '{root}' has no tables/*.csv (re-rendering needs the csv format)")
