@@ -256,3 +256,21 @@ def test_write_pdf_draws_encodable_pages_in_the_standard_fonts(tmp_path, caplog)
     # without core_fonts every page embeds its fonts (the trial and simulation reports)
     write_pdf([page("a − b")], tmp_path / "q.pdf", "t")
     assert all("DejaVu" in f for f in _page_fonts(tmp_path / "q.pdf")[0])
+
+
+def test_peak_table_says_which_peaks_stand_on_estimated_frames(result, reports):
+    """Gait.c3d's off-plate stances are estimated: the peak table marks the peaks that fall there and says how
+    many frames per side were measured, estimated, swing or invalid — the report alone must not pass an estimate
+    off as a measurement. A joint with no valid frame (null peak) says so instead of breaking the report."""
+    from mocap_id.report import content
+
+    s = result.summary()
+    text = " ".join(_parse(reports["html"]).text)
+    fs = s["frame_status"]["l"]
+    assert f"left {fs['plate']} / {fs['estimated']} / {fs['swing']} / {fs['invalid']}" in text
+    marked = [(j, k) for j, p in s["peak_torques"].items() for k in ("max", "min") if p[f"{k}_from_estimated"]]
+    assert marked  # on Gait.c3d some peaks do fall on estimated frames
+    for j, k in marked:
+        assert f"{s['peak_torques'][j][f'{k}_Nm']:.4g}{content.ESTIMATED_MARK}" in text
+    rows = content.peak_rows({"peak_torques": {"hip_l": None}})
+    assert rows == [("hip_l", "not computed (no valid frame)", "–", "–", "–")]

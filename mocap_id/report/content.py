@@ -215,13 +215,38 @@ def key_numbers(summary: Mapping[str, Any]) -> list[tuple[str, str]]:
     return rows
 
 
+_SIDE_NAMES = {"l": "left", "r": "right"}
+
+#: Marks a peak that falls on a frame whose ground reaction was estimated off the plates (:func:`peak_note`).
+ESTIMATED_MARK = " (est.)"
+
+
 def peak_rows(summary: Mapping[str, Any]) -> list[tuple[str, str, str, str, str]]:
-    """Per actuated joint: max and min torque, N·m and N·m/kg, formatted."""
+    """Per actuated joint: max and min torque, N·m and N·m/kg, formatted; a peak on an estimated frame is marked
+    :data:`ESTIMATED_MARK`, a joint with no valid frame says so."""
     out = []
     for j, p in (summary.get("peak_torques") or {}).items():
-        out.append((j, f"{p['max_Nm']:.4g}", f"{p['min_Nm']:.4g}", f"{p['max_Nm_per_kg']:.3g}",
-                    f"{p['min_Nm_per_kg']:.3g}"))
+        if not p:
+            out.append((j, "not computed (no valid frame)", "–", "–", "–"))
+            continue
+        mx = ESTIMATED_MARK if p.get("max_from_estimated") else ""
+        mn = ESTIMATED_MARK if p.get("min_from_estimated") else ""
+        out.append((j, f"{p['max_Nm']:.4g}{mx}", f"{p['min_Nm']:.4g}{mn}", f"{p['max_Nm_per_kg']:.3g}{mx}",
+                    f"{p['min_Nm_per_kg']:.3g}{mn}"))
     return out
+
+
+def peak_note(summary: Mapping[str, Any]) -> str | None:
+    """What the peak table stands on: frames per side by load source and validity, and what ``(est.)`` means;
+    ``None`` when the summary has no per-frame status (an older results folder)."""
+    fs = summary.get("frame_status") or {}
+    if not fs:
+        return None
+    counts = "; ".join(f"{_SIDE_NAMES.get(side, side)} {c.get('plate', 0)} / {c.get('estimated', 0)} / "
+                       f"{c.get('swing', 0)} / {c.get('invalid', 0)}" for side, c in fs.items())
+    return (f"Frames per side, plate / estimated / swing / invalid: {counts}. Torques of invalid frames are not "
+            f"reported and no peak comes from them;{ESTIMATED_MARK} marks a peak on a frame whose ground reaction "
+            "was estimated off the plates, not measured (tables/frame_status.csv says why per frame).")
 
 
 def spatiotemporal_rows(result: Any, T: Mapping[str, pd.DataFrame]) -> tuple[list[str], list[list[str]]] | None:

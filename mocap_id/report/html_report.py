@@ -92,8 +92,10 @@ def html_string(result: Any, *, dpi: int = 80, tables: Mapping[str, Any] | None 
                          if st else "<p>No complete stride: no spatiotemporal parameters.</p>"))
         pk = content.peak_rows(summary)
         if pk:
+            note = content.peak_note(summary)
             sections.append(("peaks", "Peak torques (full system)",
-                             table(["joint", "max N·m", "min N·m", "max N·m/kg", "min N·m/kg"], pk)))
+                             table(["joint", "max N·m", "min N·m", "max N·m/kg", "min N·m/kg"], pk)
+                             + (f"<p class=\"small\">{_e(note)}</p>" if note else "")))
     for k, (anchor, title, fn) in enumerate(figure_list(result)):
         png = images[k] if images is not None else png_bytes(fn(result, T), dpi=dpi)
         sections.append((anchor, title, img_tag(png, title)))

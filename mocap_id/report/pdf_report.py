@@ -124,6 +124,9 @@ def _spatiotemporal_page(result: Any, summary: Mapping[str, Any], T: Mapping[str
     ax2 = fig.add_axes((0.2, 0.12, 0.6, 0.37))
     if pk:
         _table(ax2, ["joint", "max N·m", "min N·m", "max N·m/kg", "min N·m/kg"], pk, fontsize=8.5)
+        note = content.peak_note(summary)
+        if note:
+            fig.text(0.5, 0.1, textwrap.fill(note, 130), ha="center", va="top", fontsize=7.5, color="0.3")
     else:
         ax2.set_axis_off()
     return fig
