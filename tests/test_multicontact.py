@@ -26,9 +26,11 @@ from mocap_id.simulate.multicontact import (
     along_run,
     anchors_at,
     contact_jacobian,
+    gait_metrics,
     impact,
     point_positions,
     simulate_multicontact,
+    strikes,
 )
 from mocap_id.simulate.runs import run
 
@@ -272,3 +274,51 @@ def test_anchors_keep_the_held_points(models, gait):
     b = anchors_at(models, d.with_points("l", {"heel"}), x[:12], keep=a, ground_y=0.0)
     assert b.at[("r", "heel")] == a.at[("r", "heel")] and b.at[("l", "heel")][1] == 0.0
     assert isinstance(b, Anchors)
+
+
+def test_gait_metrics_count_cycles_double_support_and_cadence(models, gait):
+    res = simulate_multicontact(models, MultiContactController(models, gait), _start(models, gait),
+                                ContactDomain("swing", "flat", "r"), footsteps=4)
+    st = strikes(res)
+    assert [s for _, s in st] == ["l", "r", "l", "r"]
+    g = gait_metrics(models, res)
+    t = {s: [tt for tt, ss in st if ss == s] for s in "lr"}
+    for s in "lr":
+        assert g[s]["n_cycles"] == 1
+        T = t[s][1] - t[s][0]
+        assert g[s]["cadence_steps_min"] == pytest.approx(120.0 / T, rel=1e-12)
+        assert g[s]["double_support_pct"] == 0.0  # the flat gait releases the trailing foot at every touchdown
+        # on a periodic gait the pelvis advances one stride per cycle: the landed heel's advance between the
+        # side's strikes (the gait is periodic to ~1e-9 after the designed start)
+        x = [point_positions(models, r.q[-1])[(s, "heel")][0] for r in res.domains
+             if r.end == "strike" and r.event[0] == s]
+        assert g[s]["speed_m_s"] == pytest.approx((x[1] - x[0]) / T, rel=1e-6)
+
+
+@pytest.mark.slow
+def test_flat_gait_walks_100_footsteps_on_multicontact_feet(models, gait):
+    res = simulate_multicontact(models, MultiContactController(models, gait), _start(models, gait),
+                                ContactDomain("swing", "flat", "r"), footsteps=100)
+    assert res.status == "completed" and res.footsteps == 100
+    assert res.contact_violations() == {"tension": 0, "slip": 0, "penetration": 0}
+    th = along_run(models, res, lambda q, v, d, c: theorem_difference(models, gait, q, v, d, c), every=25)
+    assert th.max() <= 1e-9  # the issue's pointwise bound
+
+
+def test_trailing_foot_unloading_keeps_contacts_valid_and_the_theorem_exact(models, heel_first):
+    """Force outputs in double support (the trailing foot's ground forces ramped to zero): four heel-first
+    footsteps with no contact violation, the trailing foot lifting by its guard, the Theorem exact."""
+    ctrl = MultiContactController(models, heel_first, unload_time=0.1)
+    res = simulate_multicontact(models, ctrl, _start(models, heel_first), ContactDomain("swing", "flat", "r"),
+                                footsteps=4)
+    assert res.status == "completed" and res.footsteps == 4
+    assert res.contact_violations() == {"tension": 0, "slip": 0, "penetration": 0}
+    ds = [r for r in res.domains if r.domain.double_support]
+    assert ds and all(r.end == "lift" and r.event[0] != r.domain.step_side for r in ds)
+    th = along_run(models, res, lambda q, v, d, c: theorem_difference(models, heel_first, q, v, d, c), every=5)
+    assert th.max() <= 1e-9  # force outputs do not touch the separable rows
+
+
+def test_unload_time_must_be_positive(models, gait):
+    with pytest.raises(ValueError, match="unload_time"):
+        MultiContactController(models, gait, unload_time=0.0)

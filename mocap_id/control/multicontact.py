@@ -79,8 +79,7 @@ class MultiContactLaw:
     cond: float
 
 
-def _choose_rows(A: np.ndarray, names, first) -> list[int]:
-    order = list(first) + [i for i in range(len(names)) if i not in first]
+def _choose_rows(A: np.ndarray, order) -> list[int]:
     keep: list[int] = []
     for i in order:
         trial = keep + [i]
@@ -93,8 +92,14 @@ def _choose_rows(A: np.ndarray, names, first) -> list[int]:
     return sorted(keep)
 
 
-def multicontact_law(models: SystemModels, gait: Gait, q: np.ndarray, v: np.ndarray, d, context) -> MultiContactLaw:
-    """u(x) on multi-contact domain ``d`` from the flow's ``context`` (its Baumgarte-free KKT columns)."""
+def multicontact_law(models: SystemModels, gait: Gait, q: np.ndarray, v: np.ndarray, d, context,
+                     force_targets=()) -> MultiContactLaw:
+    """u(x) on multi-contact domain ``d`` from the flow's ``context`` (its Baumgarte-free KKT columns).
+
+    ``force_targets``: optional (row index into the constraint wrench F, target N) pairs, enforced after the
+    separable outputs and before the human ones (force outputs of relative degree 0: F = F₀ + F_G u is affine
+    in u, eq. 17). Used in double support to unload the trailing foot; the separable rows stay exact, so the
+    Theorems are unaffected."""
     full = models.full
     gd = gait_domain(models, d)
     om = output_map(full, gd)
@@ -104,12 +109,18 @@ def multicontact_law(models: SystemModels, gait: Gait, q: np.ndarray, v: np.ndar
     a0, G = kf[:n, 0], kf[:n, 1:]
     F0, FG = kf[n:, 0], kf[n:, 1:]
     od = output_dynamics(om, g, full, q, v, gait.eps, None)
+    k = len(OUTPUT_NAMES)
     A_all = od.K @ G
     rhs_all = -(od.K @ a0 + od.b - od.mu)
+    if force_targets:
+        idx = [i for i, _ in force_targets]
+        A_all = np.vstack([A_all, FG[idx]])
+        rhs_all = np.concatenate([rhs_all, [f - F0[i] for i, f in force_targets]])
     sep = list(om.separable)
-    rows = list(range(len(OUTPUT_NAMES)))
-    if n - d.n_constraints < len(OUTPUT_NAMES):
-        rows = _choose_rows(A_all, OUTPUT_NAMES, sep)
+    rows = list(range(k))
+    if n - d.n_constraints < k or force_targets:
+        order = sep + list(range(k, A_all.shape[0])) + [i for i in range(k) if i not in sep]
+        rows = _choose_rows(A_all, order)
         if not set(sep) <= set(rows):
             raise np.linalg.LinAlgError(f"domain {d.name}: the separable outputs are not independent")
     A, r = A_all[rows], rhs_all[rows]
@@ -124,23 +135,53 @@ def multicontact_law(models: SystemModels, gait: Gait, q: np.ndarray, v: np.ndar
     F = F0 + FG @ u
     th0, row = socket_angle_row(full)
     tau, td, tdd = phase_from_state(om, g, full, q, v, qdd)
-    return MultiContactLaw(u=u, rows=tuple(OUTPUT_NAMES[i] for i in rows), qdd=qdd, F=F,
+    names = tuple(OUTPUT_NAMES[i] if i < k else f"force_{force_targets[i - k][0]}" for i in rows)
+    return MultiContactLaw(u=u, rows=names, qdd=qdd, F=F,
                            F_f_world=_socket_rotation(th0 + q @ row) @ F[-3:],
                            phase=PhaseSignal(float(tau), float(td), float(tdd)), cond=cond)
 
 
 class MultiContactController:
     """Run-1 controller of the multi-contact simulation: the full-system law on every domain
-    (:func:`multicontact_law`). Called as ``controller(t, q, v, domain, context=ctx)``."""
+    (:func:`multicontact_law`). Called as ``controller(t, q, v, domain, context=ctx)``.
 
-    def __init__(self, models: SystemModels, gait: Gait):
-        self.models, self.gait = models, gait
+    Parameters
+    ----------
+    models : SystemModels
+    gait : Gait
+    unload_time : float or None
+        Double support (s): with a value, the trailing foot's ground forces (normal and tangential) ramp
+        linearly from their value at the start of double support to zero over this time (force outputs), so
+        the trailing foot lifts then (its lift guard) at a constant friction ratio. None: no force output (the outputs alone, minimum-norm in double support).
+    """
+
+    def __init__(self, models: SystemModels, gait: Gait, unload_time: float | None = None):
+        if unload_time is not None and not unload_time > 0.0:
+            raise ValueError(f"unload_time must be > 0 s or None, got {unload_time!r}")
+        self.models, self.gait, self.unload_time = models, gait, unload_time
+        # the trailing forces at the start of each double-support domain, keyed by (start time, domain): a
+        # function of the run, so u stays a function of the controller's arguments when the recorder replays it
+        self._start_forces: dict = {}
+
+    def _targets(self, t, q, v, domain, context):
+        trail = "l" if domain.step_side == "r" else "r"
+        idx = [i for i, r in enumerate(domain.rows) if r[0] == trail]  # x rows too: the friction ratio stays
+        key = (round(context.t_start, 12), domain)
+        if key not in self._start_forces:
+            law = multicontact_law(self.models, self.gait, q, v, domain, context)
+            fy = sum(float(law.F[i]) for i in idx if domain.rows[i][2] == 1)
+            self._start_forces[key] = [float(law.F[i]) if fy > 0.0 else 0.0 for i in idx]
+        s = 1.0 - (t - context.t_start) / self.unload_time
+        return tuple((i, f0 * s) for i, f0 in zip(idx, self._start_forces[key]))
 
     def __call__(self, t, q, v, domain, context=None):
         """u (6,) N·m at (q, v) on ``domain`` (a :class:`~mocap_id.simulate.multicontact.ContactDomain`)."""
         if context is None:
             raise ValueError("the multi-contact controller needs the flow context")
-        return multicontact_law(self.models, self.gait, q, v, domain, context).u
+        ft = ()
+        if self.unload_time is not None and domain.double_support:
+            ft = self._targets(t, q, v, domain, context)
+        return multicontact_law(self.models, self.gait, q, v, domain, context, ft).u
 
 
 def _sub_terms(sub: RigidModel, q_bar, v_bar, points):

@@ -623,3 +623,41 @@ def along_run(models: SystemModels, result: MultiContactResult, check, every: in
             flow = MultiContactFlow(models, rec.domain, anchors_at(models, rec.domain, q))
             out.append(check(q, v, rec.domain, flow.context(rec.t[k], q[:n], v[:n])))
     return np.array(out, dtype=float)
+
+
+def strikes(result: MultiContactResult) -> list[tuple[float, str]]:
+    """Foot strikes of a run: (time s, side) of every strike by a foot that was in swing, in time order."""
+    out = []
+    for rec in result.domains:
+        if rec.end == "strike" and rec.domain.phase(rec.event[0]) == "swing":
+            out.append((float(rec.t[-1]), rec.event[0]))
+    return out
+
+
+def gait_metrics(models: SystemModels, result: MultiContactResult) -> dict:
+    """Spatiotemporal means per side over the complete gait cycles (strike to the same foot's next strike)::
+
+        {"l": {"speed_m_s", "double_support_pct", "cadence_steps_min", "n_cycles"}, "r": {...}}
+
+    speed = base (pelvis) forward displacement over the cycle / its duration; double support = time in domains
+    with both feet down, % of the cycle; cadence = 120 / cycle time (two steps per cycle). NaN where a side has
+    no complete cycle."""
+    st = strikes(result)
+    bx = models.full.index["base_x"]
+    t_all = np.concatenate([r.t for r in result.domains])
+    x_all = np.concatenate([r.q[:, bx] for r in result.domains])
+    ds_t = [(r.t[0], r.t[-1]) for r in result.domains if r.domain.double_support]
+    out = {}
+    for side in ("l", "r"):
+        ts = [t for t, s in st if s == side]
+        sp, ds, cad = [], [], []
+        for a, b in zip(ts[:-1], ts[1:]):
+            T = b - a
+            i0, i1 = np.searchsorted(t_all, a, side="right") - 1, np.searchsorted(t_all, b, side="right") - 1
+            sp.append((x_all[i1] - x_all[i0]) / T)
+            ds.append(100.0 * sum(max(0.0, min(e, b) - max(s0, a)) for s0, e in ds_t) / T)
+            cad.append(120.0 / T)
+        out[side] = {"speed_m_s": float(np.mean(sp)) if sp else np.nan,
+                     "double_support_pct": float(np.mean(ds)) if ds else np.nan,
+                     "cadence_steps_min": float(np.mean(cad)) if cad else np.nan, "n_cycles": len(sp)}
+    return out
