@@ -94,3 +94,21 @@ def test_limits_are_validated():
         GaitLimits(prosthesis_knee_deg=(10.0, 5.0))
     with pytest.raises(MocapIdError, match="cost"):
         GaitRequest(cost="speed")
+
+
+def test_batched_jacobian_equals_one_by_one_differences(models, gait):
+    """The optimizer's forward-difference Jacobian (every perturbed gait in one batched evaluation) equals the
+    same differences taken one evaluation at a time."""
+    from mocap_id.gaitopt.optimize import _Cache, _Problem
+
+    p = _Problem(models, gait, GaitLimits(), GaitRequest(), gait)
+    c = _Cache(p, slack=False)
+    x = p.x0
+    J = c.jac(x)
+    f0 = c._f(x)[1]
+    for i in (0, 17, 35, 40, x.size - 1):  # pt and pw Bézier columns, δp⁺/v_hip, pw's δp⁻
+        h = 1e-7 * max(1.0, abs(x[i]))
+        xx = x.copy()
+        xx[i] += h
+        # the two paths differ by rounding (~1e-13 in a value), amplified by 1/h = 1e7 in a difference
+        np.testing.assert_allclose(J[:, i], (c._f(xx)[1] - f0) / h, rtol=0, atol=1e-5)

@@ -41,3 +41,21 @@ def test_centre_of_pressure_is_the_sole_moment_over_the_normal_force(models, fit
     tr = manifold_trajectory(models, fitted_gait, "pt", np.linspace(0.2, 0.8, 5))
     Fx, Fy, M = tr.ground_sole.T
     np.testing.assert_allclose(tr.cop_x, 0.0 + M / Fy, atol=1e-12)
+
+
+def test_batched_manifold_trajectories_equal_the_single_ones(models, fitted_gait):
+    """manifold_trajectories (all gaits in one vectorized pass, what the optimizer's Jacobian uses) gives each
+    gait's manifold_trajectory."""
+    from dataclasses import replace
+
+    from mocap_id.control.manifold import manifold_trajectories
+
+    tau = np.linspace(0.0, 1.0, 7)
+    g = fitted_gait.pt
+    gs = [replace(g, alpha=g.alpha + 0.01 * k, p_plus=g.p_plus + 0.002 * k, v_hip=g.v_hip + 0.05 * k)
+          for k in range(3)]
+    for tr, gk in zip(manifold_trajectories(models, gs, "pt", tau), gs):
+        ref = manifold_trajectory(models, gk, "pt", tau)
+        for name in ("q", "v", "a", "tau_gen", "ground_sole", "socket_world", "swing_points", "time"):
+            # rounding of the batched Bernstein evaluation (einsum vs matrix product): ~1e-12 of |u| ~ 100 N·m
+            np.testing.assert_allclose(getattr(tr, name), getattr(ref, name), rtol=0, atol=1e-9)

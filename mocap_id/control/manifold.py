@@ -23,11 +23,11 @@ Time along the domain is t = τ (δp⁻ − δp⁺)/v_hip.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
-from mocap_id.control.bezier import bezier_derivatives
+from mocap_id.control.bezier import bernstein_basis, bezier_derivatives
 from mocap_id.control.fit import foot_pitch_coefficients
 from mocap_id.control.gait import DomainGait, Gait
 from mocap_id.control.outputs import output_map
@@ -137,15 +137,54 @@ def manifold_trajectory(models: SystemModels, gait: Gait | DomainGait, domain: s
         c with stance-foot pitch = c · q (entries 0/±1), if the caller has it (an optimizer evaluating the same
         model thousands of times); found by forward kinematics otherwise.
     """
-    full = models.full
     tau = np.atleast_1d(np.asarray(tau, float))
     if tau.ndim != 1 or not np.all(np.isfinite(tau)):
         raise ValidationError("tau must be a finite 1-D array of phases")
-    om = output_map(full, domain)
     g = gait if isinstance(gait, DomainGait) else gait.domain(domain)
-    n = tau.size
     y, d1, d2 = bezier_derivatives(g.alpha, tau)  # (n, 5) each
-    td = g.v_hip / g.phase_span
+    n = tau.size
+    return _on_manifold(models, domain, tau, y, d1, d2, np.full(n, g.v_hip), np.full(n, g.p_plus),
+                        np.full(n, g.phase_span), x_sole, pitch_coefficients)
+
+
+def manifold_trajectories(models: SystemModels, gaits, domain: str, tau, *,
+                          pitch_coefficients: np.ndarray | None = None) -> list[ManifoldTrajectory]:
+    """:func:`manifold_trajectory` of several gaits of one domain at the same phases ``tau``, in one vectorized
+    pass over all (gait, phase) points (an optimizer's finite-difference Jacobian evaluates ~65 gaits at once).
+
+    Returns one :class:`ManifoldTrajectory` per gait, equal to :func:`manifold_trajectory`'s to rounding."""
+    tau = np.atleast_1d(np.asarray(tau, float))
+    if tau.ndim != 1 or not np.all(np.isfinite(tau)):
+        raise ValidationError("tau must be a finite 1-D array of phases")
+    gs = [g if isinstance(g, DomainGait) else g.domain(domain) for g in gaits]
+    k, n = len(gs), tau.size
+    alpha = np.stack([g.alpha for g in gs])  # (k, 5, M + 1)
+    M = alpha.shape[2] - 1
+    outs = [np.einsum("nm,kjm->knj", bernstein_basis(tau, M, r), alpha).reshape(k * n, -1) for r in range(3)]
+    per_point = [np.repeat([getattr(g, a) for g in gs], n) for a in ("v_hip", "p_plus", "phase_span")]
+    tr = _on_manifold(models, domain, np.tile(tau, k), *outs, *per_point, 0.0, pitch_coefficients)
+    return [_slice(tr, slice(i * n, (i + 1) * n)) for i in range(k)]
+
+
+def _slice(tr: ManifoldTrajectory, sl: slice) -> ManifoldTrajectory:
+    kw = {}
+    for f in fields(tr):
+        v = getattr(tr, f.name)
+        if isinstance(v, np.ndarray):
+            v = v[sl]
+        elif isinstance(v, PlanarWrench):
+            v = PlanarWrench(v.force[sl], v.point[sl], v.moment[sl])
+        kw[f.name] = v
+    return ManifoldTrajectory(**kw)
+
+
+def _on_manifold(models, domain, tau, y, d1, d2, v_hip, p_plus, span, x_sole, pitch_coefficients):
+    """The manifold state and its inverse dynamics at points with their own outputs (y, d1, d2: (n, 5)) and
+    phase normalization (v_hip, δp⁺, δp⁻ − δp⁺: (n,))."""
+    full = models.full
+    om = output_map(full, domain)
+    n = tau.size
+    td = v_hip / span
     q = np.zeros((n, full.nv))
     v = np.zeros_like(q)
     a = np.zeros_like(q)
@@ -154,8 +193,8 @@ def manifold_trajectory(models: SystemModels, gait: Gait | DomainGait, domain: s
     for j, i in enumerate((sa, sh, nsh, nsk, nsa)):
         q[:, i], v[:, i], a[:, i] = y[:, j], d1[:, j] * td, d2[:, j] * td ** 2
     Ls, Lt = om.shank_length, om.thigh_length
-    q[:, sk] = ((Ls + Lt) * q[:, sa] - (g.p_plus + tau * g.phase_span)) / Lt
-    v[:, sk] = ((Ls + Lt) * v[:, sa] - g.v_hip) / Lt
+    q[:, sk] = ((Ls + Lt) * q[:, sa] - (p_plus + tau * span)) / Lt
+    v[:, sk] = ((Ls + Lt) * v[:, sa] - v_hip) / Lt
     a[:, sk] = (Ls + Lt) * a[:, sa] / Lt
     s = stance_side(full, domain)
     w = _other(s)
@@ -186,7 +225,7 @@ def manifold_trajectory(models: SystemModels, gait: Gait | DomainGait, domain: s
     (heel, hv), (toe, tv) = placed(f"foot_{w}_heel"), placed(f"foot_{w}_toe")
     swing_sole = placed(f"foot_{w}_sole")[0]
     return ManifoldTrajectory(
-        domain=domain, stance_side=s, swing_side=w, tau=tau, time=tau * g.phase_span / g.v_hip, q=q, v=v, a=a,
+        domain=domain, stance_side=s, swing_side=w, tau=tau, time=tau * span / v_hip, q=q, v=v, a=a,
         tau_gen=res.tau, actuated=res.actuated, ground=gw,
         ground_sole=np.column_stack([gw.force, M_sole]), socket_world=res.F_f_world,
         heel_x=placed(f"foot_{s}_heel")[0][:, 0], toe_x=placed(f"foot_{s}_toe")[0][:, 0],

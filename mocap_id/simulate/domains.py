@@ -122,11 +122,11 @@ def sole_pose(rm: RigidModel, q: np.ndarray, side: str, data: pin.Data | None = 
     return np.array([M.translation[0], M.translation[1], np.arctan2(M.rotation[1, 0], M.rotation[0, 0])])
 
 
-def anchor_at(models: SystemModels, d: Domain, q: np.ndarray) -> Anchor | None:
+def anchor_at(models: SystemModels, d: Domain, q: np.ndarray, data: pin.Data | None = None) -> Anchor | None:
     """The anchor of domain ``d`` at configuration ``q`` (the current stance-sole pose; ``None`` in flight)."""
     if not d.has_contact:
         return None
-    x, y, a = sole_pose(models.full, np.asarray(q, float), d.stance_side)
+    x, y, a = sole_pose(models.full, np.asarray(q, float), d.stance_side, data)
     return Anchor(float(x), float(y), float(a))
 
 
@@ -150,12 +150,15 @@ def constraint_residual(models: SystemModels, d: Domain, anchor: Anchor | None, 
     return np.concatenate([hg, hs])
 
 
-def domain_jacobian(models: SystemModels, d: Domain, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def domain_jacobian(models: SystemModels, d: Domain, q: np.ndarray, v: np.ndarray,
+                    data: pin.Data | None = None) -> tuple[np.ndarray, np.ndarray]:
     """J = ∂h/∂q (n_c, 12) and the drift J̇ q̇ (n_c,) of domain ``d`` (reuses
-    :func:`mocap_id.dynamics.constrained.constraint_jacobian`; flight keeps its socket rows)."""
+    :func:`mocap_id.dynamics.constrained.constraint_jacobian`; flight keeps its socket rows). ``data``: a
+    scratch ``pin.Data`` of ``models.full`` to reuse (default: a fresh one)."""
     rm = models.full
     side = d.stance_side if d.has_contact else models.side
-    J, Jdv = constraint_jacobian(rm, rm.data(), np.asarray(q, float), np.asarray(v, float), side)
+    data = rm.data() if data is None else data
+    J, Jdv = constraint_jacobian(rm, data, np.asarray(q, float), np.asarray(v, float), side)
     if not d.has_contact:
         return J[3:].copy(), Jdv[3:].copy()
     return J, Jdv

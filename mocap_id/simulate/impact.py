@@ -85,12 +85,13 @@ def impact_map(models: SystemModels, post: Domain, q: np.ndarray, v_minus: np.nd
     rm = models.full
     q = np.asarray(q, float)
     vm = np.asarray(v_minus, float)
-    D = mass_matrix(rm, rm.data(), q)
-    J, _ = domain_jacobian(models, post, q, vm)
+    data = rm.data()  # one scratch workspace for the three kinematic passes (an optimizer calls this a lot)
+    D = mass_matrix(rm, data, q)
+    J, _ = domain_jacobian(models, post, q, vm, data)
     n, c = D.shape[0], J.shape[0]
     K = np.block([[D, -J.T], [J, np.zeros((c, c))]])
     sol = np.linalg.solve(K, np.concatenate([D @ vm, np.zeros(c)]))
     vp, lam = sol[:n], sol[n:]
     return ImpactResult(q=q.copy(), v_minus=vm.copy(), v_plus=vp, impulse=lam,
                         kinetic_energy_minus=float(0.5 * vm @ D @ vm), kinetic_energy_plus=float(0.5 * vp @ D @ vp),
-                        domain=post, anchor=level_anchor(anchor_at(models, post, q)))
+                        domain=post, anchor=level_anchor(anchor_at(models, post, q, data)))
