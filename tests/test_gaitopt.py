@@ -112,3 +112,22 @@ def test_batched_jacobian_equals_one_by_one_differences(models, gait):
         xx[i] += h
         # the two paths differ by rounding (~1e-13 in a value), amplified by 1/h = 1e7 in a difference
         np.testing.assert_allclose(J[:, i], (c._f(xx)[1] - f0) / h, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("request_kw,limits_kw", [({}, {}), (
+    {"speed_m_s": 0.7, "cost": "cot"}, {"socket_axial_N": 900.0, "socket_moment_Nm": 80.0})])
+def test_batched_constraint_vectors_equal_the_labelled_evaluation(models, gait, request_kw, limits_kw):
+    """mocap_id.gaitopt.batched repeats the labelled blocks of _Problem.evaluate for many gaits at once: same
+    layout and values (every optional block switched on in the second case)."""
+    from mocap_id.gaitopt.batched import constraint_vectors
+    from mocap_id.gaitopt.optimize import _Problem
+
+    p = _Problem(models, gait, GaitLimits(**limits_kw), GaitRequest(**request_kw), gait)
+    rng = np.random.default_rng(2)
+    X = p.x0 + rng.normal(0.0, 1e-3, (3, p.x0.size))
+    V = constraint_vectors(p, X)
+    for x, v in zip(X, V):
+        e = p.evaluate(x)
+        ref = np.concatenate([[e.cost], e.eq(), e.ineq()])
+        assert v.shape == ref.shape
+        np.testing.assert_allclose(v, ref, rtol=0, atol=1e-11)  # rounding of a batched vs a single pass

@@ -49,9 +49,10 @@ from scipy.optimize import minimize
 from mocap_id.control.bezier import bezier
 from mocap_id.control.fit import foot_pitch_coefficients
 from mocap_id.control.gait import DomainGait, Gait
-from mocap_id.control.manifold import ManifoldTrajectory, manifold_trajectories, manifold_trajectory
+from mocap_id.control.manifold import ManifoldTrajectory, manifold_trajectory
 from mocap_id.control.outputs import output_map
 from mocap_id.errors import ValidationError
+from mocap_id.gaitopt.batched import constraint_vectors
 from mocap_id.model.build import SystemModels
 from mocap_id.simulate.domains import domain as sim_domain
 from mocap_id.simulate.impact import ImpactResult, impact_map
@@ -434,25 +435,9 @@ class _Problem:
         imp2 = impact_map(self.models, self.dom["pt"], tr_pw.q[-1], tr_pw.v[-1])
         return self._assemble(a_pt, pp, pm, v_pt, pm_pw, g_pt, tr_pt, imp1, g_pw, v_pw, pp_pw, tr_pw, imp2)
 
-    def evaluate_many(self, X, labels: bool = True) -> list[Evaluation]:
-        """:meth:`evaluate` at every row of ``X``, the manifold trajectories of all of them in one vectorized
-        pass per domain (:func:`~mocap_id.control.manifold.manifold_trajectories`): what a finite-difference
-        Jacobian needs, ~5× faster than one evaluation after another."""
-        X = np.atleast_2d(np.asarray(X, float))
-        self.n_eval += X.shape[0]
-        parts = [self._split(x) for x in X]
-        g_pt = [self._domain_gait(a, v, pp, pm) for a, pp, pm, v, _, _ in parts]
-        tr_pt = manifold_trajectories(self.models, g_pt, "pt", self.tau, pitch_coefficients=self.pitch["pt"])
-        imp1 = [impact_map(self.models, self.dom["pw"], tr.q[-1], tr.v[-1]) for tr in tr_pt]
-        starts = [self._pw_start(tr.q[-1], im.v_plus, pt[5], pt[4]) for tr, im, pt in zip(tr_pt, imp1, parts)]
-        g_pw = [self._domain_gait(a, v, pp, pt[5]) for (a, v, pp), pt in zip(starts, parts)]
-        tr_pw = manifold_trajectories(self.models, g_pw, "pw", self.tau, pitch_coefficients=self.pitch["pw"])
-        imp2 = [impact_map(self.models, self.dom["pt"], tr.q[-1], tr.v[-1]) for tr in tr_pw]
-        return [self._assemble(pt[0], pt[1], pt[2], pt[3], pt[5], gpt, tpt, i1, gpw, st[1], st[2], tpw, i2, labels)
-                for pt, gpt, tpt, i1, gpw, st, tpw, i2 in zip(parts, g_pt, tr_pt, imp1, g_pw, starts, tr_pw, imp2)]
-
-    def _assemble(self, a_pt, pp, pm, v_pt, pm_pw, g_pt, tr_pt, imp1, g_pw, v_pw, pp_pw, tr_pw, imp2,
-                  labels: bool = True) -> Evaluation:
+    def _assemble(self, a_pt, pp, pm, v_pt, pm_pw, g_pt, tr_pt, imp1, g_pw, v_pw, pp_pw, tr_pw,
+                  imp2) -> Evaluation:
+        # the same blocks, unlabelled and for many gaits at once: mocap_id.gaitopt.batched (keep them in step)
         gait = Gait(pt=g_pt, pw=g_pw, degree=self.M, eps=self.eps)
         trs = {"pt": tr_pt, "pw": tr_pw}
         imps = {"pt_pw": imp1, "pw_pt": imp2}
@@ -462,9 +447,6 @@ class _Problem:
 
         def add(name, kind, values, scale, unit, where, phase=None):
             values = np.atleast_1d(np.asarray(values, float)) / scale
-            if not labels:  # a Jacobian column needs the values only
-                blocks.append(_Block(name, kind, values, scale, unit, [], np.empty(0)))
-                return
             where = list(where) if not isinstance(where, str) else [where] * values.size
             ph = np.full(values.size, np.nan) if phase is None else np.resize(np.asarray(phase, float), values.size)
             blocks.append(_Block(name, kind, values, scale, unit, where, ph))
@@ -495,7 +477,7 @@ class _Problem:
             add(f"{d}.hip_speed", "ineq", vv - 0.1, 0.1, "m/s", d)
         mu = L.mu
         for d, tr in trs.items():
-            where = [f"{d} τ={t:.3f}" for t in tr.tau] if labels else []
+            where = [f"{d} τ={t:.3f}" for t in tr.tau]
             Fx, Fy, Ms = tr.ground_sole.T
             add(f"{d}.normal_force", "ineq", Fy - L.min_normal_force_N, W, "N (body weight)", where, tr.tau)
             add(f"{d}.friction", "ineq", np.concatenate([mu * Fy - Fx, mu * Fy + Fx]), W, "N (body weight)",
@@ -608,10 +590,12 @@ class _Cache:
         if self._jx is None or not np.array_equal(z, self._jx):
             # forward differences, every perturbed point and the base point in one batched evaluation (the
             # base point from the same batched path, so the differences carry no rounding of a second path)
+            n_eq = self.value(z).size and self._eval.eq().size
             h = 1e-7 * np.maximum(1.0, np.abs(z))
             Z = np.vstack([z, z + np.diag(h)])
-            xs = Z[:, :-1] if self.slack else Z
-            F = np.array([self._vector(e, zz) for e, zz in zip(self.p.evaluate_many(xs, labels=False), Z)])
+            F = constraint_vectors(self.p, Z[:, :-1] if self.slack else Z)
+            if self.slack:
+                F[:, 1 + n_eq:] += Z[:, -1:]
             J = (F[1:] - F[0]).T / h
             self._jx, self._jac = z.copy(), J
         return self._jac
