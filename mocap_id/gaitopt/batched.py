@@ -16,7 +16,32 @@ import numpy as np
 
 from mocap_id.control.bezier import bernstein_basis
 from mocap_id.control.manifold import manifold_trajectories
-from mocap_id.simulate.impact import impact_map
+from mocap_id.dynamics.constrained import mass_matrix
+from mocap_id.simulate.domains import domain_jacobian, sole_pose
+
+
+def _impacts(p, post, trs):
+    """The plastic impact map (:func:`mocap_id.simulate.impact.impact_map`) at the end of every trajectory of
+    ``trs``, into domain ``post``, the k KKT systems solved as one stack with one scratch ``pin.Data``.
+
+    Returns (v_plus (k, 12), impulse (k, n_c), anchor x (k,)) — the landed sole x, which is all the constraints
+    use of the anchor."""
+    rm = p.models.full
+    data = rm.data()
+    n = rm.nv
+    K, R, ax = [], [], []
+    for tr in trs:
+        q, vm = tr.q[-1], tr.v[-1]
+        D = mass_matrix(rm, data, q)
+        J, _ = domain_jacobian(p.models, post, q, vm, data)
+        c = J.shape[0]
+        Kk = np.zeros((n + c, n + c))
+        Kk[:n, :n], Kk[:n, n:], Kk[n:, :n] = D, -J.T, J
+        K.append(Kk)
+        R.append(np.concatenate([D @ vm, np.zeros(c)]))
+        ax.append(sole_pose(rm, q, post.stance_side, data)[0])
+    sol = np.linalg.solve(np.stack(K), np.stack(R)[:, :, None])[:, :, 0]
+    return sol[:, :n], sol[:, n:], np.array(ax)
 
 
 def constraint_vectors(p, X: np.ndarray) -> np.ndarray:
@@ -37,11 +62,11 @@ def constraint_vectors(p, X: np.ndarray) -> np.ndarray:
     parts = [p._split(x) for x in X]
     g_pt = [p._domain_gait(a, v, pp, pm) for a, pp, pm, v, _, _ in parts]
     tr_pt = manifold_trajectories(p.models, g_pt, "pt", p.tau, pitch_coefficients=p.pitch["pt"])
-    imp1 = [impact_map(p.models, p.dom["pw"], tr.q[-1], tr.v[-1]) for tr in tr_pt]
-    starts = [p._pw_start(tr.q[-1], im.v_plus, pt[5], pt[4]) for tr, im, pt in zip(tr_pt, imp1, parts)]
+    imp1 = _impacts(p, p.dom["pw"], tr_pt)
+    starts = [p._pw_start(tr.q[-1], vp, pt[5], pt[4]) for tr, vp, pt in zip(tr_pt, imp1[0], parts)]
     g_pw = [p._domain_gait(a, v, pp, pt[5]) for (a, v, pp), pt in zip(starts, parts)]
     tr_pw = manifold_trajectories(p.models, g_pw, "pw", p.tau, pitch_coefficients=p.pitch["pw"])
-    imp2 = [impact_map(p.models, p.dom["pt"], tr.q[-1], tr.v[-1]) for tr in tr_pw]
+    imp2 = _impacts(p, p.dom["pt"], tr_pw)
 
     def st(trs, name):  # (k, n, ...) stack of one field
         return np.stack([getattr(t, name) for t in trs])
@@ -58,7 +83,7 @@ def constraint_vectors(p, X: np.ndarray) -> np.ndarray:
     pm_pw = np.array([pt[5] for pt in parts])
     span_pt = np.array([g.phase_span for g in g_pt])
     qm = T["pw"]["q"][:, -1]
-    vp = np.stack([im.v_plus for im in imp2])
+    vp = imp2[0]
     J2, hip = p.J2["pt"], p.hip["pt"]
     eq.append(qm @ J2.T - a_pt[:, :, 0])
     eq.append((qm @ hip - pp)[:, None])
@@ -116,9 +141,9 @@ def constraint_vectors(p, X: np.ndarray) -> np.ndarray:
                         / L.socket_moment_Nm)
     imp_scale = W * 0.01
     for imps, prev in ((imp1, "pt"), (imp2, "pw")):
-        Px, Py, Mz = np.stack([im.impulse[:3] for im in imps]).T
+        Px, Py, Mz = imps[1][:, :3].T
         heel, toe = T[prev]["swing_points"][:, -1, 0, 0], T[prev]["swing_points"][:, -1, 1, 0]
-        s = np.array([im.anchor.x for im in imps])
+        s = imps[2]
         m = L.cop_margin_m
         ineq.append((Py / imp_scale)[:, None])
         ineq.append(np.column_stack([mu * Py - Px, mu * Py + Px]) / imp_scale)
