@@ -1,8 +1,9 @@
 """Gait optimization cost and validity (docs/FORMATS.md §Benchmarks; issue 6).
 
 Not a test. Run ``python benchmarks/gait_optimize.py [--speed V] [--start FILE] [--steps N] [--max-iter K]``.
-The last line of stdout is ``ratio_vs_step_sim=<x> max_violation=<v>`` (``%.4g``); the script exits 0 whether
-or not the goal (max_violation <= 1e-6) is met.
+The last line of stdout is ``ratio_vs_step_sim=<x> max_violation=<v> seconds=<s>`` (``%.4g``; s = the
+optimization's own wall time); the script exits 0 whether or not the goals (max_violation <= 1e-6, x <= 120) are
+met.
 
 (A) :func:`mocap_id.gaitopt.optimize_gait` for the default subject and prosthesis at ``V`` m/s (default 0.6),
     from the gait fitted to the embedded Gait.c3d stride (the real job; ``--start`` takes a gait file instead).
@@ -47,7 +48,7 @@ def main() -> int:
     print(f"  {d.iterations} SLSQP iterations, {d.evaluations} gait evaluations, {t_opt:.1f} s; "
           f"dense-check max violation {d.max_violation:.3g}; binding: {', '.join(d.binding) or 'none'}")
     if not d.feasible:
-        print(f"ratio_vs_step_sim=nan max_violation={d.max_violation:.4g}")
+        print(f"ratio_vs_step_sim=nan max_violation={d.max_violation:.4g} seconds={t_opt:.4g}")
         return 0
     t1 = time.perf_counter()
     r = run(models, d.gait, "full", steps=args.steps)
@@ -56,7 +57,7 @@ def main() -> int:
     chk = check_simulation(models, r.sim)
     print(f"re-simulation: {r.steps_completed}/{args.steps} steps in {t_sim:.1f} s ({per_step:.2f} s/step); "
           f"contact violations {r.contact_violations()}; smallest margin {chk['smallest_margin']}")
-    print(f"ratio_vs_step_sim={t_opt / per_step:.4g} max_violation={chk['max_violation']:.4g}")
+    print(f"ratio_vs_step_sim={t_opt / per_step:.4g} max_violation={chk['max_violation']:.4g} seconds={t_opt:.4g}")
     return 0
 
 
