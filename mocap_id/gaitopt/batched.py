@@ -109,7 +109,7 @@ def constraint_vectors(p, X: np.ndarray) -> np.ndarray:
         t = T[d]
         Fx, Fy, Ms = np.moveaxis(t["ground_sole"], 2, 0)
         ineq.append((Fy - L.min_normal_force_N) / W)
-        ineq.append((mu * Fy - np.abs(Fx)) / W)
+        ineq.append(np.concatenate([mu * Fy - Fx, mu * Fy + Fx], axis=1) / W)
         foot = (t["toe_x"][:, 0] - t["heel_x"][:, 0])[:, None]
         m = L.cop_margin_m
         ineq.append(((0.0 - t["heel_x"] - m) * Fy + Ms) / (W * foot))
@@ -118,14 +118,14 @@ def constraint_vectors(p, X: np.ndarray) -> np.ndarray:
             u = t["u"][:, :, j]
             lim_full = L.torque_limit(name, p.pros)
             lim = lim_full - L.torque_margin_Nm
-            ineq.append((lim - np.abs(u)) / lim_full)
+            ineq.append(np.concatenate([lim - u, lim + u], axis=1) / lim_full)
             lo, hi = np.radians(L.range_deg(name, p.pros))
             mr = math.radians(L.range_margin_deg)
             qi = t["q"][:, :, p.full.index[name]]
-            ineq.append(np.minimum(qi - lo - mr, hi - mr - qi))
+            ineq.append(np.concatenate([qi - lo - mr, hi - mr - qi], axis=1))
             vi = t["v"][:, :, p.full.index[name]]
             vl = L.velocity_rad_s - L.velocity_margin_rad_s
-            ineq.append((vl - np.abs(vi)) / L.velocity_rad_s)
+            ineq.append(np.concatenate([vl - vi, vl + vi], axis=1) / L.velocity_rad_s)
         need = L.clearance_m * np.sin(np.pi * p.tau[1:-1]) ** 2
         h = t["swing_points"][:, 1:-1, :, 1]
         ineq.append((h - need[None, :, None]).reshape(k, -1) / 0.01)

@@ -480,9 +480,8 @@ class _Problem:
             where = [f"{d} τ={t:.3f}" for t in tr.tau]
             Fx, Fy, Ms = tr.ground_sole.T
             add(f"{d}.normal_force", "ineq", Fy - L.min_normal_force_N, W, "N (body weight)", where, tr.tau)
-            # two-sided limits as one margin (limit − |x|): half the rows for SLSQP's subproblem, whose cost grows
-            # with them; the kink at x = 0 lies where the limit is far from active (margin = the whole limit)
-            add(f"{d}.friction", "ineq", mu * Fy - np.abs(Fx), W, "N (body weight)", where, tr.tau)
+            add(f"{d}.friction", "ineq", np.concatenate([mu * Fy - Fx, mu * Fy + Fx]), W, "N (body weight)",
+                where + where, tr.tau)
             foot = float(tr.toe_x[0] - tr.heel_x[0])
             m = L.cop_margin_m
             add(f"{d}.cop_heel", "ineq", (0.0 - tr.heel_x - m) * Fy + Ms, W * foot, "N·m (weight × foot)", where,
@@ -492,16 +491,17 @@ class _Problem:
             u = tr.u
             for j, name in enumerate(self.act):
                 lim = L.torque_limit(name, self.pros) - L.torque_margin_Nm
-                add(f"{d}.torque.{name}", "ineq", lim - np.abs(u[:, j]), L.torque_limit(name, self.pros), "N·m",
-                    where, tr.tau)
+                add(f"{d}.torque.{name}", "ineq", np.concatenate([lim - u[:, j], lim + u[:, j]]),
+                    L.torque_limit(name, self.pros), "N·m", where + where, tr.tau)
                 lo, hi = np.radians(L.range_deg(name, self.pros))
                 mr = math.radians(L.range_margin_deg)
                 qi = tr.q[:, self.full.index[name]]
-                add(f"{d}.range.{name}", "ineq", np.minimum(qi - lo - mr, hi - mr - qi), 1.0, "rad", where,
-                    tr.tau)
+                add(f"{d}.range.{name}", "ineq", np.concatenate([qi - lo - mr, hi - mr - qi]), 1.0, "rad",
+                    where + where, tr.tau)
                 vi = tr.v[:, self.full.index[name]]
                 vl = L.velocity_rad_s - L.velocity_margin_rad_s
-                add(f"{d}.velocity.{name}", "ineq", vl - np.abs(vi), L.velocity_rad_s, "rad/s", where, tr.tau)
+                add(f"{d}.velocity.{name}", "ineq", np.concatenate([vl - vi, vl + vi]), L.velocity_rad_s, "rad/s",
+                    where + where, tr.tau)
             inner = slice(1, -1)
             need = L.clearance_m * np.sin(np.pi * tr.tau[inner]) ** 2
             h = tr.swing_points[inner, :, 1]
