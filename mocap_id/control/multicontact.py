@@ -66,8 +66,8 @@ class MultiContactLaw:
         Socket wrench, world axes.
     phase : PhaseSignal
         𝒯 of the gait domain, τ̈ the one u produces.
-    cond : float
-        Condition of the row-equilibrated decoupling matrix.
+    A_scaled : ndarray (k, 6)
+        The row-equilibrated decoupling matrix of the enforced rows (its condition: :attr:`cond`).
     """
 
     u: np.ndarray
@@ -76,7 +76,12 @@ class MultiContactLaw:
     F: np.ndarray
     F_f_world: np.ndarray
     phase: PhaseSignal
-    cond: float
+    A_scaled: np.ndarray
+
+    @property
+    def cond(self) -> float:
+        """2-norm condition of the row-equilibrated decoupling matrix (computed on request: an SVD)."""
+        return float(np.linalg.cond(self.A_scaled))
 
 
 def _choose_rows(A: np.ndarray, order) -> list[int]:
@@ -124,13 +129,12 @@ def multicontact_law(models: SystemModels, gait: Gait, q: np.ndarray, v: np.ndar
         if not set(sep) <= set(rows):
             raise np.linalg.LinAlgError(f"domain {d.name}: the separable outputs are not independent")
     A, r = A_all[rows], rhs_all[rows]
+    s = 1.0 / np.linalg.norm(A, axis=1)  # row equilibration (m/s² next to rad/s² and N rows)
+    As = A * s[:, None]
     if len(rows) == A.shape[1]:
-        u, _, cond = scaled_solve(A, r)
+        u = np.linalg.solve(As, r * s)
     else:
-        s = 1.0 / np.linalg.norm(A, axis=1)
-        As = A * s[:, None]
         u = np.linalg.lstsq(As, r * s, rcond=None)[0]  # minimum-norm exact solution (full row rank)
-        cond = float(np.linalg.cond(As))
     qdd = a0 + G @ u
     F = F0 + FG @ u
     th0, row = socket_angle_row(full)
@@ -138,7 +142,7 @@ def multicontact_law(models: SystemModels, gait: Gait, q: np.ndarray, v: np.ndar
     names = tuple(OUTPUT_NAMES[i] if i < k else f"force_{force_targets[i - k][0]}" for i in rows)
     return MultiContactLaw(u=u, rows=names, qdd=qdd, F=F,
                            F_f_world=_socket_rotation(th0 + q @ row) @ F[-3:],
-                           phase=PhaseSignal(float(tau), float(td), float(tdd)), cond=cond)
+                           phase=PhaseSignal(float(tau), float(td), float(tdd)), A_scaled=As)
 
 
 class MultiContactController:

@@ -223,6 +223,7 @@ class MultiContactFlow:
         self._rm, self._data = rm, rm.data()
         self._a = anchors.vector(d)
         self._sock = rm.group("f")
+        self._last = None
         self.n_evaluations = 0
 
     def context(self, t: float, q: np.ndarray, v: np.ndarray) -> FlowContext:
@@ -251,18 +252,32 @@ class MultiContactFlow:
                            terms=terms, qdd_0=sol[:n, 0], qdd_u=sol[:n, 2:], h=h, Jv=Jv, qdd_free=sol[:n, 1],
                            F_free=sol[n:, 1], kkt_free=sol[:, 1:])
 
-    def rhs(self, t, x, controller):
-        """Closed-loop ẋ (24,) at state ``x``."""
+    def _closed_loop(self, t, x, controller):
+        """(context, u) at (t, x), kept for the next call at the same point: the event functions (lift guards,
+        drift) are evaluated at each accepted step's end, where the next step's first stage evaluates the
+        right-hand side again."""
+        key = (float(t), x.tobytes())
+        if self._last is not None and self._last[0] == key:
+            return self._last[1], self._last[2]
         n = self._rm.nv
         ctx = self.context(t, x[:n], x[n:])
         u = np.asarray(controller(t, ctx.q, ctx.v, self.domain, context=ctx), float)
+        self._last = (key, ctx, u)
+        return ctx, u
+
+    def rhs(self, t, x, controller):
+        """Closed-loop ẋ (24,) at state ``x``."""
+        ctx, u = self._closed_loop(t, np.asarray(x, float), controller)
         return np.concatenate([ctx.v, ctx.qdd_0 + ctx.qdd_u @ u])
 
     def wrench(self, t, x, controller) -> np.ndarray:
         """F = λ_f + λ_g u (ground rows then socket rows) at state x under ``controller``."""
-        n = self._rm.nv
-        ctx = self.context(t, x[:n], x[n:])
-        return ctx.F(np.asarray(controller(t, ctx.q, ctx.v, self.domain, context=ctx), float))
+        ctx, u = self._closed_loop(t, np.asarray(x, float), controller)
+        return ctx.F(u)
+
+    def residual(self, t, x, controller) -> np.ndarray:
+        """Constraint residual h (n_c,) at state x (m, rad)."""
+        return self._closed_loop(t, np.asarray(x, float), controller)[0].h
 
 
 @dataclass(frozen=True)
@@ -536,7 +551,7 @@ def simulate_multicontact(models: SystemModels, controller, x0: np.ndarray, doma
             evs, tags = _events(flow, models, d, controller, ground_y, armed, st.clearance)
 
             def drift(tt, xx):
-                return st.drift_bound - float(np.max(np.abs(flow.context(tt, xx[:n], xx[n:]).h)))
+                return st.drift_bound - float(np.max(np.abs(flow.residual(tt, xx, controller))))
             drift.terminal, drift.direction = True, -1.0
             sol = solve_ivp(lambda tt, xx: flow.rhs(tt, xx, controller), (t, t_limit), x, method=st.method,
                             rtol=st.rtol, atol=st.atol, max_step=st.max_dt, events=evs + [drift])
