@@ -52,6 +52,7 @@ from mocap_id.control.gait import DomainGait, Gait
 from mocap_id.control.manifold import ManifoldTrajectory, manifold_trajectory
 from mocap_id.control.outputs import output_map
 from mocap_id.errors import ValidationError
+from mocap_id.gaitopt.batched import constraint_vectors
 from mocap_id.model.build import SystemModels
 from mocap_id.simulate.domains import domain as sim_domain
 from mocap_id.simulate.impact import ImpactResult, impact_map
@@ -432,6 +433,11 @@ class _Problem:
         g_pw = self._domain_gait(a_pw, v_pw, pp_pw, pm_pw)
         tr_pw = manifold_trajectory(self.models, g_pw, "pw", self.tau, pitch_coefficients=self.pitch["pw"])
         imp2 = impact_map(self.models, self.dom["pt"], tr_pw.q[-1], tr_pw.v[-1])
+        return self._assemble(a_pt, pp, pm, v_pt, pm_pw, g_pt, tr_pt, imp1, g_pw, v_pw, pp_pw, tr_pw, imp2)
+
+    def _assemble(self, a_pt, pp, pm, v_pt, pm_pw, g_pt, tr_pt, imp1, g_pw, v_pw, pp_pw, tr_pw,
+                  imp2) -> Evaluation:
+        # the same blocks, unlabelled and for many gaits at once: mocap_id.gaitopt.batched (keep them in step)
         gait = Gait(pt=g_pt, pw=g_pw, degree=self.M, eps=self.eps)
         trs = {"pt": tr_pt, "pw": tr_pw}
         imps = {"pt_pw": imp1, "pw_pt": imp2}
@@ -545,8 +551,11 @@ class _Problem:
                 c += float(dt @ np.sum(np.sqrt(p * p + 1e-4), axis=1)) / (self.weight * (steps["pt"] + steps["pw"]))
         if self.reference is not None and self.request.reference_weight > 0:
             r = 0.0
+            if getattr(self, "_ref_tau", None) is not self.tau:  # the reference outputs on the current grid
+                self._ref_tau = self.tau
+                self._ref_y = {d: bezier(self.reference.domain(d).alpha, self.tau) for d in ("pt", "pw")}
             for d in ("pt", "pw"):
-                diff = bezier(gait.domain(d).alpha, self.tau) - bezier(self.reference.domain(d).alpha, self.tau)
+                diff = bezier(gait.domain(d).alpha, self.tau) - self._ref_y[d]
                 r += float(np.mean(diff ** 2)) / 2.0
             c += self.request.reference_weight * r / 0.01
         return c
@@ -565,8 +574,11 @@ class _Cache:
     def _f(self, z):
         x = z[:-1] if self.slack else z
         e = self.p.evaluate(x)
+        return e, self._vector(e, z)
+
+    def _vector(self, e, z):
         s = z[-1] if self.slack else 0.0
-        return e, np.concatenate([[e.cost], e.eq(), e.ineq() + s])
+        return np.concatenate([[e.cost], e.eq(), e.ineq() + s])
 
     def value(self, z):
         if self._x is None or not np.array_equal(z, self._x):
@@ -576,13 +588,15 @@ class _Cache:
 
     def jac(self, z):
         if self._jx is None or not np.array_equal(z, self._jx):
-            f0 = self.value(z)
-            J = np.empty((f0.size, z.size))
-            for i in range(z.size):
-                h = 1e-7 * max(1.0, abs(z[i]))
-                zz = z.copy()
-                zz[i] += h
-                J[:, i] = (self._f(zz)[1] - f0) / h
+            # forward differences, every perturbed point and the base point in one batched evaluation (the
+            # base point from the same batched path, so the differences carry no rounding of a second path)
+            n_eq = self.value(z).size and self._eval.eq().size
+            h = 1e-7 * np.maximum(1.0, np.abs(z))
+            Z = np.vstack([z, z + np.diag(h)])
+            F = constraint_vectors(self.p, Z[:, :-1] if self.slack else Z)
+            if self.slack:
+                F[:, 1 + n_eq:] += Z[:, -1:]
+            J = (F[1:] - F[0]).T / h
             self._jx, self._jac = z.copy(), J
         return self._jac
 
