@@ -87,6 +87,9 @@ def analyze_cmd(
                                          "holds (with a warning) instead of refusing it."),
     prosthesis_only: bool = typer.Option(False, "--prosthesis-only", help="Subsystem only: socket kinematics + "
                                          "prosthesis GRF or load cell, no human model."),
+    legs: Optional[str] = typer.Option(None, "--legs", help="r | l | both (default: the settings' legs, both): "
+                                       "the legs the trial has markers for. One leg is analyzed as the subsystem "
+                                       "below its (virtual) socket, e.g. the whole leg with segment = \"hip\"."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output root (default ./reports); results go to "
                                        "<out>/<trial-stem>/."),
     fmt: str = typer.Option("csv,sto,html,pdf", "--format", help="Comma-separated: csv, parquet, sto, html "
@@ -109,7 +112,7 @@ def analyze_cmd(
                           prosthesis_only=prosthesis_only, out=out,
                           formats=[f for f in fmt.split(",") if f.strip()], marker_map=markers,
                           derivative=derivative, progress=progress, grf=grf, loads=loads,
-                          time_range=time_range, allow_truncated=allow_truncated)
+                          time_range=time_range, allow_truncated=allow_truncated, legs=legs)
     if as_json:
         _emit_json(outcome.to_dict())
     else:

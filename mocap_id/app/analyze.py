@@ -43,7 +43,8 @@ class AnalyzeOutcome:
 
 def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static=None, prosthesis_only=False,
             out=None, formats=("csv", "sto", "html", "pdf"), marker_map=None, derivative=None,
-            progress=None, grf=None, loads=None, time_range=None, allow_truncated=False) -> AnalyzeOutcome:
+            progress=None, grf=None, loads=None, time_range=None, allow_truncated=False,
+            legs=None) -> AnalyzeOutcome:
     """Analyze trial files and write one results folder each (``<out>/<trial-stem>/``, default ``./reports``).
 
     With no trial the embedded default sample is analyzed (``amputee_sim.c3d`` with its subject file: simulated
@@ -59,7 +60,9 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
     Every output folder ``<out>/<trial-stem>`` is checked before any analysis: an existing *file* of that name
     is an error and is left untouched. ``time_range`` ``(t0, t1)`` s (or ``"t0,t1"``) analyzes only those frames
     of each trial, like the ``time_range`` of OpenSim's ID setup. ``allow_truncated`` reads the frames a cut C3D
-    file holds (with a warning) instead of refusing it.
+    file holds (with a warning) instead of refusing it. ``legs`` (``"both"``, ``"r"``, ``"l"``; default the
+    settings' ``legs``) names the legs a trial has markers for: one leg is analyzed as the equivalent subsystem of
+    that leg (prosthesis-only analysis; the subject's socket, virtual or not, must be on it).
     """
     import time
     from dataclasses import replace
@@ -75,6 +78,13 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
         st = replace(st, marker_map=str(marker_map))
     if derivative is not None:
         st = replace(st, derivative=derivative)
+    if legs is not None:
+        from mocap_id.io.settings import LEGS
+
+        if legs not in LEGS:
+            raise ValidationError(f"--legs must be one of {', '.join(LEGS)}; got {legs!r}")
+        st = replace(st, legs=legs)
+    leg_set = ("l", "r") if st.legs == "both" else (st.legs,)
     default_sample = None
     paths = [Path(p) for p in (trials or [])]
     if not paths:
@@ -107,6 +117,16 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
                               f"\"{subj.side}\"); give an amputee subject (side = \"right\" or \"left\") or drop "
                               "--prosthesis")
     pros = resolve_prosthesis(subj, prosthesis)
+    one_leg = len(leg_set) == 1
+    if one_leg:
+        sock = "r" if subj.socket.side == "right" else "l"
+        if sock != leg_set[0]:
+            what = (f"the amputated side is {subj.side}" if subj.is_amputee else
+                    f"its virtual socket is on the {subj.socket.side} leg")
+            raise ValidationError(f"--legs {leg_set[0]}: a one-leg trial is analyzed as the subsystem below the "
+                                  f"socket of that leg, but {what} (subject {subj.source}); set the subject's "
+                                  f"[virtual_socket] side (segment = \"hip\" for the whole leg) or use --legs "
+                                  f"{sock}")
     out_root = Path(out) if out is not None else Path.cwd() / "reports"
     from mocap_id.io.results import check_output_folder
 
@@ -132,6 +152,9 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
             if prosthesis_only:
                 raise ValidationError(f"'{p}': --prosthesis-only needs socket markers; an IK coordinates file has "
                                       "none")
+            if one_leg:
+                raise ValidationError(f"'{p}': --legs {leg_set[0]} applies to marker trials; an IK coordinates file "
+                                      "is analyzed with both legs (its pelvis gives the trunk)")
             if static is not None or marker_map is not None:
                 raise ValidationError(f"'{p}' is an IK coordinates file: a static trial and a marker map (--static, "
                                       "--markers) apply to marker trials only; its segment lengths come from the "
@@ -150,9 +173,11 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
         if ik:
             res = analyze_ik(p, grf, subj, pros, st, coordinate_map="auto", loads=loads, time_range=time_range)
             kind = "full system and equivalent subsystem (from OpenSim IK coordinates)"
-        elif prosthesis_only:
-            res = analyze_prosthesis(trial, subj, pros, st, static=stat)
+        elif prosthesis_only or one_leg:
+            res = analyze_prosthesis(trial, subj, pros, st, static=stat, legs=leg_set)
             kind = f"prosthesis only (subsystem from {res.source}; no human model)"
+            if one_leg:
+                kind = f"one leg ({leg_set[0]}): equivalent subsystem only (subsystem from {res.source})"
         else:
             res = analyze_trial(trial, subj, pros, st, static=stat)
             kind = "full system and equivalent subsystem"
@@ -165,7 +190,7 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
                  "model": md["model"], "vertical_axis": md["sagittal_frame"]["vertical_axis"],
                  "forward_axis": md["sagittal_frame"]["forward_axis"], "derivative": md["derivatives"]["method"],
                  "seconds": seconds}
-        if not prosthesis_only:
+        if not (prosthesis_only or one_leg):
             entry["equivalence_max_abs_Nm"] = dict(res.equivalence_max_abs_Nm)
             entry["load_cell_torque_diff_max_abs_Nm"] = res.load_cell_torque_diff_max_abs_Nm
             entry["peak_torques"] = res.peak_torques()

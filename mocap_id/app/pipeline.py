@@ -231,10 +231,18 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     if lacking:
         what = ("the socket and prosthesis landmarks of an amputee subject" if subj.is_amputee
                 else "the landmarks of the model")
+        legs_here = sorted({n[-1] for n in mmap.landmarks if n[-2:] in ("_l", "_r")})
+        if not subj.is_amputee and len(legs) == 2 and len(legs_here) == 1:
+            hint = (f"The map has one leg ({legs_here[0]}): analyze it with --legs {legs_here[0]} (the subsystem "
+                    "below the subject's virtual socket on that leg)")
+        elif subj.is_amputee:
+            hint = ("For an able-bodied trial give a subject with side = \"none\" (--subject); for a "
+                    "human-prosthesis trial give a marker map that places the socket and prosthesis markers "
+                    "(--markers FILE.toml)")
+        else:
+            hint = "Give a marker map that places them (--markers FILE.toml), or --legs r|l for a one-leg trial"
         raise MissingFieldError(
-            f"marker map '{mmap.name}' ({mmap.source}) does not define {what}: {', '.join(lacking)}. For an "
-            "able-bodied trial give a subject with side = \"none\" (--subject); for a human-prosthesis trial give a "
-            "marker map that places the socket and prosthesis markers (--markers FILE.toml)")
+            f"marker map '{mmap.name}' ({mmap.source}) does not define {what}: {', '.join(lacking)}. {hint}")
     rate = trial.rate
     # Resolve the map first (a missing marker is the clearest error), and keep the frames where every needed
     # marker is seen (markers often appear late and vanish early in a volume).
@@ -270,7 +278,9 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     elif settings.lengths_from_markers:
         measured, length_source = _lengths(landmarks, subj), "this trial's markers (mean landmark distances)"
     measured = {k: v for k, v in measured.items() if k in ("thigh", "shank", "hat", "foot", "ankle_height",
-                                                            "heel")}
+                                                            "heel") and k not in subj.segments}
+    if subj.segments:  # absolute segment parameters carry their own lengths
+        length_source += f"; {', '.join(subj.segments)} from the subject's absolute segment parameters"
     if subj.is_amputee:  # the amputated side's geometry comes from the prosthesis file
         measured.pop("shank", None)
     if measured:

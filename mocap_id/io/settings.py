@@ -31,6 +31,8 @@ from mocap_id.kinematics.defaults import (
 
 #: Choices of ``ground_reactions_off_plates`` (the first is the default).
 GROUND_REACTIONS_OFF_PLATES = ("estimate", "contact_constraints")
+#: Choices of ``legs`` (``--legs``): both legs, or the right or the left one only.
+LEGS = ("both", "r", "l")
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,10 @@ class AnalysisSettings:
     treadmill_speed_m_s : float or None
         m/s, belt speed of a trial detected as treadmill: lengths and speeds add the belt's travel. None
         (default): on a treadmill they are not applicable (NaN); overground trials ignore it.
+    legs : {"both", "r", "l"}
+        Legs with markers (``mocap-id analyze --legs``). One leg (a hip–knee–ankle–toe trial): only the
+        equivalent subsystem of that leg can be analyzed (the full system needs both legs and the trunk), so the
+        analysis is the prosthesis-only one, with the (virtual) socket on that leg.
     """
 
     derivative: str = DERIVATIVE_METHODS[0]
@@ -97,8 +103,11 @@ class AnalysisSettings:
     ground_reactions_off_plates: str = "estimate"
     trial_timeout_s: float = 600.0
     treadmill_speed_m_s: float | None = None
+    legs: str = "both"
 
     def __post_init__(self) -> None:
+        if self.legs not in LEGS:
+            raise ValidationError(f"settings: legs must be one of {', '.join(LEGS)}; got {self.legs!r}")
         if self.derivative not in DERIVATIVE_METHODS:
             raise ValidationError(f"settings: derivative must be one of {', '.join(DERIVATIVE_METHODS)}; "
                                   f"got {self.derivative!r}")

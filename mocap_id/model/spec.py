@@ -177,8 +177,10 @@ def human_segments(subject: Subject, prosthesis: Prosthesis | None) -> HumanSegm
 
     sset = sagittal_segment_set(sex=subject.sex, **dict(subject.tables))
     seg = sset.segments
+    absolute = dict(subject.segments)
     H = subject.height_m
     measured = dict(subject.segment_lengths)
+    measured.update({k: v.length_m for k, v in absolute.items()})
     L = {
         "hat": measured.get("hat", seg["hat"].length_fraction * H),
         "thigh": measured.get("thigh", seg["thigh"].length_fraction * H),
@@ -187,7 +189,14 @@ def human_segments(subject: Subject, prosthesis: Prosthesis | None) -> HumanSegm
         "ankle_height": measured.get("ankle_height", sset.ankle_height * H),
     }
     L["heel"] = measured.get("heel", sset.heel_fraction * L["foot"])
-    length_source = {k: ("measured" if k in measured else "height fraction") for k in L}
+    length_source = {k: ("absolute segment parameters" if k in absolute else
+                         "measured" if k in measured else "height fraction") for k in L}
+
+    def frac_mass(name: str) -> float:  # fraction of the intact body mass, for segments from the table
+        return 0.0 if name in absolute else seg[name].mass_fraction
+
+    def abs_mass(name: str) -> float:
+        return absolute[name].mass_kg if name in absolute else 0.0
 
     if subject.is_amputee:
         if prosthesis is None:
@@ -197,28 +206,67 @@ def human_segments(subject: Subject, prosthesis: Prosthesis | None) -> HumanSegm
             raise ValidationError(f"subject ({subject.source}): mass_kg = {subject.mass_kg:g} leaves only {m_h:g} kg "
                                   f"for the human after the {prosthesis.mass:g} kg prosthesis")
         r = subject.residual_fraction
-        f_lost = seg["thigh"].mass_fraction * (1 - r) + seg["shank"].mass_fraction + seg["foot"].mass_fraction
-        M = m_h / (1.0 - f_lost)
+        # lost = (1 - r) thigh + shank + foot; absolute masses count in kg, table ones as fractions of M
+        lost_kg = abs_mass("thigh") * (1 - r) + abs_mass("shank") + abs_mass("foot")
+        lost_frac = frac_mass("thigh") * (1 - r) + frac_mass("shank") + frac_mass("foot")
+        M = (m_h + lost_kg) / (1.0 - lost_frac)
+        f_lost = (lost_kg + lost_frac * M) / M
     else:
         m_h, f_lost, M = subject.mass_kg, 0.0, subject.mass_kg
 
+    extra_notes: list[str] = []
+
     def limb(name: str, length: float, sign: float) -> PlanarInertia:
+        if name in absolute:
+            a = absolute[name]
+            return PlanarInertia(a.mass_kg, a.com_m, a.izz_kg_m2)
         s = seg[name]
         m = s.mass_fraction * M
         return PlanarInertia(m, (0.0, sign * s.com_fraction * length), m * (s.rg_fraction * length) ** 2)
 
     s_foot = seg["foot"]
-    m_foot = s_foot.mass_fraction * M
-    # Foot COM: com_fraction of the heel-to-toe length from the heel, halfway between the ankle and the sole
-    # (an assumption: the tables give the COM along the segment only).
-    foot = PlanarInertia(m_foot, (-L["heel"] + s_foot.com_fraction * L["foot"], -0.5 * L["ankle_height"]),
-                         m_foot * (s_foot.rg_fraction * L["foot"]) ** 2)
+    if "foot" in absolute:
+        a = absolute["foot"]
+        com = (a.com_m[0], -0.5 * L["ankle_height"]) if a.foot_com_mid_height else a.com_m
+        foot = PlanarInertia(a.mass_kg, com, a.izz_kg_m2)
+    else:
+        m_foot = s_foot.mass_fraction * M
+        # Foot COM: com_fraction of the heel-to-toe length from the heel, halfway between the ankle and the sole
+        # (an assumption: the tables give the COM along the segment only).
+        foot = PlanarInertia(m_foot, (-L["heel"] + s_foot.com_fraction * L["foot"], -0.5 * L["ankle_height"]),
+                             m_foot * (s_foot.rg_fraction * L["foot"]) ** 2)
+    hat = limb("hat", L["hat"], +1.0)
+    thigh, shank = limb("thigh", L["thigh"], -1.0), limb("shank", L["shank"], -1.0)
+    if absolute and "hat" not in absolute:
+        # The HAT takes what the legs leave of the intact mass, so that the body still weighs M.
+        rest = M - 2.0 * (thigh.mass + shank.mass + foot.mass)
+        if rest <= 0.2 * M:
+            raise ValidationError(f"subject ({subject.source}): the legs of [segments] weigh "
+                                  f"{2 * (thigh.mass + shank.mass + foot.mass):.2f} kg of {M:.2f} kg; less than 20 % "
+                                  "would be left for the head, arms and trunk")
+        hat = PlanarInertia(rest, hat.com, hat.izz * rest / hat.mass)
+        extra_notes.append(f"HAT mass {rest:.3f} kg = body mass − the legs' masses (legs from [segments]); its COM "
+                           "and radius of gyration from the table")
+    elif absolute:
+        total = hat.mass + 2.0 * (thigh.mass + shank.mass + foot.mass)
+        if abs(total - M) > 0.02 * M:
+            raise ValidationError(f"subject ({subject.source}): the segment masses add up to {total:.2f} kg (legs "
+                                  f"counted twice) but the {'intact-body estimate' if subject.is_amputee else 'subject'}"
+                                  f" mass is {M:.2f} kg (more than 2 % apart); check mass_kg and [segments]")
+        if abs(total - M) > 1e-9:
+            extra_notes.append(f"segment masses add up to {total:.3f} kg, the subject's mass is {M:.3f} kg: the "
+                               "model weighs what its segments weigh")
     sources = {k: _short_source(v) for k, v in seg.items()}
+    sources.update({k: v.source for k, v in absolute.items()})
+    if absolute and "hat" not in absolute:
+        sources["hat"] = "mass: body mass − legs; COM and Rg: " + sources["hat"]
+    notes = tuple(sset.notes) + tuple(extra_notes) + tuple(
+        f"segment {k}: absolute parameters from {v.source} (mass {v.mass_kg:.3f} kg, COM {list(v.com_m)} m, "
+        f"Izz {v.izz_kg_m2:.4f} kg·m², length {v.length_m:.3f} m)" for k, v in absolute.items())
     return HumanSegments(
-        hat=limb("hat", L["hat"], +1.0), thigh=limb("thigh", L["thigh"], -1.0),
-        shank=limb("shank", L["shank"], -1.0), foot=foot, lengths=L, mass_human_kg=m_h, mass_intact_kg=M,
+        hat=hat, thigh=thigh, shank=shank, foot=foot, lengths=L, mass_human_kg=m_h, mass_intact_kg=M,
         fraction_lost=f_lost, sources={**sources, **{f"length.{k}": v for k, v in length_source.items()}},
-        notes=tuple(sset.notes), table=sset.to_dict())
+        notes=notes, table=sset.to_dict())
 
 
 def _short_source(s) -> str:
@@ -303,6 +351,7 @@ def full_system_spec(subject: Subject, prosthesis: Prosthesis | None = None,
     meta: dict[str, Any] = {"subject": subject.to_dict(), "mass_human_kg": hs.mass_human_kg,
                             "mass_intact_estimate_kg": hs.mass_intact_kg, "fraction_lost": hs.fraction_lost,
                             "lengths_m": dict(L), "segment_table": dict(hs.table), "notes": list(hs.notes),
+                            "segment_parameters_source": {k: v for k, v in hs.sources.items()},
                             "gravity_m_s2": GRAVITY, "socket": {"side": sock.side, "segment": sock.segment,
                                                                 "fraction": sock.fraction}}
     if subject.is_amputee:

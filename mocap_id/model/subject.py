@@ -29,21 +29,30 @@ TOML schema (all lengths in m, masses in kg)::
     [tables]                   # optional body-segment-parameter choice (mocap_id.anthropometry)
     preset = "paper"           # paper (default) | winter2009 | deleva1996
     user_table = "my_table.csv"
+
+    [segments.thigh]           # optional absolute parameters of a segment (hat, thigh, shank, foot), all four
+    mass_kg = 10.6             # keys: they replace the table's fractions for that segment (both legs)
+    com_m = 0.17               # COM from the proximal joint along the segment (or [forward, up] in its frame)
+    izz_kg_m2 = 0.16           # sagittal moment of inertia about the COM
+    length_m = 0.40            # proximal to distal joint (foot: heel to toe)
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from mocap_id._validate import choice, number, reject_unknown
+from mocap_id._validate import choice, number, reject_unknown, vector2
 from mocap_id.errors import MissingFieldError, ValidationError
 
 SEXES = ("female", "male", "average")
 SIDES = ("right", "left")
 SEGMENT_LENGTH_KEYS = ("thigh", "shank", "hat", "foot", "ankle_height", "heel")
 SOCKET_SEGMENTS = ("hip", "thigh", "shank")
+SEGMENT_KEYS = ("hat", "thigh", "shank", "foot")
+SEGMENT_FIELDS = ("mass_kg", "com_m", "izz_kg_m2", "length_m")
 # Keys of [tables], passed to mocap_id.anthropometry.sagittal_segment_set.
 TABLE_KEYS = {"preset", "mass_table", "com_table", "rg_table", "length_table", "user_table", "heel_fraction"}
 
@@ -67,6 +76,69 @@ class VirtualSocket:
 
 
 @dataclass(frozen=True)
+class SegmentValues:
+    """Absolute sagittal parameters of one human segment, in SI units, replacing the table's fractions.
+
+    Attributes
+    ----------
+    mass_kg : float
+        Segment mass, kg (for both legs alike; the HAT once).
+    com_m : (float, float)
+        COM (x forward, y up) in the segment's frame at the zero pose, m, from its proximal joint: the hip for
+        the HAT (y > 0, up) and the thigh, the knee for the shank, the ankle for the foot (segments hang along −y,
+        the sole is level). A TOML scalar ``c`` is the distance along the segment: ``(0, c)`` for the HAT,
+        ``(0, −c)`` for thigh and shank, ``(c, −ankle_height/2)`` for the foot (c forward of the ankle, halfway
+        down to the sole, the tables' assumption).
+    izz_kg_m2 : float
+        Moment of inertia about the COM for rotation in the sagittal plane, kg·m².
+    length_m : float
+        Proximal to distal joint (HAT: hip to shoulder; foot: heel to toe along the sole), m.
+    source : str
+        Where the numbers came from (the subject file's table, or a model file and its bodies).
+    foot_com_mid_height : bool
+        Foot only: ``com_m[1]`` is replaced by half the ankle height below the ankle when the model is built
+        (a TOML scalar ``com_m``).
+    """
+
+    mass_kg: float
+    com_m: tuple[float, float]
+    izz_kg_m2: float
+    length_m: float
+    source: str = "subject file"
+    foot_com_mid_height: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready)."""
+        return {"mass_kg": self.mass_kg, "com_m": list(self.com_m), "izz_kg_m2": self.izz_kg_m2,
+                "length_m": self.length_m, "source": self.source,
+                **({"com_y": "half the ankle height below the ankle"} if self.foot_com_mid_height else {})}
+
+
+def check_segment_values(name: str, v: SegmentValues, where: str) -> None:
+    """Physical plausibility of absolute segment parameters; errors name ``where``, the segment and the field."""
+    at = f"{where} [segments.{name}]"
+    for key, x in (("mass_kg", v.mass_kg), ("izz_kg_m2", v.izz_kg_m2), ("length_m", v.length_m)):
+        if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0):
+            raise ValidationError(f"{at}: {key} must be a positive finite number, got {x!r}")
+    if not all(isinstance(c, (int, float)) and math.isfinite(c) for c in v.com_m) or len(v.com_m) != 2:
+        raise ValidationError(f"{at}: com_m must be finite (x forward, y up) in m, got {v.com_m!r}")
+    if v.length_m >= 1.5:
+        raise ValidationError(f"{at}: length_m = {v.length_m:g} m is not a human segment length (< 1.5 m; was it "
+                              "given in cm or mm?)")
+    reach = math.hypot(*v.com_m)
+    if reach > 1.2 * v.length_m:
+        raise ValidationError(f"{at}: the COM is {reach:.3f} m from the proximal joint, beyond the segment's "
+                              f"length {v.length_m:.3f} m (com_m is measured from the proximal joint in m)")
+    if name in ("thigh", "shank") and v.com_m[1] > 0:
+        raise ValidationError(f"{at}: com_m = {list(v.com_m)} puts the COM above the proximal joint; the segment "
+                              "hangs along -y (give the distance along the segment as a positive scalar)")
+    rg = math.sqrt(v.izz_kg_m2 / v.mass_kg)
+    if rg > v.length_m:
+        raise ValidationError(f"{at}: izz_kg_m2 = {v.izz_kg_m2:g} gives a radius of gyration of {rg:.3f} m, more "
+                              f"than the segment's length {v.length_m:.3f} m (units kg·m² about the COM?)")
+
+
+@dataclass(frozen=True)
 class Subject:
     """A subject, in SI units.
 
@@ -87,6 +159,11 @@ class Subject:
         For able-bodied subjects: where the virtual socket is placed. Default: right mid-thigh.
     tables : Mapping[str, str]
         Body-segment-parameter table choice, passed to :func:`mocap_id.anthropometry.sagittal_segment_set`.
+    segments : Mapping[str, SegmentValues]
+        Absolute parameters of some of ``SEGMENT_KEYS``, replacing the table's fractions for them.
+    opensim : Mapping[str, Any]
+        For a subject read from an OpenSim model (:mod:`mocap_id.io.opensim.osim_model`): the hip centre in the
+        pelvis frame, the segment-axis angle offsets, the knee fit and what was lumped; empty otherwise.
     id : str
     source : str
         Where the definition came from (file path or ``"default"``).
@@ -100,6 +177,8 @@ class Subject:
     segment_lengths: Mapping[str, float] = field(default_factory=dict)
     virtual_socket: VirtualSocket | None = None
     tables: Mapping[str, str] = field(default_factory=dict)
+    segments: Mapping[str, SegmentValues] = field(default_factory=dict)
+    opensim: Mapping[str, Any] = field(default_factory=dict)
     id: str = "paper-subject"
     source: str = "default (paper Sec. V: female, 65.8 kg with prosthesis, 1.73 m, right transfemoral)"
 
@@ -126,6 +205,21 @@ class Subject:
                                       f"{', '.join(SEGMENT_LENGTH_KEYS)}")
             if not (isinstance(v, (int, float)) and 0 < v < 1.5):
                 raise ValidationError(f"subject ({src}): segment length '{k}' must be in (0, 1.5) m; got {v!r}")
+        for k, sv in self.segments.items():
+            if k not in SEGMENT_KEYS:
+                raise ValidationError(f"subject ({src}): unknown segment '{k}' in [segments]; expected some of "
+                                      f"{', '.join(SEGMENT_KEYS)}")
+            check_segment_values(k, sv, f"subject ({src})")
+            if k in self.segment_lengths and abs(self.segment_lengths[k] - sv.length_m) > 1e-9:
+                raise ValidationError(f"subject ({src}): segment '{k}' has two lengths, [segment_lengths] {k} = "
+                                      f"{self.segment_lengths[k]:g} m and [segments.{k}] length_m = "
+                                      f"{sv.length_m:g} m; give one")
+        if self.segments:
+            limbs = sum(2 * sv.mass_kg for k, sv in self.segments.items() if k != "hat")
+            total = limbs + (self.segments["hat"].mass_kg if "hat" in self.segments else 0.0)
+            if total > self.mass_kg * 1.02:
+                raise ValidationError(f"subject ({src}): the segment masses of [segments] add up to {total:.2f} kg "
+                                      f"(legs counted twice) but mass_kg is {self.mass_kg:g} kg")
         vs = self.virtual_socket
         if vs is not None:
             if self.side is not None:
@@ -155,6 +249,8 @@ class Subject:
         d = asdict(self)
         d["segment_lengths"] = dict(self.segment_lengths)
         d["tables"] = dict(self.tables)
+        d["segments"] = {k: v.to_dict() for k, v in self.segments.items()}
+        d["opensim"] = dict(self.opensim)
         return d
 
 
@@ -171,7 +267,44 @@ def able_bodied_subject(height_m: float, mass_kg: float, sex: str = "average",
 
 
 _TOP_KEYS = {"id", "height_m", "mass_kg", "sex", "side", "residual_fraction", "segment_lengths",
-             "virtual_socket", "tables", "notes", "mass_note"}
+             "virtual_socket", "tables", "notes", "mass_note", "segments"}
+
+
+def segments_from_mapping(t: Any, source: str) -> dict[str, SegmentValues]:
+    """Parse ``[segments.<name>]`` tables (see the module docstring) into :class:`SegmentValues`."""
+    if not isinstance(t, Mapping):
+        raise ValidationError(f"{source}: [segments] must hold tables [segments.hat], [segments.thigh], ...")
+    out: dict[str, SegmentValues] = {}
+    for name, tab in t.items():
+        where = f"{source} [segments.{name}]"
+        if name not in SEGMENT_KEYS:
+            raise ValidationError(f"{source}: unknown segment '{name}' in [segments]; expected some of "
+                                  f"{', '.join(SEGMENT_KEYS)}")
+        if not isinstance(tab, Mapping):
+            raise ValidationError(f"{where} must be a table with {', '.join(SEGMENT_FIELDS)}")
+        reject_unknown(tab, set(SEGMENT_FIELDS), where)
+        missing = [k for k in SEGMENT_FIELDS if k not in tab]
+        if missing:
+            raise MissingFieldError(f"{where}: missing {', '.join(missing)}; a segment given in absolute units needs "
+                                    f"all of {', '.join(SEGMENT_FIELDS)} (leave the table out to use the "
+                                    "body-segment table)")
+        mass = number(tab, "mass_kg", where, positive=True)
+        izz = number(tab, "izz_kg_m2", where, positive=True)
+        length = number(tab, "length_m", where, positive=True)
+        c = tab["com_m"]
+        if isinstance(c, (list, tuple)):
+            com = vector2(tab, "com_m", where)
+        else:
+            d = number(tab, "com_m", where, nonnegative=True)
+            if name == "hat":
+                com = (0.0, d)
+            elif name == "foot":
+                com = (d, 0.0)  # y: half the ankle height, set when the model is built (mocap_id.model.spec)
+            else:
+                com = (0.0, -d)
+        out[name] = SegmentValues(mass, com, izz, length, source=f"subject file {source} [segments.{name}]",
+                                  foot_com_mid_height=name == "foot" and not isinstance(c, (list, tuple)))
+    return out
 
 
 def subject_from_mapping(d: Mapping[str, Any], source: str = "mapping") -> Subject:
@@ -217,6 +350,7 @@ def subject_from_mapping(d: Mapping[str, Any], source: str = "mapping") -> Subje
         elif k.endswith("_table") and (v.endswith(".csv") or "/" in v):
             # paths are relative to the subject file
             tables[k] = str((Path(source).parent / v).resolve()) if not Path(v).is_absolute() else v
+    segs = segments_from_mapping(d.get("segments", {}), source)
     return Subject(height_m=height, mass_kg=mass, sex=sex, side=side, residual_fraction=residual,
-                   segment_lengths=lengths, virtual_socket=vs, tables=dict(tables),
+                   segment_lengths=lengths, virtual_socket=vs, tables=dict(tables), segments=segs,
                    id=str(d.get("id", Path(source).stem)), source=source)
