@@ -147,7 +147,8 @@ def _warn_if_peak_smoothed(t: np.ndarray, fy: np.ndarray, fy_smoothed: np.ndarra
                       "smoothed alike; a shorter window or higher cut-off keeps more of it", stacklevel=3)
 
 
-def _filter_load(t: np.ndarray, w: PlanarWrench, settings: Mapping[str, Any], threshold_N: float) -> PlanarWrench:
+def _filter_load(t: np.ndarray, w: PlanarWrench, settings: Mapping[str, Any], threshold_N: float,
+                 smooth: bool = True) -> PlanarWrench:
     """Filter a foot's marker-rate load exactly like the kinematics, keeping all of it.
 
     Force and moment about the world origin are smoothed (both are continuous through contact on and off). The
@@ -156,15 +157,20 @@ def _filter_load(t: np.ndarray, w: PlanarWrench, settings: Mapping[str, Any], th
     (the kinematics are smoothed through the impact too). Where the smoothed vertical force exceeds
     ``threshold_N`` the wrench is expressed at its COP on the sole line (zero free moment); below it the same
     wrench is given at the world origin with its moment (a COP of a tiny force is ill-conditioned).
+    ``smooth=False`` (settings ``filter_ground_reactions = false``) keeps the marker-rate load as it is, as
+    OpenSim's inverse dynamics does (it filters the coordinates only).
     """
     has = np.isfinite(w.point).all(axis=1)
     F = np.where(has[:, None], np.nan_to_num(w.force), 0.0)
     P = np.where(has[:, None], np.nan_to_num(w.point), 0.0)
     Mo = np.where(has, np.nan_to_num(w.moment) + P[:, 0] * F[:, 1] - P[:, 1] * F[:, 0], 0.0)
     y_surface = float(np.median(w.point[has, 1])) if has.any() else 0.0
-    Fs = smooth_like(t, F, settings).values
-    Ms = smooth_like(t, Mo, settings).values
-    _warn_if_peak_smoothed(t, F[:, 1], Fs[:, 1], settings)
+    if smooth:
+        Fs = smooth_like(t, F, settings).values
+        Ms = smooth_like(t, Mo, settings).values
+        _warn_if_peak_smoothed(t, F[:, 1], Fs[:, 1], settings)
+    else:
+        Fs, Ms = F.copy(), Mo.copy()
     cop_ok = Fs[:, 1] > threshold_N
     point = np.zeros((t.size, 2))
     moment = Ms.copy()
@@ -312,7 +318,7 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     if plates:
         foot_loads = assign_loads(plates, feet, time, settings, trial.metadata)
         grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
-                               settings.plate_threshold_N) for s in legs}
+                               settings.plate_threshold_N, settings.filter_ground_reactions) for s in legs}
     sets = []
     if "file" in settings.event_precedence and trial.events:
         sets.append(map_file_events(trial.events))
@@ -356,9 +362,18 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     if coords_trial.n_frames < 5:
         raise DataQualityError(f"IK file '{src}' has {coords_trial.n_frames} frame(s); at least 5 are needed")
     models = build_models(subj, pros)
-    offset = coordinate_map if coordinate_map in ("opensim_gait2392", "opensim_rajagopal") else "opensim_gait2392"
+    family = coordinate_map if coordinate_map in ("opensim_gait2392", "opensim_rajagopal") else "opensim_gait2392"
+    osim = dict(subj.opensim)
+    if "hip_offset_m" in osim:  # a subject from a scaled .osim: its own hip centre and segment axes
+        offset, note = tuple(osim["hip_offset_m"]), f"the scaled model's ({osim.get('model_file', '.osim')})"
+        axes = dict(osim.get("axis_offsets_rad", {}))
+    else:
+        from mocap_id.kinematics.ik import scaled_hip_offset
+
+        offset, note = scaled_hip_offset(family, subj.height_m)
+        axes = {}
     joint_coordinates = coordinates_from_ik(dict(coords_trial.coordinates), models.full, hip_offset_m=offset,
-                                            legs=legs, source=src)
+                                            legs=legs, source=src, axis_offsets=axes, hip_offset_note=note)
     time = np.asarray(coords_trial.time, float)
     names = models.full.names
     q = _unwrap_angles(np.asarray(joint_coordinates.q, float), names)
@@ -376,7 +391,7 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
         plates = _sagittal_plates(grf_trial, frame, settings.plate_threshold_N)
         foot_loads = assign_loads(plates, feet, time, settings, grf_trial.metadata)
         grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
-                               settings.plate_threshold_N) for s in legs}
+                               settings.plate_threshold_N, settings.filter_ground_reactions) for s in legs}
     sets = []
     if "plate" in settings.event_precedence and foot_loads is not None:
         sets.append(events_from_plates(foot_loads))
@@ -397,7 +412,8 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
                      frames=slice(0, time.size), time=time, landmarks=landmarks, coords=joint_coordinates, q=q, v=v,
                      a=a, deriv_settings=dict(derivatives.settings), feet=feet, foot_loads=foot_loads, grf=grf,
                      events=events, domains=dom, legs=legs, marker_map=_NoMap(),
-                     length_source="subject file / height fractions (an IK file carries no segment lengths)")
+                     length_source=("the OpenSim model's joint locations" if subj.opensim else
+                                    "subject file / height fractions (an IK file carries no segment lengths)"))
 
 
 def analyze_ik(ik_path: str | Path, grf_path: str | Path | None = None, subject=None, prosthesis=None,
@@ -464,7 +480,10 @@ def _metadata(trial: Trial, prepared: _Prepared, **extra: Any) -> dict[str, Any]
                              "assignment": (foot_loads.to_frame().to_dict("records") if foot_loads is not None
                                             else []),
                              "filtering": "resampled to the marker rate by impulse-conserving block averages, "
-                                          "then filtered exactly like the kinematics (see 'derivatives')",
+                                          + ("then filtered exactly like the kinematics (see 'derivatives')"
+                                             if settings.filter_ground_reactions else
+                                             "not filtered (settings filter_ground_reactions = false, as "
+                                             "OpenSim's inverse dynamics does)"),
                              "threshold_N": settings.plate_threshold_N},
         "events": {"sources": sorted({e.source for e in prepared.events.events}),
                    "count": len(prepared.events.events)},

@@ -22,9 +22,14 @@ if TYPE_CHECKING:  # the models need Pinocchio: imported when they are built, no
 
 
 def load_subject(path: str | Path | None = None) -> Subject:
-    """Read a subject TOML file (schema in :mod:`mocap_id.model.subject`); ``None`` gives the paper's subject."""
+    """Read a subject TOML file (schema in :mod:`mocap_id.model.subject`) or a scaled OpenSim model ``.osim``
+    (:func:`mocap_id.io.opensim.osim_model.read_osim_subject`); ``None`` gives the paper's subject."""
     if path is None:
         return default_subject()
+    if Path(path).suffix.lower() == ".osim":  # a scaled OpenSim model: its bodies, projected (docs/FORMATS.md)
+        from mocap_id.io.opensim.osim_model import read_osim_subject
+
+        return read_osim_subject(path)
     return subject_from_mapping(read_toml(path, "subject"), source=str(path))
 
 

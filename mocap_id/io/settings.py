@@ -84,6 +84,11 @@ class AnalysisSettings:
         Legs with markers (``mocap-id analyze --legs``). One leg (a hip–knee–ankle–toe trial): only the
         equivalent subsystem of that leg can be analyzed (the full system needs both legs and the trunk), so the
         analysis is the prosthesis-only one, with the (virtual) socket on that leg.
+    filter_ground_reactions : bool
+        True (default): the plates' loads, resampled to the marker rate, are filtered exactly like the
+        kinematics (consistent filtering: an impact is smoothed in both or in neither). False: resampled only, as
+        OpenSim's InverseDynamicsTool does (it low-passes the coordinates, not the external loads); used to
+        reproduce OpenSim's moments (docs/VALIDATION.md).
     """
 
     derivative: str = DERIVATIVE_METHODS[0]
@@ -104,8 +109,12 @@ class AnalysisSettings:
     trial_timeout_s: float = 600.0
     treadmill_speed_m_s: float | None = None
     legs: str = "both"
+    filter_ground_reactions: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.filter_ground_reactions, bool):
+            raise ValidationError("settings: filter_ground_reactions must be true or false, got "
+                                  f"{self.filter_ground_reactions!r}")
         if self.legs not in LEGS:
             raise ValidationError(f"settings: legs must be one of {', '.join(LEGS)}; got {self.legs!r}")
         if self.derivative not in DERIVATIVE_METHODS:

@@ -62,7 +62,7 @@ from mocap_id.kinematics.coordinates import (
 )
 from mocap_id.model.spec import SIDES, subsystem_spec
 
-__all__ = ["HIP_OFFSETS_M", "coordinates_from_ik"]
+__all__ = ["GENERIC_HEIGHT_M", "HIP_OFFSETS_M", "coordinates_from_ik", "scaled_hip_offset"]
 
 #: Hip joint centre in the (unscaled) pelvis frame, (x, y) m, per OpenSim model family, keyed like the shipped
 #: coordinate maps of :func:`mocap_id.io.opensim.read_mot`: gait2392 / gait2354 / gait10dof18musc
@@ -73,6 +73,21 @@ HIP_OFFSETS_M: Mapping[str, tuple[float, float]] = {
     "opensim_gait2392": (-0.0707, -0.0661),
     "opensim_rajagopal": (-0.0563, -0.0785),
 }
+
+#: Stature, m, of the subject each generic model represents (its unscaled pelvis): gait2392 1.80 m (Delp et al.
+#: 1990, Anderson & Pandy 1999, as documented with OpenSim's gait models); Rajagopal et al. (2016) 1.70 m.
+#: Without a scaled model, :func:`scaled_hip_offset` scales the hip offset by the subject's height over this.
+GENERIC_HEIGHT_M: Mapping[str, float] = {"opensim_gait2392": 1.80, "opensim_rajagopal": 1.70}
+
+
+def scaled_hip_offset(model_family: str, height_m: float) -> tuple[tuple[float, float], str]:
+    """The generic model's hip offset (:data:`HIP_OFFSETS_M`) scaled by ``height_m`` / the generic subject's
+    stature (:data:`GENERIC_HEIGHT_M`), and a note saying so. A height ratio is what scaling from height and
+    mass can give; a model scaled from markers (its pelvis width and depth) is closer (pass its own offset)."""
+    (dx, dy), _ = _hip_offset(model_family)
+    k = float(height_m) / GENERIC_HEIGHT_M[model_family]
+    return (dx * k, dy * k), (f"the {model_family} generic offset ({dx:g}, {dy:g}) m scaled by height "
+                              f"{float(height_m):.3f} / {GENERIC_HEIGHT_M[model_family]:.2f} m")
 
 _DEFAULT_MAP = "opensim_gait2392"  # mocap_id.io.opensim.DEFAULT_COORDINATE_MAP (not imported: core, no I/O)
 _PELVIS = ("pelvis_tx", "pelvis_ty", "pelvis_tilt")
@@ -109,6 +124,8 @@ def coordinates_from_ik(
     legs: Sequence[str] = SIDES,
     pelvis: tuple[str, str, str] = _PELVIS,
     source: str = "",
+    axis_offsets: Mapping[str, float] | None = None,
+    hip_offset_note: str | None = None,
 ) -> JointCoordinates:
     """Model coordinates q from OpenSim IK coordinates (see the module docstring for the definitions).
 
@@ -138,6 +155,14 @@ def coordinates_from_ik(
         Names of the pelvis x translation (m), y translation (m) and tilt (rad) columns.
     source : str
         Trial name for messages.
+    axis_offsets : Mapping[str, float], optional
+        rad, ``"thigh"`` and ``"shank"``: the angle of the model's segment axis (hip → knee, knee → ankle) from
+        OpenSim's femur / tibia frame, + counter-clockwise about +z (x forward, y up), as a scaled model's
+        reader gives them (:func:`mocap_id.io.opensim.osim_model.read_osim_subject`). Applied so each model
+        segment lies where OpenSim's body does: hip += a_thigh, knee += a_thigh − a_shank (knee about −z),
+        ankle −= a_shank (the foot keeps the talus frame). Default 0.
+    hip_offset_note : str, optional
+        Where ``hip_offset_m`` came from, for the notes (default: "given" or the family's name).
 
     Returns
     -------
@@ -180,6 +205,13 @@ def coordinates_from_ik(
             f"{dict(foot_angle_offset or {})!r}"
         )
     (dx, dy), offset_from = _hip_offset(hip_offset_m)
+    if hip_offset_note:
+        offset_from = hip_offset_note
+    ax = {str(k): float(v) for k, v in dict(axis_offsets or {}).items()}
+    if set(ax) - {"thigh", "shank"} or not all(math.isfinite(v) and abs(v) < 0.5 for v in ax.values()):
+        raise ValidationError(f"axis_offsets must map 'thigh'/'shank' to finite angles below 0.5 rad; got "
+                              f"{dict(axis_offsets or {})!r}")
+    a_t, a_s = ax.get("thigh", 0.0), ax.get("shank", 0.0)
     if isinstance(lumbar, str):
         lumbar = (lumbar,)
     if len(pelvis) != 3 or not all(isinstance(c, str) for c in pelvis):
@@ -285,10 +317,12 @@ def coordinates_from_ik(
             joint, side = j.name.split("_")[0], j.name[-1]
             v = arr[j.name]
             if joint == "hip":
-                v = v - lumb
+                v = v - lumb + a_t
+            elif joint == "knee":
+                v = v + a_t - a_s
             elif joint == "ankle":
                 ankle_offset[side] = fo.get(side, 0.0)
-                v = v - ankle_offset[side]
+                v = v - ankle_offset[side] - a_s
             q[:, i] = v
         orient[j.name] = parent + pa + (j.axis_sign * q[:, i] if j.kind == "rz" else 0.0)
 
@@ -320,6 +354,10 @@ def coordinates_from_ik(
             "plane"
         ),
     ]
+    if a_t or a_s:
+        notes.append(f"segment axes from the model: thigh {math.degrees(a_t):+.2f} deg, shank "
+                     f"{math.degrees(a_s):+.2f} deg from OpenSim's femur / tibia frames (hip += thigh, knee += "
+                     "thigh − shank, ankle −= shank)")
     if lumbar_used:
         notes.append(
             f"base_rz = {tilt_c} + {' + '.join(lumbar_used)} (HAT pitch); hip = hip_flexion − "
