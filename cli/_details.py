@@ -98,9 +98,14 @@ def analysis_lines(entry: Mapping[str, Any], metadata: Mapping[str, Any]) -> lis
     if md.get("model"):
         lines.append(f"model: {md['model']}")
     table = _g(md, "model_metadata", "segment_table") or {}
-    if table:
+    given = _g(md, "subject", "segments") or {}
+    if isinstance(given, Mapping) and set(given) >= {"hat", "thigh", "shank", "foot"}:
+        sources = {str(v.get("source", "")).split(":")[0] for v in given.values() if isinstance(v, Mapping)}
+        lines.append(f"segment parameters: every segment given ({', '.join(sorted(sources))}); no table used")
+    elif table:
         lines.append(f"segment table: preset {table.get('preset')}, sex {table.get('sex')}"
-                     + (f"; tables {', '.join(table['tables'])}" if isinstance(table.get("tables"), Mapping) else ""))
+                     + (f"; tables {', '.join(table['tables'])}" if isinstance(table.get("tables"), Mapping) else "")
+                     + (f"; absolute parameters for {', '.join(given)}" if given else ""))
     if md.get("segment_lengths_source"):
         lines.append(f"segment lengths: {md['segment_lengths_source']}")
     mm = md.get("marker_map") or {}

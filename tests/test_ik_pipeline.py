@@ -10,7 +10,7 @@ from mocap_id.app.pipeline import analyze_ik
 from mocap_id.dynamics.inverse import full_system_id
 from mocap_id.io.opensim import write_mot
 from mocap_id.io.settings import AnalysisSettings
-from mocap_id.kinematics.ik import HIP_OFFSETS_M
+from mocap_id.kinematics.ik import HIP_OFFSETS_M, scaled_hip_offset
 from mocap_id.model.build import build_models
 from mocap_id.model.subject import VirtualSocket, able_bodied_subject
 
@@ -54,7 +54,9 @@ def test_ik_and_grf_files_give_the_torques_of_the_motion(tmp_path):
     assert np.all(W.force[:, 1] > 100)  # the foot is loaded throughout
     gpath = write_mot(tmp_path / "walk_grf.mot", t, grf)
     # the IK file in OpenSim gait2392 names and senses (knee + in extension), degrees, HAT = pelvis + lumbar
-    dx, dy = HIP_OFFSETS_M["opensim_gait2392"]
+    # without a scaled model the IK route scales the generic hip offset by the subject's height (1.75 / 1.80 m)
+    (dx, dy), _ = scaled_hip_offset("opensim_gait2392", subj.height_m)
+    assert dx == HIP_OFFSETS_M["opensim_gait2392"][0] * 1.75 / 1.80
     col = {n: q[:, i] for i, n in enumerate(names)}
     tilt = col["base_rz"] * 0.6
     ik = {"pelvis_tilt": tilt, "lumbar_extension": col["base_rz"] - tilt,

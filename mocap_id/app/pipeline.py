@@ -782,6 +782,10 @@ def analyze_file(path: str | Path, subject: Subject | str | Path | None = None,
     coordinates ``.mot``/``.sto`` goes to :func:`analyze_ik`; ``grf`` (OpenSim ground reactions) and ``loads``
     (its ExternalLoads XML) give the ground reactions of a TRC or IK trial."""
     settings = settings or AnalysisSettings()
+    if settings.legs != "both":
+        raise ValidationError(f"trial '{path}': settings legs = \"{settings.legs}\": a one-leg trial is analyzed as a "
+                              "subsystem (mocap-id analyze --legs, or analyze_prosthesis(..., legs=...)); the batch "
+                              "and analyze_file analyze both legs")
     if Path(path).suffix.lower() in (".mot", ".sto") and spec is None:
         return analyze_ik(path, grf, subject, prosthesis, settings, coordinate_map="auto", loads=loads)
     trial = read_trial(path, spec=spec, channel_map=settings.channel_map)
