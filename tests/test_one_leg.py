@@ -220,3 +220,31 @@ def test_absolute_segments_replace_the_table_and_keep_the_body_mass():
         assert (t.mass_kg, t.com_m, t.izz_kgm2, t.length_m) == (10.6, (0.0, -0.17), 0.16, 0.39)
     # the HAT takes what the legs leave: the model still weighs the subject (rounding only)
     assert abs(spec.total_mass - 85.0) < 1e-9
+
+
+def test_prosthesis_only_on_one_leg(shared_data, tmp_path):
+    f = _write_inputs(shared_data, tmp_path)
+    r = run("analyze", str(f["trc"]), "--grf", str(f["grf"]), "--markers", "leg2d", "--subject", str(f["subject"]),
+            "--settings", str(f["settings"]), "--legs", "r", "--prosthesis-only", "--format", "csv", "--out",
+            str(tmp_path / "o"), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "o" / "leg" / "tables" / "subsystem_torques.csv").is_file()
+
+
+def test_absolute_segments_in_an_amputees_mass_bookkeeping():
+    """An amputee's intact-body mass counts the absolute segments in kg: M = m_h + (1 − r)·thigh + shank + foot
+    when all three are given (docs/THEORY.md §Model, mass bookkeeping)."""
+    from mocap_id.io.definitions import load_prosthesis
+    from mocap_id.model.spec import human_segments
+    from mocap_id.model.subject import SegmentValues, Subject
+
+    segs = {"thigh": SegmentValues(9.0, (0.0, -0.18), 0.15, 0.42), "shank": SegmentValues(3.6, (0.0, -0.18), 0.05,
+                                                                                           0.43),
+            "foot": SegmentValues(1.0, (0.05, -0.03), 0.004, 0.25)}
+    pros = load_prosthesis("ampro3")
+    subj = Subject(height_m=1.75, mass_kg=75.0, side="right", residual_fraction=0.5, segments=segs)
+    hs = human_segments(subj, pros)
+    m_h = 75.0 - pros.mass
+    assert hs.mass_human_kg == m_h
+    assert abs(hs.mass_intact_kg - (m_h + 0.5 * 9.0 + 3.6 + 1.0)) < 1e-12
+    assert hs.thigh.mass == 9.0 and hs.shank.mass == 3.6 and hs.foot.mass == 1.0
