@@ -414,7 +414,7 @@ def read_osim_subject(path: str | os.PathLike, *, knee_fit_deg: tuple[float, flo
                            "beyond the fitted pin (residual_rms_mm), muscles",
     }
     kf = per_side["r"]["knee_fit"]
-    return Subject(height_m=min(max(height, 0.5), 2.5), mass_kg=total, sex="average", side=None,
+    return Subject(height_m=round(min(max(height, 0.5), 2.5), 3), mass_kg=total, sex="average", side=None,
                    segment_lengths={"ankle_height": ankle_h, "heel": heel_d},
                    virtual_socket=VirtualSocket(), segments=segs, opensim=osim,
                    id=str(model.get("name") or p.stem),
