@@ -248,3 +248,59 @@ def test_absolute_segments_in_an_amputees_mass_bookkeeping():
     assert hs.mass_human_kg == m_h
     assert abs(hs.mass_intact_kg - (m_h + 0.5 * 9.0 + 3.6 + 1.0)) < 1e-12
     assert hs.thigh.mass == 9.0 and hs.shank.mass == 3.6 and hs.foot.mass == 1.0
+
+
+def test_one_leg_without_a_trunk_marker(shared_data, tmp_path):
+    """Hip, knee, ankle, heel and toe only (no shoulder): the HAT is taken upright, which the subsystem below the
+    socket does not depend on — its torques equal the six-marker run's. A fixed 6 Hz filter for both (the fitted
+    cut-off would see a different set of coordinates); linear filtering of the thigh's angle split two ways
+    (HAT + hip, or hip alone) gives the same sum, so the two agree to rounding: 1e-8 N·m."""
+    f = _write_inputs(shared_data, tmp_path)
+    lines = f["trc"].read_text(encoding="utf-8").splitlines()
+    keep = [0, 1] + [2 + 3 * i + k for i in range(1, 6) for k in range(3)]  # drop RSHO's three columns
+    out = []
+    for k, ln in enumerate(lines):
+        cells = ln.split("\t")
+        if k == 2:
+            cells[3] = "5"
+        elif k == 3:
+            cells = ["Frame#", "Time", *"\t\t\t".join(NAMES[1:]).split("\t")]
+        elif k == 4:
+            cells = ["", ""] + [f"{a}{i + 1}" for i in range(5) for a in "XYZ"]
+        elif k >= 6:
+            cells = [cells[j] for j in keep]
+        out.append("\t".join(cells))
+    trc5 = tmp_path / "leg5.trc"
+    trc5.write_text("\n".join(out) + "\n", encoding="utf-8")
+    (tmp_path / "map5.toml").write_text(textwrap.dedent("""
+        name = "leg5"
+        description = "leg2d's markers without the shoulder"
+        [foot_offset_rad]
+        r = 0.0
+        [landmarks]
+        hip_r = "RGTRO"
+        knee_r = "RLEK"
+        ankle_r = "RLM"
+        heel_r = "RHEE"
+        toe_r = "RMT5"
+    """), encoding="utf-8")
+    st = tmp_path / "st6.toml"
+    st.write_text(f["settings"].read_text(encoding="utf-8") + 'derivative = "butterworth"\ncutoff_hz = 6.0\n',
+                  encoding="utf-8")
+    common = ["--grf", str(f["grf"]), "--subject", str(f["subject"]), "--settings", str(st), "--legs", "r",
+              "--format", "csv"]
+    r5 = run("analyze", str(trc5), "--markers", str(tmp_path / "map5.toml"), *common, "--out", str(tmp_path / "o5"),
+             cwd=tmp_path)
+    assert r5.returncode == 0, r5.stderr
+    r6 = run("analyze", str(f["trc"]), "--markers", "leg2d", *common, "--out", str(tmp_path / "o6"), cwd=tmp_path)
+    assert r6.returncode == 0, r6.stderr
+
+    def torques(folder):
+        with (folder / "tables" / "subsystem_torques.csv").open(encoding="utf-8") as fh:
+            return np.array([[float(row[k]) for k in ("hip_r", "knee_r", "ankle_r")] for row in csv.DictReader(fh)])
+
+    t5, t6 = torques(tmp_path / "o5" / "leg5"), torques(tmp_path / "o6" / "leg")
+    assert t5.shape == t6.shape and np.abs(t6).max() > 30.0
+    np.testing.assert_allclose(t5, t6, rtol=1e-8, atol=1e-8)
+    s = json.loads((tmp_path / "o5" / "leg5" / "summary.json").read_text(encoding="utf-8"))
+    assert any("HAT is taken upright" in n for n in s["kinematics"]["notes"])

@@ -233,6 +233,8 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     mmap = load_marker_map(settings.marker_map if settings.marker_map is not None
                            else ("plugin_gait_prosthesis" if subj.is_amputee else "plugin_gait"))
     needed = _needed_landmarks(subj, legs)
+    if len(legs) == 1 and "shoulder" not in mmap.landmarks:  # one leg: a trunk marker is optional
+        needed.remove("shoulder")
     lacking = [n for n in needed if n not in mmap.landmarks]
     if lacking:
         what = ("the socket and prosthesis landmarks of an amputee subject" if subj.is_amputee

@@ -312,10 +312,13 @@ def coordinates_from_landmarks(
 
     # what is needed, per coordinate
     hips = [f"hip_{side}" for side in legs_t if f"hip_{side}" in landmarks]
+    # one leg without a trunk marker: the HAT is taken upright (base_rz = 0). The subsystem below the socket does
+    # not depend on it (its world pose is the thigh's, base_rz + hip), so neither do its moments.
+    upright = len(legs_t) == 1 and "shoulder" not in landmarks
     need: dict[str, list[str]] = {
         "base_x": hips or [f"hip_{legs_t[0]}"],
         "base_y": hips or [f"hip_{legs_t[0]}"],
-        "base_rz": (hips or [f"hip_{legs_t[0]}"]) + ["shoulder"],
+        "base_rz": (hips or [f"hip_{legs_t[0]}"]) + ([] if upright else ["shoulder"]),
     }
     active: list[str] = []
     for j in spec.joints:
@@ -333,7 +336,7 @@ def coordinates_from_landmarks(
             f"{', '.join(absent)}); available: {', '.join(landmarks) or 'none'}. A trial with one leg's "
             "markers only: pass legs=('r',) or ('l',)"
         )
-    used = list(dict.fromkeys(hips + ["shoulder"] + [lm for c in active for lm in need[c]]))
+    used = list(dict.fromkeys(hips + ([] if upright else ["shoulder"]) + [lm for c in active for lm in need[c]]))
     xy = {lm: _xy(landmarks, lm) for lm in used}
     n_set = {a.shape[0] for a in xy.values()}
     if len(n_set) != 1:
@@ -362,6 +365,10 @@ def coordinates_from_landmarks(
             orient[j.name] = parent + pa
             continue
         if j.group == "f":  # the socket fixed joint, held at zero
+            q[:, i] = 0.0
+            orient[j.name] = parent + pa
+            continue
+        if j.name == "base_rz" and upright:
             q[:, i] = 0.0
             orient[j.name] = parent + pa
             continue
@@ -414,6 +421,9 @@ def coordinates_from_landmarks(
             f"single-leg trial ({', '.join(legs_t)}): no landmarks for {', '.join(missing)}; they are NaN, "
             "not estimated"
         )
+    if upright:
+        notes.append("base_rz = 0: no shoulder landmark on this one-leg trial, the HAT is taken upright; hip is the "
+                     "thigh's world angle, and the subsystem's moments do not depend on it")
     if len(hips) == 2:
         notes.append("base_x, base_y: mean of the hip_l and hip_r landmarks (the model has one hip point)")
     return JointCoordinates(
