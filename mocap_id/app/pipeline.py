@@ -33,6 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from mocap_id._version import __version__
+from mocap_id.app import marker_route as route
 from mocap_id.app.opensim_input import assign_loads, ik_coordinate_map, is_ik_file
 from mocap_id.app.result import SCHEMA_VERSION, AnalysisResult, ProsthesisResult
 from mocap_id.app.validity import frame_status_counts, frame_validity, warn_invalid
@@ -208,6 +209,7 @@ class _Prepared:
     legs: tuple[str, ...]
     marker_map: Any
     length_source: str
+    map_details: Mapping[str, Any]
 
 
 def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
@@ -222,11 +224,8 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     if trial.n_frames < 5:
         raise DataQualityError(f"trial '{src}' has {trial.n_frames} frame(s); at least 5 are needed to "
                                "differentiate")
-    from mocap_id.io.maps import load_marker_map
-
-    mmap = load_marker_map(settings.marker_map if settings.marker_map is not None
-                           else ("plugin_gait_prosthesis" if subj.is_amputee else "plugin_gait"))
     needed = _needed_landmarks(subj, legs)
+    mmap, map_choice = route.select_marker_map(trial, settings.marker_map, needed, subj.is_amputee)
     lacking = [n for n in needed if n not in mmap.landmarks]
     if lacking:
         what = ("the socket and prosthesis landmarks of an amputee subject" if subj.is_amputee
@@ -246,8 +245,9 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
                                     "needed); for an able-bodied trial give a subject with side = \"none\" "
                                     "(--subject)") from None
         raise
+    roles = mmap.role_labels()
     frame = detect_sagittal_frame(trial.markers, vertical=settings.vertical, forward=settings.forward,
-                                  hints=trial.metadata, rate=rate)
+                                  hints=trial.metadata, rate=rate, roles=roles)
     if frame.progression_reverses:
         warnings.warn(f"trial '{src}': the walking direction reverses (frames {list(frame.reversal_frames)}); "
                       "the sagittal frame fits one direction only: analyze each pass separately", stacklevel=3)
@@ -256,28 +256,38 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
         raise DataQualityError(f"trial '{src}': only {time.size} frame(s) have every marker the model needs "
                                f"({', '.join(mmap.marker_names(needed))})")
     markers_in_frames = {k: np.asarray(v)[frames] for k, v in trial.markers.items()}
+    sframe = route.static_frame(static, frame, roles) if static is not None else None
+    cal = route.calibration(markers_in_frames, static, mmap, needed, frame, sframe)
     landmarks = markers.landmarks(markers_in_frames, mmap, names=needed, frame=frame, max_gap=settings.max_gap,
-                                  rate=rate, source=src)
+                                  rate=rate, source=src, calibration=cal)
 
-    # segment lengths: static trial > this trial's markers > height fractions (docs/FORMATS.md §Defaults)
-    length_source = "height fractions (no marker lengths)"
+    # segment lengths: subject file > static trial > this trial's markers > height fractions (docs/FORMATS.md
+    # §Defaults)
     measured: dict[str, float] = {}
+    measured_from = "no marker lengths"
     if static is not None:
-        sframe = detect_sagittal_frame(static.markers, vertical=frame.vertical_axis, forward=frame.forward_axis)
-        static_landmarks = markers.landmarks(static.markers, mmap, names=needed, frame=sframe,
-                                             max_gap=settings.max_gap, rate=static.rate, source=static.source)
-        measured, length_source = _lengths(static_landmarks, subj), f"static trial {static.source}"
+        static_lms = route.static_landmarks(static, mmap, needed, sframe, cal, settings.max_gap)
+        measured, measured_from = _lengths(static_lms, subj), f"static trial {static.source}"
     elif settings.lengths_from_markers:
-        measured, length_source = _lengths(landmarks, subj), "this trial's markers (mean landmark distances)"
-    measured = {k: v for k, v in measured.items() if k in ("thigh", "shank", "hat", "foot", "ankle_height",
-                                                            "heel")}
+        measured, measured_from = _lengths(landmarks, subj), "this trial's markers (mean landmark distances)"
+    measured = {k: v for k, v in measured.items() if k in route.MEASURED_LENGTHS}
     if subj.is_amputee:  # the amputated side's geometry comes from the prosthesis file
         measured.pop("shank", None)
+    length_source = route.length_source(measured, measured_from, subj.segment_lengths)
     if measured:
         subj = replace(subj, segment_lengths={**measured, **dict(subj.segment_lengths)})
     models = build_models(subj, pros)
     joint_coordinates = coordinates_from_landmarks(landmarks, models.full, legs=legs,
                                                    foot_offset=dict(mmap.foot_offset), source=src)
+    kin_method = {"method": "segment_angles", "why": "each segment's angle from two of its landmarks"}
+    if mmap.kinematics == "global_ik":
+        if subj.is_amputee or len(legs) != 2:
+            kin_method["why"] = ("the map asks for global IK, which covers two human legs only: per-segment angles "
+                                 "used")
+        else:
+            joint_coordinates, kin_method = route.global_ik(
+                models.full, joint_coordinates, markers_in_frames, frame, static,
+                static_lms if static is not None else None, sframe, mmap, legs, settings.max_gap)
     names = models.full.names
     if len(legs) == 2:
         q = _unwrap_angles(np.asarray(joint_coordinates.q, float), names)
@@ -316,7 +326,9 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     return _Prepared(subject=subj, prosthesis=pros, models=models, settings=settings, frame=frame, frames=frames,
                      time=time, landmarks=landmarks, coords=joint_coordinates, q=q, v=v, a=a,
                      deriv_settings=dict(derivatives.settings), feet=feet, foot_loads=foot_loads, grf=grf,
-                     events=events, domains=dom, legs=legs, marker_map=mmap, length_source=length_source)
+                     events=events, domains=dom, legs=legs, marker_map=mmap, length_source=length_source,
+                     map_details={"choice": map_choice, "calibration": route.calibration_metadata(cal),
+                                  "kinematics": kin_method})
 
 
 def _feet_from_q(models: SystemModels, q: np.ndarray, legs: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -387,7 +399,8 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
                      frames=slice(0, time.size), time=time, landmarks=landmarks, coords=joint_coordinates, q=q, v=v,
                      a=a, deriv_settings=dict(derivatives.settings), feet=feet, foot_loads=foot_loads, grf=grf,
                      events=events, domains=dom, legs=legs, marker_map=_NoMap(),
-                     length_source="subject file / height fractions (an IK file carries no segment lengths)")
+                     length_source=route.length_source({}, "", subj.segment_lengths)
+                     + " (an IK file carries no segment lengths)", map_details={})
 
 
 def analyze_ik(ik_path: str | Path, grf_path: str | Path | None = None, subject=None, prosthesis=None,
@@ -445,7 +458,7 @@ def _metadata(trial: Trial, prepared: _Prepared, **extra: Any) -> dict[str, Any]
         "segment_lengths_source": prepared.length_source,
         "segment_lengths_m": dict(prepared.models.full.spec.metadata["lengths_m"]),
         "marker_map": {"name": prepared.marker_map.name, "source": prepared.marker_map.source,
-                       "landmarks": prepared.marker_map.describe()},
+                       "landmarks": prepared.marker_map.describe(), **prepared.map_details},
         "kinematics": {"layout": prepared.coords.layout, "socket": prepared.coords.socket,
                        "length_variation_m": dict(prepared.coords.length_variation),
                        "notes": list(prepared.coords.notes)},

@@ -40,7 +40,7 @@ from typing import Any, Mapping
 from mocap_id._validate import reject_unknown
 from mocap_id.errors import MissingFileError, ValidationError
 from mocap_id.io.toml import read_toml
-from mocap_id.kinematics.markers import LandmarkDef, MarkerMap, Point, ScaledOffset
+from mocap_id.kinematics.markers import ClusterLandmark, LandmarkDef, MarkerMap, Point, ScaledOffset
 
 __all__ = ["load_marker_map", "marker_map_from_mapping", "shipped_marker_maps"]
 
@@ -119,7 +119,40 @@ def _vec3(v: Any, where: str) -> tuple[float, float, float]:
     return float(v[0]), float(v[1]), float(v[2])
 
 
-def _landmark(v: Any, where: str) -> LandmarkDef:
+def _cluster_landmark(v: Mapping[str, Any], where: str, clusters: Mapping[str, tuple[str, ...]]) -> ClusterLandmark:
+    reject_unknown(v, {"cluster", "static", "method", "child", "to_floor", "note"}, where)
+
+    def cluster(key: str) -> tuple[str, tuple[str, ...]]:
+        name = v.get(key)
+        if name not in clusters:
+            raise ValidationError(f"{where}: '{key}' must name a cluster of [clusters] "
+                                  f"({', '.join(clusters) or 'none defined'}), got {name!r}")
+        return name, clusters[name]
+
+    name, members = cluster("cluster")
+    method = v.get("method", "static")
+    child, child_markers = cluster("child") if method == "score" else ("", ())
+    static = None
+    if "static" in v:
+        static = _landmark(v["static"], f"{where} static", {})
+        if isinstance(static, ClusterLandmark):
+            raise ValidationError(f"{where}: 'static' is a point on the static trial, not another cluster point")
+    to_floor = v.get("to_floor", False)
+    if not isinstance(to_floor, bool):
+        raise ValidationError(f"{where}: 'to_floor' must be true or false, got {to_floor!r}")
+    note = v.get("note", "")
+    if not isinstance(note, str):
+        raise ValidationError(f"{where}: 'note' must be a string")
+    try:
+        return ClusterLandmark(cluster=name, markers=members, static=static, method=str(method), child=child,
+                               child_markers=child_markers, to_floor=to_floor, note=note)
+    except ValidationError as exc:
+        raise ValidationError(f"{where}: {exc}") from None
+
+
+def _landmark(v: Any, where: str, clusters: Mapping[str, tuple[str, ...]]) -> LandmarkDef | ClusterLandmark:
+    if isinstance(v, Mapping) and "cluster" in v:
+        return _cluster_landmark(v, where, clusters)
     if not (isinstance(v, Mapping) and "origin" in v):
         return LandmarkDef(origin=_point(v, where))
     reject_unknown(v, {"origin", "frame", "axis", "offset_m", "scaled", "note"}, where)
@@ -165,9 +198,35 @@ def _landmark(v: Any, where: str) -> LandmarkDef:
         raise ValidationError(f"{where}: {exc}") from None
 
 
+def _names(v: Any, where: str) -> tuple[str, ...]:
+    if not isinstance(v, list) or not v or not all(isinstance(m, str) and m for m in v):
+        raise ValidationError(f"{where} must be a non-empty list of marker names, got {v!r}")
+    return tuple(v)
+
+
+def _kinematics(v: Any, source: str) -> tuple[str, dict[str, float], str]:
+    if not isinstance(v, Mapping):
+        raise ValidationError(f"{source}: [kinematics] must be a table (method, weights)")
+    reject_unknown(v, {"method", "weights", "place"}, f"{source} [kinematics]")
+    w = v.get("weights", {})
+    if not isinstance(w, Mapping):
+        raise ValidationError(f"{source} [kinematics]: 'weights' must be a table of marker = weight")
+    for k, x in w.items():
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not x >= 0:
+            raise ValidationError(f"{source} [kinematics] weights: '{k}' must be a number >= 0, got {x!r}")
+    return str(v.get("method", "segment_angles")), {k: float(x) for k, x in w.items()}, str(v.get("place", "trial"))
+
+
 def marker_map_from_mapping(d: Mapping[str, Any], source: str = "mapping") -> MarkerMap:
     """Validate a parsed TOML table into a :class:`MarkerMap` (schema in the module docstring)."""
-    reject_unknown(d, {"name", "description", "references", "foot_offset_rad", "landmarks"}, source)
+    reject_unknown(d, {"name", "description", "references", "foot_offset_rad", "landmarks", "clusters", "roles",
+                       "kinematics"}, source)
+    for key in ("clusters", "roles"):
+        if not isinstance(d.get(key, {}), Mapping):
+            raise ValidationError(f"{source}: [{key}] must be a table of name = [marker, ...]")
+    clusters = {k: _names(v, f"{source} [clusters] {k}") for k, v in d.get("clusters", {}).items()}
+    roles = {k: _names(v, f"{source} [roles] {k}") for k, v in d.get("roles", {}).items()}
+    method, weights, place = _kinematics(d.get("kinematics", {}), source)
     lms = d.get("landmarks")
     if not isinstance(lms, Mapping) or not lms:
         raise ValidationError(f"{source}: [landmarks] must be a non-empty table of landmark definitions")
@@ -180,7 +239,7 @@ def marker_map_from_mapping(d: Mapping[str, Any], source: str = "mapping") -> Ma
     for k, v in fo.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ValidationError(f"{source} [foot_offset_rad]: '{k}' must be a number (rad), got {v!r}")
-    defs = {k: _landmark(v, f"{source} [landmarks] {k}") for k, v in lms.items()}
+    defs = {k: _landmark(v, f"{source} [landmarks] {k}", clusters) for k, v in lms.items()}
     # MarkerMap validates landmark names and foot offsets; its messages name the source.
     return MarkerMap(
         name=str(d.get("name", Path(source).stem)),
@@ -189,4 +248,71 @@ def marker_map_from_mapping(d: Mapping[str, Any], source: str = "mapping") -> Ma
         description=str(d.get("description", "")),
         references=tuple(refs),
         source=source,
+        clusters=clusters,
+        roles=roles,
+        kinematics=method,
+        ik_weights=weights,
+        ik_placement=place,
     )
+
+
+def _cut(items: list[str], k: int = 6) -> str:
+    """A list shortened to ``k`` items and a count of the rest."""
+    return ", ".join(items[:k]) + (f" … and {len(items) - k} more" if len(items) > k else "")
+
+
+def choose_marker_map(
+    labels: "list[str] | tuple[str, ...] | Mapping[str, Any]", needed: "list[str] | tuple[str, ...]",
+    *, default: str = "plugin_gait",
+) -> tuple[MarkerMap, dict[str, Any]]:
+    """The shipped marker map whose labels a trial has: every shipped map that defines the ``needed`` landmarks is
+    tried; those whose required markers are all present match, and the one using the most markers (the most
+    specific) wins. With no match, ``default`` is returned (its own error then names what is missing).
+
+    Parameters
+    ----------
+    labels : sequence of str or Mapping
+        The trial's marker labels (a ``Trial.markers`` mapping will do).
+    needed : sequence of str
+        Landmarks the model needs (:data:`mocap_id.kinematics.markers.LANDMARK_NAMES`).
+
+    Returns
+    -------
+    (MarkerMap, dict)
+        The map, and why: ``{"map", "why", "tried": {name: "lacks ..."}}``.
+    """
+    from mocap_id.errors import MissingFieldError
+    from mocap_id.kinematics.markers import _resolve
+
+    present = {k: None for k in labels}
+    tried: dict[str, str] = {}
+    matches: list[tuple[int, str, MarkerMap, list[str]]] = []
+    for name in shipped_marker_maps():
+        m = load_marker_map(name)
+        if any(n not in m.landmarks for n in needed):
+            tried[name] = "does not define the landmarks the model needs"
+            continue
+        try:
+            chosen = _resolve(m, list(needed), present, "")
+        except MissingFieldError:
+            table_missing = [lab for lab in m.marker_names(needed) if not _resolve_one(lab, present)]
+            tried[name] = f"lacks {len(table_missing)} label(s): {_cut(table_missing)}"
+            continue
+        used = sorted({lab for labs in chosen.values() for lab in labs})
+        matches.append((len(used), name, m, used))
+    if not matches:
+        return load_marker_map(default), {"map": default, "why": "no shipped map matches the trial's labels; "
+                                          f"'{default}' is the default", "tried": tried}
+    matches.sort(key=lambda t: (-t[0], t[1]))
+    count, name, m, used = matches[0]
+    why = f"all {count} required labels present ({_cut(used)})"
+    if m.requires_static:
+        why += "; its joint centres are located on a static trial"
+    others = {n: "matches too, with fewer labels" for _, n, _, _ in matches[1:]}
+    return m, {"map": name, "why": why, "tried": {**others, **tried}}
+
+
+def _resolve_one(label: str, present: Mapping[str, Any]) -> bool:
+    from mocap_id.kinematics.markers import _find, _lookup
+
+    return _find(label, present, _lookup(present)) is not None

@@ -338,6 +338,7 @@ def _groups(
     pelvis: Sequence[str],
     feet: Sequence[str],
     upper: Sequence[str],
+    sub: Mapping[str, Sequence[str]] | None = None,
 ) -> _Groups:
     sets = {
         "pelvis": {normalize_label(x) for x in pelvis},
@@ -350,7 +351,7 @@ def _groups(
         "heel": set(_FEET_HEEL),
         "toe": set(_FEET_TOE),
     }
-    for sub, parent in (
+    for part, parent in (
         ("pelvis_anterior", "pelvis"),
         ("pelvis_posterior", "pelvis"),
         ("upper_anterior", "upper"),
@@ -358,7 +359,9 @@ def _groups(
         ("heel", "feet"),
         ("toe", "feet"),
     ):
-        sets[sub] &= sets[parent]
+        sets[part] &= sets[parent]
+    for k, labels in (sub or {}).items():  # a marker map's roles replace the label spellings
+        sets[k] = {normalize_label(x) for x in labels}
     valid = [k for k, v in markers.items() if np.isfinite(np.asarray(v, dtype=float)).any()]
     labels = {g: [k for k in valid if normalize_label(k) in s] for g, s in sets.items()}
     labels["all"] = valid
@@ -548,6 +551,7 @@ def detect_sagittal_frame(
     feet: Sequence[str] = DEFAULT_FEET,
     upper: Sequence[str] = DEFAULT_UPPER,
     rate: float | None = None,
+    roles: Mapping[str, Sequence[str]] | None = None,
     min_progression_m: float = 0.3,
     min_walking_speed: float = 0.2,
     min_pass_s: float = 0.5,
@@ -569,6 +573,10 @@ def detect_sagittal_frame(
         upper-body markers. Defaults cover Plug-in Gait, Qualisys/ISB-style, BTS and leg2d labels.
     rate : float, optional
         Marker frame rate, Hz (default ``hints["point_rate_Hz"]``; 100 Hz assumed, and said, if neither).
+    roles : Mapping[str, sequence of str], optional
+        Labels per body role from a marker map (:meth:`mocap_id.kinematics.markers.MarkerMap.role_labels`):
+        ``pelvis``, ``feet``, ``upper`` replace the corresponding label lists; ``pelvis_anterior``,
+        ``pelvis_posterior``, ``heel``, ``toe`` the facing cues. Roles it does not give keep the defaults.
     min_progression_m : float
         m. Net pelvis displacement below which the trial counts as treadmill/static.
     min_walking_speed : float
@@ -622,7 +630,21 @@ def detect_sagittal_frame(
             frame, arrays, n, pelvis, feet, upper, rate, hints, min_walking_speed, min_pass_s, evidence
         )
 
-    g = _groups(arrays, n, pelvis, feet, upper)
+    roles = dict(roles or {})
+    if roles:
+        evidence["roles_from_marker_map"] = sorted(roles)
+    pelvis = roles.pop("pelvis", pelvis)
+    feet = roles.pop("feet", feet)
+    upper = roles.pop("upper", upper)
+    if roles:  # the facing cues' sub-groups must lie in their parent groups
+        for k, parent in (("pelvis_anterior", pelvis), ("pelvis_posterior", pelvis), ("heel", feet), ("toe", feet)):
+            if k in roles:
+                parent = tuple(parent) + tuple(roles[k])
+                if k.startswith("pelvis"):
+                    pelvis = parent
+                else:
+                    feet = parent
+    g = _groups(arrays, n, pelvis, feet, upper, roles)
     evidence["labels"] = {k: g.labels[k] for k in ("pelvis", "feet", "upper")}
     if vertical is not None:
         kv, sv = _parse_axis(vertical, "vertical")

@@ -29,12 +29,14 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
+from mocap_id.kinematics.clusters import rebuild
 from mocap_id.kinematics.defaults import MAX_GAP_FRAMES
 from mocap_id.kinematics.frame import SagittalFrame, normalize_label
 
 __all__ = [
     "GapFilledWarning",
     "LANDMARK_NAMES",
+    "ClusterLandmark",
     "LandmarkDef",
     "MarkerMap",
     "Point",
@@ -63,6 +65,16 @@ LANDMARK_NAMES: tuple[str, ...] = (
     + ("shoulder", "pelvis_origin")
     + _sided("socket", "socket_axis", "pknee", "pankle", "pheel", "ptoe")
 )
+
+#: How a map's landmarks become joint coordinates: ``segment_angles`` (each segment's angle from two of its
+#: landmarks, :func:`mocap_id.kinematics.coordinates.coordinates_from_landmarks`) or ``global_ik`` (a weighted
+#: least-squares fit of the planar model to every cluster marker, :mod:`mocap_id.kinematics.planar_ik`).
+KINEMATICS_METHODS = ("segment_angles", "global_ik")
+#: Cluster names a ``global_ik`` map may use: the model segment each cluster's markers are fixed in (``pelvis`` and
+#: ``trunk`` are both on the model's HAT).
+IK_SEGMENTS = ("pelvis", "trunk", "thigh_l", "thigh_r", "shank_l", "shank_r", "foot_l", "foot_r")
+#: Body roles of marker labels for axis detection.
+ROLE_NAMES = ("pelvis", "pelvis_anterior", "pelvis_posterior", "feet", "heel", "toe", "upper")
 
 #: Keys of :attr:`MarkerMap.foot_offset`.
 FOOT_OFFSET_KEYS = ("l", "r", "prosthesis_l", "prosthesis_r")
@@ -203,6 +215,71 @@ class LandmarkDef:
 
 
 @dataclass(frozen=True)
+class ClusterLandmark:
+    """A landmark fixed in a segment's marker cluster, located on a static trial and rebuilt in every frame from
+    the cluster's least-squares rigid pose (:mod:`mocap_id.kinematics.clusters`).
+
+    Attributes
+    ----------
+    cluster : str
+        Name of the cluster in :attr:`MarkerMap.clusters`.
+    markers : tuple of str
+        The cluster's markers (3 or more, seen in the static trial and in the trial).
+    static : LandmarkDef, optional
+        Where the point is on the static trial (a marker, a mean such as the mid-point of the condyles, or a
+        formula); required unless ``method == "score"``.
+    method : {"static", "score"}
+        ``"score"``: the functional joint centre (SCoRE, Ehrig et al. 2006) between this cluster and ``child``
+        over the trial itself, no static point.
+    child : str
+        For ``"score"``: the other segment's cluster (e.g. the thigh for a hip fixed in the pelvis).
+    child_markers : tuple of str
+    to_floor : bool
+        Put the static point on the floor (world y = 0 of the static trial; the lab's origin is on the floor):
+        heel and toe points of the sole line from heel and toe markers.
+    note : str
+    """
+
+    cluster: str
+    markers: tuple[str, ...]
+    static: LandmarkDef | None = None
+    method: str = "static"
+    child: str = ""
+    child_markers: tuple[str, ...] = ()
+    to_floor: bool = False
+    note: str = ""
+
+    def __post_init__(self) -> None:
+        if self.method not in ("static", "score"):
+            raise ValidationError(f"cluster landmark method must be 'static' or 'score', got {self.method!r}")
+        if len(set(self.markers)) < 3:
+            raise ValidationError(f"cluster '{self.cluster}' needs 3 or more distinct markers, got "
+                                  f"{list(self.markers)}")
+        if self.method == "static" and self.static is None:
+            raise ValidationError(f"a landmark fixed in cluster '{self.cluster}' needs 'static' (where it is on the "
+                                  "static trial) or method = \"score\"")
+        if self.method == "score" and len(set(self.child_markers)) < 3:
+            raise ValidationError("method = \"score\" needs 'child', a cluster of 3 or more markers")
+
+    has_offset = False
+
+    def points(self) -> list[Point]:
+        """The cluster markers the trial must have (the static point is read on the static trial only)."""
+        return [Point.of(m) for m in (*self.markers, *self.child_markers)]
+
+    def static_points(self) -> list[Point]:
+        """The points the static trial must have."""
+        return [Point.of(m) for m in self.markers] + (self.static.points() if self.static is not None else [])
+
+    def describe(self) -> str:
+        """Readable form: the cluster and how the point was located."""
+        where = (f"functional centre (SCoRE) against cluster {self.child}" if self.method == "score"
+                 else f"located on the static trial at {self.static.describe()}"  # type: ignore[union-attr]
+                 + (" projected on the floor" if self.to_floor else ""))
+        return f"fixed in cluster {self.cluster} ({', '.join(self.markers)}), {where}"
+
+
+@dataclass(frozen=True)
 class MarkerMap:
     """Landmark definitions for one marker set.
 
@@ -229,8 +306,29 @@ class MarkerMap:
     description: str = ""
     references: tuple[str, ...] = ()
     source: str = "code"
+    clusters: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    roles: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    kinematics: str = "segment_angles"
+    ik_weights: Mapping[str, float] = field(default_factory=dict)
+    ik_placement: str = "trial"
 
     def __post_init__(self) -> None:
+        if self.kinematics not in KINEMATICS_METHODS:
+            raise ValidationError(f"marker map '{self.name}' ({self.source}): kinematics must be one of "
+                                  f"{', '.join(KINEMATICS_METHODS)}, got {self.kinematics!r}")
+        if self.ik_placement not in ("trial", "static"):
+            raise ValidationError(f"marker map '{self.name}' ({self.source}): kinematics.place must be 'trial' or "
+                                  f"'static', got {self.ik_placement!r}")
+        bad_roles = sorted(set(self.roles) - set(ROLE_NAMES))
+        if bad_roles:
+            raise ValidationError(f"marker map '{self.name}' ({self.source}): unknown role(s) {', '.join(bad_roles)}; "
+                                  f"expected some of {', '.join(ROLE_NAMES)}")
+        if self.kinematics == "global_ik":
+            odd = sorted(set(self.clusters) - set(IK_SEGMENTS))
+            if odd:
+                raise ValidationError(f"marker map '{self.name}' ({self.source}): global_ik places each cluster's "
+                                      f"markers on the segment it is named after; unknown segment(s) "
+                                      f"{', '.join(odd)}; expected some of {', '.join(IK_SEGMENTS)}")
         unknown = sorted(set(self.landmarks) - set(LANDMARK_NAMES))
         if unknown:
             raise ValidationError(
@@ -250,10 +348,48 @@ class MarkerMap:
                     f"angle in rad with |angle| < pi/2, got {v!r}"
                 )
         for k, d in self.landmarks.items():
-            if not isinstance(d, LandmarkDef):
+            if not isinstance(d, (LandmarkDef, ClusterLandmark)):
                 raise ValidationError(
-                    f"marker map '{self.name}': landmark {k} must be a LandmarkDef, got {d!r}"
+                    f"marker map '{self.name}': landmark {k} must be a LandmarkDef or ClusterLandmark, got {d!r}"
                 )
+
+    @property
+    def requires_static(self) -> bool:
+        """True when a landmark is located on a static trial (a cluster point with a static definition)."""
+        return any(isinstance(d, ClusterLandmark) and d.method == "static" for d in self.landmarks.values())
+
+    def role_labels(self) -> dict[str, tuple[str, ...]]:
+        """Marker labels per body role for axis detection (:func:`mocap_id.kinematics.frame.detect_sagittal_frame`):
+        the map's ``roles`` table, completed from its landmarks — ``heel``/``toe`` the heel and toe markers,
+        ``feet`` those plus the ankle markers and foot clusters, ``pelvis`` the hip landmarks' markers and the
+        pelvis cluster, ``upper`` the shoulder's markers; ``pelvis_anterior``/``pelvis_posterior`` the ends of a
+        hip formula's axis."""
+        def names(lm: str, static: bool = True) -> list[str]:
+            d = self.landmarks.get(lm)
+            if d is None:
+                return []
+            if isinstance(d, ClusterLandmark):
+                if static and d.static is not None:
+                    return list(d.static.origin.marker_names())
+                return list(d.markers)
+            return [m for p in d.points() for m in p.marker_names()]
+
+        out: dict[str, list[str]] = {k: [] for k in ROLE_NAMES}
+        for s in ("l", "r"):
+            out["heel"] += names(f"heel_{s}")
+            out["toe"] += names(f"toe_{s}")
+            out["feet"] += names(f"heel_{s}") + names(f"toe_{s}") + names(f"ankle_{s}")
+            out["pelvis"] += names(f"hip_{s}", static=False)
+            d = self.landmarks.get(f"hip_{s}")
+            if isinstance(d, LandmarkDef) and d.axis is not None:
+                out["pelvis_posterior"] += list(d.axis[0].marker_names())
+                out["pelvis_anterior"] += list(d.axis[1].marker_names())
+        out["upper"] += names("shoulder")
+        out["feet"] += [m for k, v in self.clusters.items() if k.startswith("foot") for m in v]
+        out["pelvis"] += list(self.clusters.get("pelvis", ()))
+        for k, v in self.roles.items():
+            out[k] = list(v)
+        return {k: tuple(dict.fromkeys(v)) for k, v in out.items() if v}
 
     def with_landmarks(self, **defs: "LandmarkDef | str | Sequence[str]") -> "MarkerMap":
         """A copy with landmarks replaced or added (a marker name or list of names is a plain mean)."""
@@ -515,6 +651,7 @@ def landmarks(
     rate: float | None = None,
     source: str = "",
     interpolation: str = "cubic",
+    calibration: Mapping[str, Any] | None = None,
 ) -> dict[str, np.ndarray]:
     """Evaluate ``marker_map`` on a trial's markers.
 
@@ -535,6 +672,9 @@ def landmarks(
     source : str
         Trial name for messages (e.g. ``Trial.source``).
     interpolation : {"cubic", "linear"}
+    calibration : Mapping[str, ClusterFit], optional
+        Per cluster landmark, its calibration (:func:`calibrate`); required when a selected landmark is a
+        :class:`ClusterLandmark` (:func:`mocap_id.kinematics.calibration.calibrate`).
 
     Returns
     -------
@@ -593,6 +733,14 @@ def landmarks(
     out: dict[str, np.ndarray] = {}
     for lm in sel:
         d = marker_map.landmarks[lm]
+        if isinstance(d, ClusterLandmark):
+            fit = (calibration or {}).get(lm)
+            if fit is None:
+                raise MissingFieldError(
+                    f"marker map '{marker_map.name}': landmark {lm} is {d.describe()}: it needs a static trial "
+                    "(--static FILE) to be located")
+            out[lm] = rebuild(fit, {m: point(Point.of(m)) for m in fit.labels}, source)
+            continue
         pos = point(d.origin).copy()
         if d.has_offset:
             c = np.array(d.offset, dtype=float)
@@ -618,3 +766,4 @@ def landmarks(
                 pos[:, 2] += c[2]
         out[lm] = pos
     return out
+
