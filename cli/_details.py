@@ -105,10 +105,18 @@ def analysis_lines(entry: Mapping[str, Any], metadata: Mapping[str, Any]) -> lis
         lines.append(f"segment lengths: {md['segment_lengths_source']}")
     mm = md.get("marker_map") or {}
     if mm:
-        lines.append(f"marker map: {mm.get('name')} ({mm.get('source')})")
+        why = _g(mm, "choice", "why")
+        lines.append(f"marker map: {mm.get('name')} ({mm.get('source')})" + (f": {why}" if why else ""))
+        for lm, c in (mm.get("calibration") or {}).items():
+            lines.append(f"calibration: {lm} {c.get('how')}")
     kin = md.get("kinematics") or {}
     if kin.get("layout"):
         lines.append(f"kinematics: {kin['layout']}" + (f", socket {kin['socket']}" if kin.get("socket") else ""))
+    how = mm.get("kinematics") if mm else None
+    if isinstance(how, Mapping) and how.get("method") == "global_ik":
+        rms = how.get("rms_residual_mm") or {}
+        lines.append(f"kinematics: planar global IK, {how.get('markers')} markers placed on {how.get('placed_on')}; "
+                     f"RMS marker residual median {rms.get('median')} mm, max {rms.get('max')} mm")
     d = md.get("derivatives") or {}
     if d:
         params = [f"{k} {_num(d[k])}" for k in ("window_s", "savgol_window_s", "window_samples", "cutoff_hz",

@@ -15,7 +15,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 #: The root's leaf modules: every floor may use them (they import nothing of mocap_id but each other).
-LEAVES = {"errors", "_validate", "_version", "_plain"}
+LEAVES = {"errors", "_validate", "_version", "_plain", "_lists"}
 MAX_LINES = 900
 
 

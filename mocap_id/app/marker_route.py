@@ -10,6 +10,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from mocap_id._lists import cut
 from mocap_id.errors import DataQualityError, MissingFieldError
 from mocap_id.io.maps import choose_marker_map, load_marker_map
 from mocap_id.io.trial import Trial
@@ -34,6 +35,21 @@ def select_marker_map(trial: Trial, given: str | None, needed: Sequence[str], am
         return m, {"map": m.name, "why": f"given ({given})"}
     return choose_marker_map(trial.markers, list(needed),
                              default="plugin_gait_prosthesis" if amputee else "plugin_gait")
+
+
+def no_match_message(trial: Trial, choice: Mapping[str, Any]) -> str:
+    """One line for a trial whose labels no shipped map has: the closest maps and what they lack, the trial's
+    labels (shortened), and what to give."""
+    tried = [(n, w) for n, w in choice.get("tried", {}).items() if w.startswith("lacks")]
+    tried.sort(key=lambda nw: (int(nw[1].split()[1]), len(nw[0])))
+    seen: dict[str, str] = {}
+    for n, w in tried:  # maps that lack the same labels are said once
+        seen.setdefault(w, n)
+    near = "; ".join(f"{n} {w}" for w, n in list(seen.items())[:2])
+    return (f"no shipped marker map matches the labels of trial '{trial.source}' ({len(trial.markers)} markers: "
+            f"{cut(trial.markers, 8)}); closest: {near}. Give a marker map for this marker set (--markers "
+            "FILE.toml; docs/FORMATS.md §Marker map): joint centres from markers, or fixed in marker clusters and "
+            "located on a static trial (--static)")
 
 
 def static_frame(static: Trial, frame: SagittalFrame, roles: Mapping[str, Sequence[str]]) -> SagittalFrame:

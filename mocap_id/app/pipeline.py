@@ -239,12 +239,14 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     # marker is seen (markers often appear late and vanish early in a volume).
     try:
         frames = markers.usable_frames(trial.markers, mmap, names=needed)
-    except MissingFieldError as exc:
+    except MissingFieldError:
+        if "tried" in map_choice and map_choice["map"] == mmap.name and "no shipped map" in map_choice["why"]:
+            exc = MissingFieldError(route.no_match_message(trial, map_choice))
         if subj.is_amputee and any(n.startswith("socket") for n in needed):
             raise MissingFieldError(f"{exc}. The subject is an amputee (its socket and prosthesis markers are "
                                     "needed); for an able-bodied trial give a subject with side = \"none\" "
                                     "(--subject)") from None
-        raise
+        raise exc from None
     roles = mmap.role_labels()
     frame = detect_sagittal_frame(trial.markers, vertical=settings.vertical, forward=settings.forward,
                                   hints=trial.metadata, rate=rate, roles=roles)

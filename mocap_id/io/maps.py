@@ -37,6 +37,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
+from mocap_id._lists import cut
 from mocap_id._validate import reject_unknown
 from mocap_id.errors import MissingFileError, ValidationError
 from mocap_id.io.toml import read_toml
@@ -256,11 +257,6 @@ def marker_map_from_mapping(d: Mapping[str, Any], source: str = "mapping") -> Ma
     )
 
 
-def _cut(items: list[str], k: int = 6) -> str:
-    """A list shortened to ``k`` items and a count of the rest."""
-    return ", ".join(items[:k]) + (f" … and {len(items) - k} more" if len(items) > k else "")
-
-
 def choose_marker_map(
     labels: "list[str] | tuple[str, ...] | Mapping[str, Any]", needed: "list[str] | tuple[str, ...]",
     *, default: str = "plugin_gait",
@@ -295,8 +291,8 @@ def choose_marker_map(
         try:
             chosen = _resolve(m, list(needed), present, "")
         except MissingFieldError:
-            table_missing = [lab for lab in m.marker_names(needed) if not _resolve_one(lab, present)]
-            tried[name] = f"lacks {len(table_missing)} label(s): {_cut(table_missing)}"
+            table_missing = _lacking(m, needed, present)
+            tried[name] = f"lacks {len(table_missing)} label(s): {cut(table_missing)}"
             continue
         used = sorted({lab for labs in chosen.values() for lab in labs})
         matches.append((len(used), name, m, used))
@@ -305,14 +301,22 @@ def choose_marker_map(
                                           f"'{default}' is the default", "tried": tried}
     matches.sort(key=lambda t: (-t[0], t[1]))
     count, name, m, used = matches[0]
-    why = f"all {count} required labels present ({_cut(used)})"
+    why = f"all {count} required labels present ({cut(used)})"
     if m.requires_static:
         why += "; its joint centres are located on a static trial"
     others = {n: "matches too, with fewer labels" for _, n, _, _ in matches[1:]}
     return m, {"map": name, "why": why, "tried": {**others, **tried}}
 
 
-def _resolve_one(label: str, present: Mapping[str, Any]) -> bool:
+def _lacking(m: MarkerMap, needed: "list[str] | tuple[str, ...]", present: Mapping[str, Any]) -> list[str]:
+    """The labels a map needs and the trial lacks: for each point none of whose alternatives is complete, the
+    absent labels of its first alternative."""
     from mocap_id.kinematics.markers import _find, _lookup
 
-    return _find(label, present, _lookup(present)) is not None
+    table = _lookup(present)
+    out: list[str] = []
+    for lm in needed:
+        for p in m.landmarks[lm].points():
+            if not any(all(_find(x, present, table) for x in alt) for alt in p.alternatives):
+                out += [x for x in p.alternatives[0] if _find(x, present, table) is None]
+    return list(dict.fromkeys(out))

@@ -28,6 +28,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from mocap_id._lists import cut
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
 from mocap_id.kinematics.clusters import rebuild
 from mocap_id.kinematics.defaults import MAX_GAP_FRAMES
@@ -462,16 +463,12 @@ def _resolve(
     if problems:
         where = f" of trial {source}" if source else ""
         needs = list(dict.fromkeys(problems))  # a landmark may use the same point several times
-        shown = needs[:3] + ([f"... ({len(needs) - 3} more)"] if len(needs) > 3 else [])
-
-        def cut(items: list[str], k: int) -> str:  # a long list ends with how many were left out
-            return ", ".join(items[:k]) + (f", ... ({len(items) - k} more)" if len(items) > k else "")
-
+        shown = "; ".join(needs[:3]) + (f" … and {len(needs) - 3} more" if len(needs) > 3 else "")
         lacking = list(dict.fromkeys(missing_labels))
         raise MissingFieldError(
             f"marker map '{marker_map.name}': {len(lacking)} marker(s) missing{where}: "
-            f"{cut(lacking, 8)} ({'; '.join(shown)}). The trial has {len(markers)} markers: "
-            f"{cut(list(markers), 8) or 'none'}. Give a marker map for this marker set (--markers FILE.toml)"
+            f"{cut(lacking, 8)} ({shown}). The trial has {len(markers)} markers: "
+            f"{cut(markers, 8)}. Give a marker map for this marker set (--markers FILE.toml)"
         )
     return chosen
 

@@ -22,6 +22,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from mocap_id._lists import cut
 from mocap_id.errors import (
     InputFileError,
     MissingFieldError,
@@ -782,11 +783,11 @@ def require_markers(trial: Trial, names: Sequence[str] | None = None) -> Mapping
         if absent or empty:
             parts = []
             if absent:
-                parts.append("missing: " + ", ".join(absent))
+                parts.append("missing: " + cut(absent, 12))
             if empty:
-                parts.append("no valid sample: " + ", ".join(empty))
+                parts.append("no valid sample: " + cut(empty, 12))
             raise MissingFieldError(f"markers needed for kinematics are unavailable in '{trial.source}' "
-                                    f"({'; '.join(parts)}); it has {', '.join(list(trial.markers)[:40])}")
+                                    f"({'; '.join(parts)}); it has {len(trial.markers)} markers: {cut(trial.markers, 12)}")
     return trial.markers
 
 
@@ -796,8 +797,8 @@ def require_channels(trial: Trial, names: Sequence[str]) -> dict[str, np.ndarray
     absent = [n for n in names if n not in trial.analogs]
     if absent:
         raise MissingFieldError(
-            f"analog channels {', '.join(absent)} not found in '{trial.source}' (map them with channel_map); "
-            f"its channels are {', '.join(list(trial.analogs)[:60]) or 'none'}")
+            f"analog channels {cut(absent, 12)} not found in '{trial.source}' (map them with channel_map); "
+            f"its {len(trial.analogs)} channels are {cut(trial.analogs, 12)}")
     return {n: trial.analogs[n] for n in names}
 
 
