@@ -7,30 +7,13 @@ The IK coordinates are produced here by OpenSim's own ScaleTool and InverseKinem
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
 import pytest
 
+from tests._opensim_ref import ID_TIME_RANGE, STATIC, SUBJECT, run_pipeline
 from tests.test_cli_analyze import run
-
-_OSIM = textwrap.dedent("""
-    import os, sys
-    import opensim as osim
-    base, which = sys.argv[1], sys.argv[2]
-    os.chdir(os.path.join(base, "Scale"))
-    if which == "walk":
-        osim.ScaleTool("scale_setup_walk_scaleOnly.xml").run()
-        osim.ScaleTool("scale_setup_walk.xml").run()
-    else:
-        osim.ScaleTool("scale_setup_run.xml").run()
-    os.chdir(os.path.join(base, "IK"))
-    os.makedirs("results_" + which, exist_ok=True)
-    osim.InverseKinematicsTool("ik_setup_" + which + ".xml").run()
-""")
 
 
 def _subject(path: Path, height: float, mass: float) -> Path:
@@ -40,18 +23,7 @@ def _subject(path: Path, height: float, mass: float) -> Path:
 
 
 def _ik(raj: Path, tmp: Path, which: str) -> Path:
-    pytest.importorskip("opensim")
-    base = tmp / "pipe"
-    if not base.exists():
-        for sub in ("ExpData", "IK", "ID", "Scale", "Model"):
-            shutil.copytree(raj / sub, base / sub)
-        for f in base.rglob("*"):
-            f.chmod(0o755 if f.is_dir() else 0o644)
-        shutil.copy(raj / "Model" / "Rajagopal2016.osim", base / "generic_unscaled.osim")
-    r = subprocess.run([sys.executable, "-c", _OSIM, str(base), which], capture_output=True, text=True,
-                       timeout=600)
-    assert r.returncode == 0, r.stderr[-2000:]
-    return base / "IK" / f"results_{which}" / f"ik_output_{which}.mot"
+    return run_pipeline(raj, tmp / "pipe", which, inverse_dynamics=False)["ik"]
 
 
 @pytest.fixture(scope="module")
@@ -131,20 +103,114 @@ def test_ik_route_run_end_to_end(raj, tmp_path):
         assert -4.5 <= s["peak_torques"][f"ankle_{side}"]["min_Nm_per_kg"] <= -2.0
 
 
-def test_marker_route_stops_at_the_marker_map_with_one_line(raj, tmp_path):
-    # the Rajagopal marker set needs a marker map (issue 16 item 3, a later part): today the TRC, the GRF, the
-    # ExternalLoads and the static trial are all read, and the run stops with one line naming the map
-    subj = _subject(tmp_path / "S.toml", 1.829, 85.0668)
+def _marker_route(raj: Path, tmp: Path, which: str, *extra: str, subject: Path | None = None):
+    """``mocap-id analyze`` on the TRC with --grf, --loads and --static (the issue's command), csv output."""
+    h, m = SUBJECT[which]
+    subj = subject or _subject(tmp / "S.toml", h, m)
     d = raj / "ExpData"
-    r = run("analyze", str(d / "motion_capture_walk.trc"), "--grf", str(d / "grf_walk.mot"), "--loads",
-            str(raj / "ID" / "grf_walk.xml"), "--static", str(d / "static_walk_1.trc"), "--subject", str(subj),
-            "--out", str(tmp_path / "out"), "--format", "csv", cwd=tmp_path)
+    out = tmp / "out"
+    r = run("analyze", str(d / f"motion_capture_{which}.trc"), "--grf", str(d / f"grf_{which}.mot"), "--loads",
+            str(raj / "ID" / f"grf_{which}.xml"), "--static", str(d / STATIC[which]), "--subject", str(subj),
+            "--out", str(out), "--format", "csv", *extra, cwd=tmp)
+    return r, out
+
+
+def _check_summary(s: dict, band: tuple[float, float]) -> None:
+    assert max(s["equivalence_max_abs_Nm"].values()) <= 1e-9  # docs/FORMATS.md §Tolerances row 1
+    assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
+    for side in "lr":
+        assert band[0] <= s["peak_torques"][f"ankle_{side}"]["min_Nm_per_kg"] <= band[1]
+
+
+def test_marker_route_walk_end_to_end(raj, tmp_path):
+    # the walking TRC has thigh and shank clusters; its knee and ankle centres are located on the static trial
+    r, out = _marker_route(raj, tmp_path, "walk", "-v")
+    assert r.returncode == 0, r.stderr
+    s = _summary(out)
+    assert max(s["equivalence_max_abs_Nm"].values()) <= 1e-9
+    assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
+    mm = s["marker_map"]
+    # the map was picked from the labels, and the results say why
+    assert mm["name"] == "opensim_walk" and mm["choice"]["why"].startswith("all ")
+    assert "required labels present" in mm["choice"]["why"]
+    assert "lacks" in mm["choice"]["tried"]["plugin_gait"]
+    # every joint centre was located on the static trial, in a cluster
+    assert {f"{j}_{s_}" for j in ("hip", "knee", "ankle") for s_ in "lr"} <= set(mm["calibration"])
+    assert "static_walk_1.trc" in mm["calibration"]["knee_r"]["how"]
+    assert mm["kinematics"]["method"] == "global_ik" and mm["kinematics"]["markers"] >= 20
+    # the global IK's markers sit within a few cm of the model (skin motion, toes bending): a broken placement is
+    # decimetres off
+    assert mm["kinematics"]["rms_residual_mm"]["median"] < 20
+    # segment lengths from the static trial, said so (not "this trial's markers")
+    assert s["segment_lengths_source"].startswith("static trial") and "static_walk_1.trc" in r.stderr
+    assert "marker map: opensim_walk" in r.stderr and "required labels present" in r.stderr
+    # axes from the map's roles: the static trial faces +z of the lab, the walk goes along +x
+    assert s["sagittal_frame"]["forward_axis"] == "+x"
+
+
+def test_marker_route_walk_inside_the_id_time_range(raj, tmp_path):
+    # inside the ID setup's time range every stance is on a plate: issue 16's ankle band for walking. (Over the whole
+    # trial the left foot's first push-off, before the plates, has an estimated load and a -2.3 N·m/kg peak.)
+    r, out = _marker_route(raj, tmp_path, "walk", "--time-range", "0.45,1.8")
+    assert r.returncode == 0, r.stderr
+    s = _summary(out)
+    _check_summary(s, (-2.0, -0.9))
+    assert all(s["support"][f].get("estimated", 0) == 0 for f in "lr")
+
+
+def test_marker_route_subject_lengths_are_said_to_be_the_subject_files(raj, tmp_path):
+    subj = _subject(tmp_path / "S.toml", *SUBJECT["walk"])
+    subj.write_text(subj.read_text(encoding="utf-8") + "\n[segment_lengths]\nthigh = 0.40\nshank = 0.41\n",
+                    encoding="utf-8")
+    r, out = _marker_route(raj, tmp_path, "walk", "-v", "--time-range", "0.45,1.8", subject=subj)
+    assert r.returncode == 0, r.stderr
+    src = _summary(out)["segment_lengths_source"]
+    assert src.startswith("subject file (thigh, shank); static trial") and "(hat, foot, ankle_height, heel)" in src
+    assert f"segment lengths: {src}" in r.stderr
+    assert _summary(out)["segment_lengths_m"]["thigh"] == pytest.approx(0.40)
+
+
+@pytest.mark.slow
+def test_marker_route_run_end_to_end(raj, tmp_path):
+    # the running TRC has clusters only on the legs (no knee or ankle marker at all): the static trial's condyles
+    # and malleoli locate the joint centres in the shank and foot clusters
+    r, out = _marker_route(raj, tmp_path, "run", "--time-range", ",".join(map(str, ID_TIME_RANGE["run"])))
+    assert r.returncode == 0, r.stderr
+    s = _summary(out)
+    assert s["marker_map"]["name"] == "opensim_run"
+    # issue 16's running band is -3.5..-0.9, but OpenSim's own Scale -> IK -> ID of this trial peaks at -3.62 (left)
+    # and -3.46 N·m/kg (right) in this range: the band is widened to -4.0 on the left (docs/VALIDATION.md)
+    _check_summary(s, (-4.0, -0.9))
+    assert s["peak_torques"]["ankle_r"]["min_Nm_per_kg"] >= -3.6
+
+
+def test_a_cluster_only_trial_without_a_matching_map_stops_with_one_line(shared_data, tmp_path):
+    # Sample01 has only thigh/shank/foot/pelvis clusters and no static trial: no map can place its joint centres
+    f = shared_data / "c3d-org-samples" / "Sample01_Eb015pi.c3d"
+    if not f.is_file():
+        pytest.skip(f"{f} is absent")
+    subj = _subject(tmp_path / "S.toml", 1.8, 80.0)
+    r = run("analyze", str(f), "--subject", str(subj), "--out", str(tmp_path / "out"), "--format", "csv",
+            cwd=tmp_path)
     assert r.returncode == 1 and "Traceback" not in r.stderr
     errs = [ln for ln in r.stderr.splitlines() if ln.startswith("mocap-id: error")]
-    assert len(errs) == 1 and "marker map 'plugin_gait'" in errs[0] and "--markers FILE.toml" in errs[0]
-    # the lists are cut with a count: one readable line, not ~950 characters
-    assert "more)" in errs[0] and len(errs[0]) < 700
-    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+    assert len(errs) == 1 and "no shipped marker map matches" in errs[0] and "--markers FILE.toml" in errs[0]
+    # the trial's 26 labels are cut with a count: one readable line
+    assert "… and 18 more" in errs[0] and len(errs[0]) < 700
+
+
+def test_cast_landmark_labels_are_recognised(shared_data, tmp_path):
+    # Qualisys.c3d names CAST landmarks (L_IAS, L_FLE, L_FAL, L_FCC, ...): the shipped map is picked from them
+    f = shared_data / "c3d-vendor-corpus" / "Qualisys.c3d"
+    if not f.is_file():
+        pytest.skip(f"{f} is absent")
+    subj = _subject(tmp_path / "S.toml", 1.8, 80.0)
+    r = run("analyze", str(f), "--subject", str(subj), "--out", str(tmp_path / "out"), "--format", "csv",
+            cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    s = _summary(tmp_path / "out")
+    assert s["marker_map"]["name"] == "cast_landmarks"
+    assert s["marker_map"]["choice"]["why"].startswith("all 20 required labels present")
 
 
 def test_a_grf_file_given_as_the_trial_says_to_use_grf(raj, tmp_path):
