@@ -68,14 +68,16 @@ def analyze_cmd(
                                                   "subject file."),
     subject: Optional[Path] = SubjectOpt,
     prosthesis: Optional[str] = ProsthesisOpt,
-    markers: Optional[str] = typer.Option(None, "--markers", help="Marker map: 'plugin_gait', "
-                                          "'plugin_gait_prosthesis', 'leg2d' or a TOML file. Default: "
-                                          "'plugin_gait_prosthesis' for an amputee, 'plugin_gait' otherwise."),
+    markers: Optional[str] = typer.Option(None, "--markers", help="Marker map: a shipped name (plugin_gait, "
+                                          "plugin_gait_prosthesis, cast_landmarks, opensim_walk, opensim_run, leg2d, "
+                                          "leg2d_hkat) or a TOML file. Default: the shipped map whose labels the "
+                                          "trial has (results say which and why)."),
     settings: Optional[Path] = typer.Option(None, "--settings", help="Analysis settings TOML (derivative method, "
                                             "window/cut-off, thresholds, axis overrides)."),
     derivative: Optional[str] = typer.Option(None, "--derivative", help="window (paper: 0.05 s window-averaged "
                                              "accelerations, default) | butterworth (6 Hz) | savgol."),
-    static: Optional[Path] = typer.Option(None, "--static", help="Static trial for segment lengths."),
+    static: Optional[Path] = typer.Option(None, "--static", help="Static trial: segment lengths, and the joint "
+                                         "centres of a marker map's cluster landmarks."),
     grf: Optional[Path] = typer.Option(None, "--grf", help="OpenSim ground reactions (.mot/.sto) for a .trc or IK "
                                        "trial (same clock as the trial)."),
     loads: Optional[Path] = typer.Option(None, "--loads", help="OpenSim ExternalLoads .xml for --grf: which force "
