@@ -222,7 +222,9 @@ def test_missing_markers_are_listed_once_with_the_available_ones():
     with pytest.raises(MissingFieldError) as info:
         analyze_trial(tr, subj)
     msg = str(info.value)
-    assert msg.count("hip_l needs mean(RASI, LASI)") == 1  # deduplicated
+    # no shipped map has these labels: the closest maps are named once each, with what they lack (deduplicated)
+    assert "no shipped marker map matches" in msg and msg.count("plugin_gait lacks") == 1
+    assert msg.count("RPSI") == msg.count("plugin_gait lacks") + msg.count("opensim_run lacks")
     assert "markers: r asis, l asis" in msg and "--markers" in msg
 
 
