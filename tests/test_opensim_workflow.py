@@ -184,6 +184,19 @@ def test_marker_route_run_end_to_end(raj, tmp_path):
     assert s["peak_torques"]["ankle_r"]["min_Nm_per_kg"] >= -3.6
 
 
+def test_a_cluster_map_without_its_static_trial_says_which_to_give(raj, tmp_path):
+    # no static trial: the map needs one; the second static of the walk has no landmarks: it says which it lacks
+    subj = _subject(tmp_path / "S.toml", *SUBJECT["walk"])
+    d = raj / "ExpData"
+    base = ["analyze", str(d / "motion_capture_walk.trc"), "--grf", str(d / "grf_walk.mot"), "--subject", str(subj),
+            "--out", str(tmp_path / "out"), "--format", "csv"]
+    for extra, says in (([], "from a static trial: give the static trial (--static FILE)"),
+                        (["--static", str(d / "static_walk_2.trc")], "lacks L_HJC")):
+        r = run(*base, *extra, cwd=tmp_path)
+        errs = [ln for ln in r.stderr.splitlines() if ln.startswith("mocap-id: error")]
+        assert r.returncode == 1 and len(errs) == 1 and says in errs[0] and "Traceback" not in r.stderr
+
+
 def test_a_cluster_only_trial_without_a_matching_map_stops_with_one_line(shared_data, tmp_path):
     # Sample01 has only thigh/shank/foot/pelvis clusters and no static trial: no map can place its joint centres
     f = shared_data / "c3d-org-samples" / "Sample01_Eb015pi.c3d"

@@ -2,9 +2,13 @@
 (:class:`mocap_id.kinematics.markers.MarkerMap`).
 
 Shipped maps (``mocap_id/io/specs/markers_<name>.toml``): ``plugin_gait`` (Plug-in-Gait-style labels; hip
-joint centres by the Harrington et al. 2007 regression in the sagittal plane) and ``leg2d`` (the six sagittal
-markers of csu-hmc's ``rawdata.txt``). ``load_marker_map("plugin_gait")`` or
-``load_marker_map("my_lab.toml")``.
+joint centres by the Harrington et al. 2007 regression in the sagittal plane), ``plugin_gait_prosthesis``,
+``cast_landmarks``, ``opensim_walk`` and ``opensim_run`` (cluster landmarks located on a static trial, planar global
+IK), ``leg2d`` (the six sagittal markers of csu-hmc's ``rawdata.txt``) and ``leg2d_hkat``.
+``load_marker_map("plugin_gait")`` or ``load_marker_map("my_lab.toml")``; :func:`choose_marker_map` picks the
+shipped map whose labels a trial has. docs/FORMATS.md §Marker map documents the whole schema, including
+``[clusters]``, cluster landmarks (``{ cluster = "shank_r", static = ["RLFC", "RMFC"] }``), ``[roles]`` and
+``[kinematics]``.
 
 Schema (lengths in m, angles in rad)::
 

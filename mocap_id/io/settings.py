@@ -52,9 +52,10 @@ class AnalysisSettings:
     max_gap : int
         Longest marker gap (frames) that is interpolated; longer gaps are refused.
     marker_map : str or None
-        Shipped map name ("plugin_gait", "plugin_gait_prosthesis", "leg2d") or a TOML path. None (default):
-        "plugin_gait" for an able-bodied subject, "plugin_gait_prosthesis" (its labels plus socket and
-        prosthesis markers) for an amputee, since "plugin_gait" has no socket landmarks.
+        Shipped map name (:func:`mocap_id.io.maps.shipped_marker_maps`) or a TOML path. None (default): the
+        shipped map whose labels the trial has (:func:`mocap_id.io.maps.choose_marker_map`), else "plugin_gait" for
+        an able-bodied subject, "plugin_gait_prosthesis" (its labels plus socket and prosthesis markers) for an
+        amputee, since "plugin_gait" has no socket landmarks.
     vertical, forward : str or None
         Overrides of the detected lab axes, e.g. "+z", "-x".
     event_precedence : tuple of str

@@ -8,6 +8,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from mocap_id._lists import cut
 from mocap_id.errors import DataQualityError, MissingFieldError
 from mocap_id.kinematics.clusters import ClusterFit, median_shape, rigid_fit, score_centre
 from mocap_id.kinematics.defaults import MAX_GAP_FRAMES
@@ -112,13 +113,19 @@ def calibrate(
                                                                                    f"{d.cluster})").items()}
         ref = median_shape(cl, d.markers, d.cluster, what)
         assert d.static is not None
+        table = _lookup(static_markers)
+        absent = [m for p in d.static.points() if not any(all(_find(x, static_markers, table) for x in alt)
+                                                          for alt in p.alternatives)
+                  for m in p.alternatives[0] if _find(m, static_markers, table) is None]
+        if absent:
+            raise MissingFieldError(
+                f"marker map '{marker_map.name}': landmark {lm} is located on the static trial at "
+                f"{d.static.describe()}, but {what} lacks {cut(dict.fromkeys(absent), 6)} (it has "
+                f"{len(static_markers)} markers: {cut(static_markers, 8)}); give the static trial that has them")
         one = MarkerMap(name=f"{marker_map.name} static {lm}", landmarks={lm: d.static}, source=marker_map.source)
-        try:
-            crop = usable_frames(static_markers, one)
-            sm = {k: np.asarray(v)[crop] for k, v in static_markers.items()}
-            p = landmarks(sm, one, frame=wf, max_gap=max_gap, source=static_source)[lm]
-        except MissingFieldError as exc:
-            raise MissingFieldError(f"landmark {lm} ({d.describe()}) on {what}: {exc}") from None
+        crop = usable_frames(static_markers, one)
+        sm = {k: np.asarray(v)[crop] for k, v in static_markers.items()}
+        p = landmarks(sm, one, frame=wf, max_gap=max_gap, source=static_source)[lm]
         point = np.median(p, axis=0)
         if d.to_floor:
             point[1] = 0.0
