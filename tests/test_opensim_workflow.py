@@ -127,8 +127,9 @@ def test_marker_route_walk_end_to_end(raj, tmp_path):
     r, out = _marker_route(raj, tmp_path, "walk", "-v")
     assert r.returncode == 0, r.stderr
     s = _summary(out)
-    assert max(s["equivalence_max_abs_Nm"].values()) <= 1e-9
-    assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
+    # issue 16's walking band over the whole trial; the left foot's first push-off, before the plates, has an
+    # estimated load (-1.9 N·m/kg; -2.3 when the HAT's pitch followed the pelvis' markers)
+    _check_summary(s, (-2.0, -0.9))
     mm = s["marker_map"]
     # the map was picked from the labels, and the results say why
     assert mm["name"] == "opensim_walk" and mm["choice"]["why"].startswith("all ")
@@ -138,6 +139,11 @@ def test_marker_route_walk_end_to_end(raj, tmp_path):
     assert {f"{j}_{s_}" for j in ("hip", "knee", "ankle") for s_ in "lr"} <= set(mm["calibration"])
     assert "static_walk_1.trc" in mm["calibration"]["knee_r"]["how"]
     assert mm["kinematics"]["method"] == "global_ik" and mm["kinematics"]["markers"] >= 20
+    from mocap_id.io.maps import load_marker_map
+
+    # every cluster marker is fitted but the pelvis' (they are in the hip centres, held; the trunk gives the pitch)
+    clusters = load_marker_map("opensim_walk").clusters
+    assert mm["kinematics"]["markers"] == sum(len(v) for k, v in clusters.items() if k != "pelvis")
     # the global IK's markers sit within a few cm of the model (skin motion, toes bending): a broken placement is
     # decimetres off
     assert mm["kinematics"]["rms_residual_mm"]["median"] < 20
@@ -149,8 +155,7 @@ def test_marker_route_walk_end_to_end(raj, tmp_path):
 
 
 def test_marker_route_walk_inside_the_id_time_range(raj, tmp_path):
-    # inside the ID setup's time range every stance is on a plate: issue 16's ankle band for walking. (Over the whole
-    # trial the left foot's first push-off, before the plates, has an estimated load and a -2.3 N·m/kg peak.)
+    # inside the ID setup's time range every stance is on a plate: issue 16's ankle band for walking, measured loads
     r, out = _marker_route(raj, tmp_path, "walk", "--time-range", "0.45,1.8")
     assert r.returncode == 0, r.stderr
     s = _summary(out)

@@ -145,7 +145,12 @@ def global_ik(model: Any, joint_coordinates: Any, trial_markers: Mapping[str, An
     bodies: dict[str, int] = {}
     for seg, labels in mmap.clusters.items():
         joint = planar_ik.segment_joint(seg)
-        if joint in index and (seg in ("pelvis", "trunk") or seg[-1] in legs):
+        # the model's HAT is one rigid body: its pitch follows the trunk's markers when the map has them (where its
+        # mass is), the hip centres (base x, y, held) carry the pelvis' — with both on the HAT, the lumbar spine's
+        # flexion would tilt the trunk's mass with the pelvis and pull the hip centre
+        if seg == "pelvis" and "trunk" in mmap.clusters:
+            continue
+        if joint in index and (seg == "trunk" or seg[-1] in legs):
             bodies.update({m: index[joint] for m in labels})
     q0 = np.asarray(joint_coordinates.q, float)
     data = _sagittal_markers(trial_markers, list(bodies), frame, max_gap)
@@ -161,7 +166,8 @@ def global_ik(model: Any, joint_coordinates: Any, trial_markers: Mapping[str, An
         placed = planar_ik.place_markers(tree, q0, data, bodies)
         placed_on = ("this trial's per-segment angles (the markers' median place on each segment; the static "
                      "pose's out-of-plane rotations would misplace their sagittal projections)")
-    free = [index[c] for c in ("base_x", "base_y", "base_rz")] + [
+    held = ("base_x", "base_y") if "trunk" in mmap.clusters else ()
+    free = [index[c] for c in ("base_x", "base_y", "base_rz") if c not in held] + [
         index[f"{j}_{s}"] for s in legs for j in ("hip", "knee", "ankle") if f"{j}_{s}" in index]
     res = planar_ik.solve(tree, q0, data, placed, mmap.ik_weights, free)
     z = np.zeros_like(res.q)
