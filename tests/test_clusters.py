@@ -215,3 +215,18 @@ def test_the_hip_knee_ankle_toe_map_puts_the_heel_behind_the_ankle():
     assert np.allclose(lm["shoulder"][0], [0.0, 1.4, 0.0])
     m, why = choose_marker_map(list(pts), ["shoulder", "hip_r", "knee_r", "ankle_r", "heel_r", "toe_r"])
     assert m.name == "leg2d_hkat" and why["why"].startswith("all 4 required labels present")
+
+
+def test_a_given_map_keeps_its_own_message_and_an_amputee_is_told_about_side_none():
+    from mocap_id.app.pipeline import analyze_trial
+    from mocap_id.io.settings import AnalysisSettings
+    from mocap_id.io.trial import Trial
+
+    tr = Trial(source="other.c3d", time=np.arange(20) / 100.0,
+               markers={"r asis": np.ones((20, 3)), "l asis": np.ones((20, 3))})
+    with pytest.raises(MissingFieldError) as info:  # the default subject is the paper's amputee
+        analyze_trial(tr, None, settings=AnalysisSettings(marker_map="plugin_gait_prosthesis"))
+    msg = str(info.value)
+    assert msg.startswith("marker map 'plugin_gait_prosthesis'") and "side = \"none\"" in msg
+    with pytest.raises(MissingFieldError, match="no shipped marker map matches"):
+        analyze_trial(tr, None)

@@ -3,11 +3,13 @@
 Steps (docs/THEORY.md §Pipeline), each recorded in the result's metadata:
 
 1. **Sagittal frame**: detect the lab's vertical axis and direction of progression (or take the overrides).
-2. **Landmarks** from the marker map (gaps ≤ ``max_gap`` frames interpolated with a warning), trimmed to the
-   frames where every needed marker is seen.
-3. **Segment lengths** from a static trial when given, else from the trial's own landmarks (mean distances),
-   else height fractions (docs/FORMATS.md §Defaults); then the models are built.
-4. **Joint coordinates** q in the model's order and docs/NOTATION.md signs; **derivatives** on the real time
+2. **Landmarks** from the marker map — given, or the shipped map whose labels the trial has — (gaps ≤ ``max_gap``
+   frames interpolated with a warning), trimmed to the frames where every needed marker is seen; a map's cluster
+   landmarks are located on the static trial and rebuilt in every frame (``marker_route``).
+3. **Segment lengths**: the subject file's, else from a static trial when given, else from the trial's own
+   landmarks (mean distances), else height fractions (docs/FORMATS.md §Defaults); then the models are built.
+4. **Joint coordinates** q in the model's order and docs/NOTATION.md signs (per-segment angles, or the map's
+   planar global IK); **derivatives** on the real time
    stamps (default: the paper's 0.05 s window-averaged accelerations).
 5. **Ground reactions**: plates projected to the sagittal plane, assigned to the feet (COP near the sole,
    20 N threshold), resampled to the marker rate (impulse-conserving block averages) and then filtered exactly
@@ -239,7 +241,8 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     # marker is seen (markers often appear late and vanish early in a volume).
     try:
         frames = markers.usable_frames(trial.markers, mmap, names=needed)
-    except MissingFieldError:
+    except MissingFieldError as err:
+        exc = err
         if "tried" in map_choice and map_choice["map"] == mmap.name and "no shipped map" in map_choice["why"]:
             exc = MissingFieldError(route.no_match_message(trial, map_choice))
         if subj.is_amputee and any(n.startswith("socket") for n in needed):
