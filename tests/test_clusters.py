@@ -130,9 +130,14 @@ _NEEDED = ["shoulder"] + [f"{a}_{s}" for s in "lr" for a in ("hip", "knee", "ank
 def test_the_shipped_map_is_chosen_from_the_labels():
     walk = ["R.ASIS", "L.ASIS", "R.PSIS", "L.PSIS", "S2", "R.TH1", "R.TH2", "R.TH3", "R.Knee", "L.TH1", "L.TH2",
             "L.TH3", "L.TH4", "L.Knee", "R.SH1", "R.SH2", "R.SH3", "R.SH4", "R.Ankle", "L.SH1", "L.SH2", "L.SH3",
-            "L.Ankle", "R.Heel", "R.MT5", "R.Toe", "L.Heel", "L.MT5", "L.Toe", "R.Shoulder", "L.Shoulder"]
+            "L.Ankle", "R.Heel", "R.MT5", "R.Toe", "L.Heel", "L.MT5", "L.Toe", "R.Shoulder", "L.Shoulder", "R.Clavicle",
+            "L.Clavicle"]
     m, why = choose_marker_map(walk, _NEEDED)
-    assert m.name == "opensim_walk" and why["why"].startswith("all ") and "static trial" in why["why"]
+    assert m.name == "opensim_walk" and why["why"].startswith(f"all {len(walk)} required labels present")
+    assert "static trial" in why["why"]
+    # the global IK fits every cluster: a trial without the thigh clusters does not match the map
+    m, why = choose_marker_map([x for x in walk if ".TH" not in x], _NEEDED)
+    assert m.name != "opensim_walk" and why["tried"]["opensim_walk"].startswith("lacks 7 label(s)")
     pig = ["RASI", "LASI", "RPSI", "LPSI", "RKNE", "LKNE", "RANK", "LANK", "RHEE", "LHEE", "RTOE", "LTOE", "C7"]
     m, why = choose_marker_map(["Subj:" + x for x in pig], _NEEDED)  # a Vicon subject prefix is no obstacle
     assert m.name == "plugin_gait" and why["why"].startswith("all 13 required labels present")

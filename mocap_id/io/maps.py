@@ -282,7 +282,7 @@ def choose_marker_map(
         The map, and why: ``{"map", "why", "tried": {name: "lacks ..."}}``.
     """
     from mocap_id.errors import MissingFieldError
-    from mocap_id.kinematics.markers import _resolve
+    from mocap_id.kinematics.markers import _find, _lookup, _resolve
 
     present = {k: None for k in labels}
     tried: dict[str, str] = {}
@@ -299,6 +299,14 @@ def choose_marker_map(
             tried[name] = f"lacks {len(table_missing)} label(s): {cut(table_missing)}"
             continue
         used = sorted({lab for labs in chosen.values() for lab in labs})
+        if m.kinematics == "global_ik":  # the global IK fits every cluster's markers: they are required too
+            table = _lookup(present)
+            ik = [x for v in m.clusters.values() for x in v]
+            absent = [x for x in ik if _find(x, present, table) is None]
+            if absent:
+                tried[name] = f"lacks {len(absent)} label(s): {cut(absent)}"
+                continue
+            used = sorted(set(used) | {_find(x, present, table) for x in ik})
         matches.append((len(used), name, m, used))
     if not matches:
         return load_marker_map(default), {"map": default, "why": "no shipped map matches the trial's labels; "
