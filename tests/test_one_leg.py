@@ -148,7 +148,9 @@ def test_one_leg_trial_from_the_cli_with_absolute_segments(one_leg):
     # the lengths used are the subject's, not the markers'
     for k in SEG:
         assert s["segment_lengths_m"][k] == SEG[k]["length_m"]
-    assert "from the subject's absolute segment parameters" in s["segment_lengths_source"]
+    # ... and the source line credits the subject file with exactly those segments
+    own = s["segment_lengths_source"].split("subject file (", 1)[1].split(")", 1)[0].split(", ")
+    assert sorted(own) == sorted(SEG)
 
 
 def test_one_leg_moments_equal_an_independent_newton_euler(one_leg):

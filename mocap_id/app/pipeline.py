@@ -3,11 +3,13 @@
 Steps (docs/THEORY.md §Pipeline), each recorded in the result's metadata:
 
 1. **Sagittal frame**: detect the lab's vertical axis and direction of progression (or take the overrides).
-2. **Landmarks** from the marker map (gaps ≤ ``max_gap`` frames interpolated with a warning), trimmed to the
-   frames where every needed marker is seen.
-3. **Segment lengths** from a static trial when given, else from the trial's own landmarks (mean distances),
-   else height fractions (docs/FORMATS.md §Defaults); then the models are built.
-4. **Joint coordinates** q in the model's order and docs/NOTATION.md signs; **derivatives** on the real time
+2. **Landmarks** from the marker map — given, or the shipped map whose labels the trial has — (gaps ≤ ``max_gap``
+   frames interpolated with a warning), trimmed to the frames where every needed marker is seen; a map's cluster
+   landmarks are located on the static trial and rebuilt in every frame (``marker_route``).
+3. **Segment lengths**: the subject file's, else from a static trial when given, else from the trial's own
+   landmarks (mean distances), else height fractions (docs/FORMATS.md §Defaults); then the models are built.
+4. **Joint coordinates** q in the model's order and docs/NOTATION.md signs (per-segment angles, or the map's
+   planar global IK); **derivatives** on the real time
    stamps (default: the paper's 0.05 s window-averaged accelerations).
 5. **Ground reactions**: plates projected to the sagittal plane, assigned to the feet (COP near the sole,
    20 N threshold), resampled to the marker rate (impulse-conserving block averages) and then filtered exactly
@@ -33,6 +35,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from mocap_id._version import __version__
+from mocap_id.app import marker_route as route
 from mocap_id.app.opensim_input import assign_loads, ik_coordinate_map, is_ik_file
 from mocap_id.app.result import SCHEMA_VERSION, AnalysisResult, ProsthesisResult
 from mocap_id.app.validity import frame_status_counts, frame_validity, warn_invalid
@@ -214,6 +217,12 @@ class _Prepared:
     legs: tuple[str, ...]
     marker_map: Any
     length_source: str
+    map_details: Mapping[str, Any]
+
+
+def _subject_lengths(subj: Subject) -> dict[str, float]:
+    """The lengths the subject file gives, m: [segment_lengths] and the absolute segments' length_m."""
+    return {**dict(subj.segment_lengths), **{k: sv.length_m for k, sv in subj.segments.items()}}
 
 
 def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
@@ -228,13 +237,11 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     if trial.n_frames < 5:
         raise DataQualityError(f"trial '{src}' has {trial.n_frames} frame(s); at least 5 are needed to "
                                "differentiate")
-    from mocap_id.io.maps import load_marker_map
-
-    mmap = load_marker_map(settings.marker_map if settings.marker_map is not None
-                           else ("plugin_gait_prosthesis" if subj.is_amputee else "plugin_gait"))
     needed = _needed_landmarks(subj, legs)
-    if len(legs) == 1 and "shoulder" not in mmap.landmarks:  # one leg: a trunk marker is optional
-        needed.remove("shoulder")
+    one_leg_optional = {"shoulder"} if len(legs) == 1 else set()  # one leg: a trunk marker is optional
+    mmap, map_choice = route.select_marker_map(trial, settings.marker_map,
+                                               [n for n in needed if n not in one_leg_optional], subj.is_amputee)
+    needed = [n for n in needed if n not in one_leg_optional or n in mmap.landmarks]
     lacking = [n for n in needed if n not in mmap.landmarks]
     if lacking:
         what = ("the socket and prosthesis landmarks of an amputee subject" if subj.is_amputee
@@ -256,14 +263,18 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     # marker is seen (markers often appear late and vanish early in a volume).
     try:
         frames = markers.usable_frames(trial.markers, mmap, names=needed)
-    except MissingFieldError as exc:
+    except MissingFieldError as err:
+        exc = err
+        if "tried" in map_choice and map_choice["map"] == mmap.name and "no shipped map" in map_choice["why"]:
+            exc = MissingFieldError(route.no_match_message(trial, map_choice))
         if subj.is_amputee and any(n.startswith("socket") for n in needed):
             raise MissingFieldError(f"{exc}. The subject is an amputee (its socket and prosthesis markers are "
                                     "needed); for an able-bodied trial give a subject with side = \"none\" "
                                     "(--subject)") from None
-        raise
+        raise exc from None
+    roles = mmap.role_labels()
     frame = detect_sagittal_frame(trial.markers, vertical=settings.vertical, forward=settings.forward,
-                                  hints=trial.metadata, rate=rate)
+                                  hints=trial.metadata, rate=rate, roles=roles)
     if frame.progression_reverses:
         warnings.warn(f"trial '{src}': the walking direction reverses (frames {list(frame.reversal_frames)}); "
                       "the sagittal frame fits one direction only: analyze each pass separately", stacklevel=3)
@@ -272,30 +283,39 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
         raise DataQualityError(f"trial '{src}': only {time.size} frame(s) have every marker the model needs "
                                f"({', '.join(mmap.marker_names(needed))})")
     markers_in_frames = {k: np.asarray(v)[frames] for k, v in trial.markers.items()}
+    sframe = route.static_frame(static, frame, roles) if static is not None else None
+    cal = route.calibration(markers_in_frames, static, mmap, needed, frame, sframe)
     landmarks = markers.landmarks(markers_in_frames, mmap, names=needed, frame=frame, max_gap=settings.max_gap,
-                                  rate=rate, source=src)
+                                  rate=rate, source=src, calibration=cal)
 
-    # segment lengths: static trial > this trial's markers > height fractions (docs/FORMATS.md §Defaults)
-    length_source = "height fractions (no marker lengths)"
+    # segment lengths: subject file > static trial > this trial's markers > height fractions (docs/FORMATS.md
+    # §Defaults)
     measured: dict[str, float] = {}
+    measured_from = "no marker lengths"
     if static is not None:
-        sframe = detect_sagittal_frame(static.markers, vertical=frame.vertical_axis, forward=frame.forward_axis)
-        static_landmarks = markers.landmarks(static.markers, mmap, names=needed, frame=sframe,
-                                             max_gap=settings.max_gap, rate=static.rate, source=static.source)
-        measured, length_source = _lengths(static_landmarks, subj), f"static trial {static.source}"
+        static_lms = route.static_landmarks(static, mmap, needed, sframe, cal, settings.max_gap)
+        measured, measured_from = _lengths(static_lms, subj), f"static trial {static.source}"
     elif settings.lengths_from_markers:
-        measured, length_source = _lengths(landmarks, subj), "this trial's markers (mean landmark distances)"
-    measured = {k: v for k, v in measured.items() if k in ("thigh", "shank", "hat", "foot", "ankle_height",
-                                                            "heel") and k not in subj.segments}
-    if subj.segments:  # absolute segment parameters carry their own lengths
-        length_source += f"; {', '.join(subj.segments)} from the subject's absolute segment parameters"
+        measured, measured_from = _lengths(landmarks, subj), "this trial's markers (mean landmark distances)"
+    # absolute segment parameters carry their own lengths, like [segment_lengths]
+    measured = {k: v for k, v in measured.items() if k in route.MEASURED_LENGTHS and k not in subj.segments}
     if subj.is_amputee:  # the amputated side's geometry comes from the prosthesis file
         measured.pop("shank", None)
+    length_source = route.length_source(measured, measured_from, _subject_lengths(subj))
     if measured:
         subj = replace(subj, segment_lengths={**measured, **dict(subj.segment_lengths)})
     models = build_models(subj, pros)
     joint_coordinates = coordinates_from_landmarks(landmarks, models.full, legs=legs,
                                                    foot_offset=dict(mmap.foot_offset), source=src)
+    kin_method = {"method": "segment_angles", "why": "each segment's angle from two of its landmarks"}
+    if mmap.kinematics == "global_ik":
+        if subj.is_amputee or len(legs) != 2:
+            kin_method["why"] = ("the map asks for global IK, which covers two human legs only: per-segment angles "
+                                 "used")
+        else:
+            joint_coordinates, kin_method = route.global_ik(
+                models.full, joint_coordinates, markers_in_frames, frame, static,
+                static_lms if static is not None else None, sframe, mmap, legs, settings.max_gap)
     names = models.full.names
     if len(legs) == 2:
         q = _unwrap_angles(np.asarray(joint_coordinates.q, float), names)
@@ -334,7 +354,9 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
     return _Prepared(subject=subj, prosthesis=pros, models=models, settings=settings, frame=frame, frames=frames,
                      time=time, landmarks=landmarks, coords=joint_coordinates, q=q, v=v, a=a,
                      deriv_settings=dict(derivatives.settings), feet=feet, foot_loads=foot_loads, grf=grf,
-                     events=events, domains=dom, legs=legs, marker_map=mmap, length_source=length_source)
+                     events=events, domains=dom, legs=legs, marker_map=mmap, length_source=length_source,
+                     map_details={"choice": map_choice, "calibration": route.calibration_metadata(cal),
+                                  "kinematics": kin_method})
 
 
 def _feet_from_q(models: SystemModels, q: np.ndarray, legs: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -415,7 +437,8 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
                      a=a, deriv_settings=dict(derivatives.settings), feet=feet, foot_loads=foot_loads, grf=grf,
                      events=events, domains=dom, legs=legs, marker_map=_NoMap(),
                      length_source=("the OpenSim model's joint locations" if subj.opensim else
-                                    "subject file / height fractions (an IK file carries no segment lengths)"))
+                                    route.length_source({}, "", _subject_lengths(subj))
+                                    + " (an IK file carries no segment lengths)"), map_details={})
 
 
 def analyze_ik(ik_path: str | Path, grf_path: str | Path | None = None, subject=None, prosthesis=None,
@@ -473,7 +496,7 @@ def _metadata(trial: Trial, prepared: _Prepared, **extra: Any) -> dict[str, Any]
         "segment_lengths_source": prepared.length_source,
         "segment_lengths_m": dict(prepared.models.full.spec.metadata["lengths_m"]),
         "marker_map": {"name": prepared.marker_map.name, "source": prepared.marker_map.source,
-                       "landmarks": prepared.marker_map.describe()},
+                       "landmarks": prepared.marker_map.describe(), **prepared.map_details},
         "kinematics": {"layout": prepared.coords.layout, "socket": prepared.coords.socket,
                        "length_variation_m": dict(prepared.coords.length_variation),
                        "notes": list(prepared.coords.notes)},
