@@ -3,7 +3,7 @@ closed-loop dynamics evaluation of run 2 against one bare ``pinocchio.aba`` on t
 
 Not a test. Run ``python benchmarks/simulate.py [--steps N] [--batch B] [--batches K] [--profile]``. The last
 line of stdout is ``seconds_100_steps=<s> ratio_vs_aba=<x>`` (``%.4g``); the script exits 0 whether or not the
-goal (ratio_vs_aba <= 40) is met.
+goal (ratio_vs_aba <= 10) is met.
 
 Gait: the shipped optimized gait (``data/sample/gait_optimized.toml``, :func:`mocap_id.io.gait_file.read_gait`); if it
 is absent, the gait fitted to the sample stride (:func:`mocap_id.app.sample_gait.fit_sample_gait`, the optimizer's
@@ -15,13 +15,14 @@ seconds_100_steps — wall time of ``runs.run(models, gait, "full", steps=N)`` p
 ratio_vs_aba — (A) / (B), each per call, the minimum over ``K`` batches of ``B`` calls (the median is printed
     too; the batches of A and B alternate), averaged over one pt and one pw state of the gait (phase 0.5 of each domain, on the constraint
     manifold):
-    (A) one right-hand-side evaluation of run 2 exactly as the integrator makes it: ``DomainFlow.rhs(t, x,
-        TheoremModeController)`` (the controller is handed the flow's context, as every controller is) — the
-        KKT solve of the flow (``computeAllTerms``, 1 + 6 + 1 right-hand sides: the Baumgarte
-        drift, the inputs, the plain J̇q̇ drift the controllers use) and the controller (its
-        ``ControlWorkspace.theorem_mode``, equal to ``theorem_mode_inputs`` to rounding: the full-system law
-        from the context's columns, the subsystem law ū_s from ``models.sub`` and the affine F_f/τ̈ loop solve,
-        with its theorem log entry).
+    (A) one right-hand-side evaluation of run 2 exactly as the integrator makes it: with the ``fast`` extra
+        (numba) the fused evaluation ``TheoremModeController.fused_rhs(...)(t, x)`` (``simulate.fused``: the two
+        ``computeAllTerms`` of the full model and the subsystem, then one compiled kernel doing the flow's KKT
+        solve with 1 + 1 + 6 right-hand sides — the Baumgarte drift, the plain J̇q̇ drift the controllers use,
+        the inputs —, the full-system law, the subsystem law ū_s from ``models.sub``, the affine F_f/τ̈ loop and
+        the theorem log entry); without it the reference path ``DomainFlow.rhs(t, x, TheoremModeController)``
+        (the flow's context handed to ``ControlWorkspace.theorem_mode``), which is timed and printed in both
+        cases.
     (B) one ``pinocchio.aba(model, data, q, v, tau)`` on ``models.full.model`` at the same (q, v), tau = 0,
         data preallocated: the unconstrained forward dynamics alone, the floor of any simulation step. Its cost
         does not depend on the domain, so the fastest batch at either state is the one baseline.
@@ -42,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-GOAL_VS_ABA = 40.0
+GOAL_VS_ABA = 10.0
 
 
 def _interleaved(fa, fb, batch_a: int, batch_b: int, batches: int) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -140,14 +141,24 @@ def main(argv: list[str] | None = None) -> int:
         x = np.concatenate([q, v])
         flow = DomainFlow(models, d, anchor_at(models, d, q))
         ctrl = TheoremModeController(models, gait)
+        fused = ctrl.fused_rhs(d, flow.anchor, flow.omega)
 
-        def ours(flow=flow, ctrl=ctrl, x=x):
-            return flow.rhs(0.1, x, ctrl)  # as the integrator calls it (hybrid.simulate)
+        def reference(flow=flow, ctrl=ctrl, x=x):
+            return flow.rhs(0.1, x, ctrl)
+
+        def ours(fused=fused, x=x, reference=reference):
+            # as the integrator calls it (hybrid._Runner.fun)
+            return fused(0.1, x) if fused is not None else reference()
 
         def bare(q=q, v=v):
             return pin.aba(model, data, q, v, tau)
 
         a, b = _interleaved(ours, bare, args.batch, args.batch * 20, args.batches)
+        if fused is not None:
+            ref, _ = _interleaved(reference, bare, args.batch // 4 + 1, 1, args.batches)
+            print(f"{name}: reference path (DomainFlow.rhs + controller) {1e6 * ref[0]:.1f} us")
+        else:
+            print("note: numba is not installed (pip install 'mocap-id[fast]'): timing the reference path")
         ctrl.log.clear()
         a_times[name] = a
         b_times.append(b)

@@ -145,6 +145,26 @@ class ControlWorkspace:
         self._sdata_q = np.empty(ns)
         self._sdata_v = np.empty(ns)
 
+    def kernel_constants(self) -> dict:
+        """The constants of this workspace in the form :mod:`~mocap_id.control.kernels` takes them (contiguous
+        arrays; read only): output rows, phase, Bézier tables, index arrays, subsystem rows."""
+        bz = self._bz
+        f = np.ascontiguousarray
+        return {
+            "K0": f(self._K0), "hip": f(self._hip), "J2": f(self._J2), "dtau": f(self._dtau),
+            "p_plus": float(self._p_plus), "span": float(self._span), "v_hip": float(self._v_hip), "eps": self.eps,
+            "bz": (bz._exp.astype(float), f(bz._binom, dtype=float), f(bz._k_pow, dtype=np.int64),
+                   f(bz._j_pow, dtype=np.int64), f(bz._W), int(bz.k)),
+            "B": f(self._full.B, dtype=float), "Bb": f(self._sub.B, dtype=float),
+            "Ks": f(self._Ks0), "stance": bool(self._stance),
+            "shiprow": f(self._shiprow if self._stance else np.zeros(self._ns)),
+            "sdtau": f(self._sdtau if self._stance else np.zeros(self._ns)),
+            "k2": f(self._sub_k2, dtype=np.int64), "pos_r": f(self._pos_r, dtype=np.int64),
+            "order": f(self._order, dtype=np.int64), "s_idx": f(self._s_idx, dtype=np.int64),
+            "sock_th0": float(self._sock_th0), "sock_row": f(self._sock_row, dtype=float),
+            "sock_fid": int(self._sock_fid), "sub_fid": int(self._sfid),
+        }
+
     # -- pieces -------------------------------------------------------------------------------------------
     def dynamics(self, q: np.ndarray, v: np.ndarray, context=None) -> np.ndarray:
         """Eq. 17 without a Baumgarte term as one array ``S`` (nv + 6, 1 + m): column 0 is (θ̈; F) at u = 0, column

@@ -89,6 +89,11 @@ class IntegrationSettings:
     sample_period : float or None
         Sample period T (s) of a sampled controller (which must have a ``sample`` method, see the module
         docstring); ``None``: a continuous controller.
+    fused : bool
+        Use the controller's fused right-hand side when it offers one (``controller.fused_rhs(domain, anchor,
+        baumgarte)`` returning a callable ẋ(t, x) with an ``n_evaluations`` count, or None;
+        :mod:`~mocap_id.simulate.fused`): the same ẋ to rounding, ~5× faster. False: always the flow +
+        controller path.
     """
 
     rtol: float = 1e-8
@@ -104,6 +109,7 @@ class IntegrationSettings:
     output_dt: float | None = None
     mu: float = FRICTION_DEFAULT
     sample_period: float | None = None
+    fused: bool = True
 
 
 @dataclass(frozen=True)
@@ -260,11 +266,23 @@ class _Runner:
         self._fid = self._rm.frame_id[f"foot_{d.stance_side}_sole"] if d.has_contact else -1
         self._anchor = anchor.as_array() if anchor is not None else None
         self.segments: list[Segment] = []
+        # a controller may offer its own fused flow + law evaluation (simulate.fused); same ẋ to rounding
+        self.fused = None
+        offer = getattr(controller, "fused_rhs", None)
+        if clock is None and st.fused and callable(offer):
+            self.fused = offer(d, anchor, st.baumgarte)
+
+    @property
+    def n_evaluations(self) -> int:
+        """Right-hand-side evaluations of this domain (either path)."""
+        return self.flow.n_evaluations + (self.fused.n_evaluations if self.fused is not None else 0)
 
     def fun(self, t, x):
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             raise _Abort("blow_up", f"non-finite state at t = {t:.6g} s in domain {self.d.name}")
         try:
+            if self.fused is not None:
+                return self.fused(t, x)
             return self.flow.rhs(t, x, self.controller)
         except np.linalg.LinAlgError as e:
             raise _Abort("singular", f"{e} at t = {t:.6g} s") from None
@@ -532,7 +550,7 @@ def simulate(models: SystemModels, controller: Controller, x0: np.ndarray, domai
             contact = None
         records.append(StepRecord(index=k, domain=d, anchor=anchor, t=ts, q=X[:, :n].copy(), v=X[:, n:].copy(),
                                   u=U, F=F, h=H, Jv=JV, contact=contact, end=end, impact=impact,
-                                  n_evaluations=runner.flow.n_evaluations, segments=tuple(runner.segments)))
+                                  n_evaluations=runner.n_evaluations, segments=tuple(runner.segments)))
         if end != "touchdown":
             status, message = end, msg
             break

@@ -69,6 +69,16 @@ class _WorkspaceController:
         self.models, self.gait = models, gait
         self._ws: dict[str, ControlWorkspace] = {}
 
+    def _fused(self, d: Domain, anchor, baumgarte: float, theorem: bool, log=None):
+        if d.name not in ("pt", "pw") or anchor is None or type(self) not in (FullSystemController,
+                                                                              TheoremModeController):
+            return None  # a subclass may change the law: it keeps the reference path
+        from mocap_id.simulate import fused
+
+        if not fused.available():
+            return None
+        return fused.FusedRHS(self.workspace(d.name), d, anchor, baumgarte, theorem=theorem, log=log)
+
     def workspace(self, name: str) -> ControlWorkspace:
         """The fast-path workspace of domain ``name`` for this controller's models and gait (built on first use)."""
         ws = self._ws.get(name)
@@ -90,6 +100,11 @@ class FullSystemController(_WorkspaceController):
                  context: FlowContext | None = None) -> np.ndarray:
         """u(x) (6,), N·m: the full-system law at (q, v) in domain ``d``."""
         return self.workspace(d.name).full_law(q, v, _usable(context, d))
+
+    def fused_rhs(self, d: Domain, anchor, baumgarte: float):
+        """The closed loop's ẋ(t, x) in one compiled call (:class:`~mocap_id.simulate.fused.FusedRHS`), or None
+        when the kernels are not installed or the domain is not pt / pw."""
+        return self._fused(d, anchor, baumgarte, theorem=False)
 
     def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
         """The same u through the public, validated :func:`~mocap_id.control.full_system.full_system_law`."""
@@ -125,6 +140,11 @@ class TheoremModeController(_WorkspaceController):
         u, diff = self.workspace(d.name).theorem_mode(q, v, _usable(context, d))
         self.log.append((float(t), d.name, diff))
         return u
+
+    def fused_rhs(self, d: Domain, anchor, baumgarte: float):
+        """The closed loop's ẋ(t, x) in one compiled call (:class:`~mocap_id.simulate.fused.FusedRHS`), logging
+        to ``log`` as a call does; None when the kernels are not installed or the domain is not pt / pw."""
+        return self._fused(d, anchor, baumgarte, theorem=True, log=self.log)
 
     def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
         """The same u through the public, validated :func:`~mocap_id.control.theorem_mode.theorem_mode_inputs` (not

@@ -1,0 +1,132 @@
+"""The fused closed-loop right-hand side of runs 1 and 2: flow and controller in one compiled call.
+
+:class:`~mocap_id.simulate.domains.DomainFlow` and the run controllers are separate objects: the flow solves
+eq. 17 (with the Baumgarte term), hands its :class:`~mocap_id.simulate.domains.FlowContext` to the controller,
+the controller solves its law and the flow forms ẋ. That is the reference path; each step is a handful of numpy
+calls and one evaluation costs 30–40× one ``pinocchio.aba``. :class:`FusedRHS` computes the same ẋ with two
+``pinocchio.computeAllTerms`` (full model, subsystem) and one call of a compiled kernel
+(:mod:`mocap_id.control.kernels`), for the walking domains ``pt`` and ``pw``. It is used by
+:func:`~mocap_id.simulate.hybrid.simulate` when the controller offers it (``controller.fused_rhs``) and the
+kernels are compiled (numba installed: the ``fast`` extra); otherwise the reference path runs. Both give the
+same ẋ and u to rounding (tests/test_simulate_fast.py); the recorder always uses the reference path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from mocap_id.control import kernels
+from mocap_id.control.workspace import ControlWorkspace
+from mocap_id.simulate.domains import Anchor, Domain
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def available() -> bool:
+    """True when the compiled kernels can be used (numba installed)."""
+    return kernels.HAVE_NUMBA
+
+
+class FusedRHS:
+    """ẋ(t, x) of one walking domain under run 1's or run 2's controller (see the module docstring).
+
+    Parameters
+    ----------
+    ws : ControlWorkspace
+        The controller's workspace of this domain (its constants).
+    d : Domain
+        ``pt`` or ``pw``.
+    anchor : Anchor
+        Stance anchor (world); the evaluation measures base_x from it, as the flow does.
+    baumgarte : float
+        ω (rad/s) of the plant's constraint stabilisation.
+    theorem : bool
+        Run 2 (theorem mode, with the pointwise theorem difference) or run 1 (the full-system law).
+    log : list or None
+        Run 2: every evaluation appends (t, domain, max|u − u(x)|) here, as the controller's own log.
+
+    Attributes
+    ----------
+    n_evaluations : int
+    last_u : ndarray, shape (m,)
+        u of the last evaluation (N·m).
+    """
+
+    def __init__(self, ws: ControlWorkspace, d: Domain, anchor: Anchor, baumgarte: float, *, theorem: bool,
+                 log: list | None = None):
+        if d.name not in ("pt", "pw"):
+            raise ValueError(f"the fused right-hand side covers the walking domains pt and pw, not {d.name!r}")
+        models = ws.models
+        full, sub = models.full, models.sub
+        self.d, self.theorem, self.log = d, theorem, log
+        self._n = full.nv
+        self._model, self._data = full.model, full.data()
+        self._smodel, self._sdata = sub.model, sub.data()
+        self._fid = full.frame_id[f"foot_{d.stance_side}_sole"]
+        self._bx = full.index["base_x"]
+        self._ax = float(anchor.x)
+        # base_x from the anchor: its x is 0 in the evaluation frame (DomainFlow's translation invariance)
+        self._anchor = np.array([0.0, anchor.y, anchor.angle])
+        self._omega = float(baumgarte)
+        c = ws.kernel_constants()
+        self._c = c
+        self._sock = np.ascontiguousarray(full.group("f"), dtype=np.int64)
+        self._ns = sub.nv
+        self._qb, self._vb = np.empty(sub.nv), np.empty(sub.nv)
+        self.n_evaluations = 0
+        self.last_u = None
+
+    def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
+        """ẋ (2n,) at state x = (q, v) (world base_x)."""
+        n, c = self._n, self._c
+        q = x[:n].copy()
+        q[self._bx] -= self._ax
+        v = np.ascontiguousarray(x[n:])
+        model, data, fid = self._model, self._data, self._fid
+        pin.computeAllTerms(model, data, q, v)
+        Jf = pin.getFrameJacobian(model, data, fid, _LWA)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+        Mf = data.oMf[fid]
+        args = (data.M, data.nle, Jf, acc, Mf.translation, Mf.rotation, self._anchor, q, v, c["B"], self._sock,
+                self._omega, c["K0"], c["hip"], c["J2"], c["dtau"], c["p_plus"], c["span"], c["v_hip"], c["eps"],
+                c["bz"])
+        self.n_evaluations += 1
+        if not self.theorem:
+            xd, u, ok = kernels.rhs_full(*args)
+            if not ok:
+                raise np.linalg.LinAlgError(f"singular matrix in the fused right-hand side of domain {self.d.name}")
+            self.last_u = u
+            return xd
+        # T(x): socket pose and velocity by the full model's kinematics (computeAllTerms did the velocity pass)
+        sf = c["sock_fid"]
+        pos = pin.updateFramePlacement(model, data, sf).translation
+        vel = pin.getFrameVelocity(model, data, sf, _LWA).vector
+        angle = c["sock_th0"] + q @ c["sock_row"]
+        qb, vb, s_idx = self._qb, self._vb, c["s_idx"]
+        qb[0], qb[1], qb[2] = pos[0], pos[1], angle
+        qb[3:] = q[s_idx]
+        vb[0], vb[1], vb[2] = vel[0], vel[1], vel[5]
+        vb[3:] = v[s_idx]
+        smodel, sdata = self._smodel, self._sdata
+        pin.computeAllTerms(smodel, sdata, qb, vb)
+        stance = c["stance"]
+        if stance:
+            sfid = c["sub_fid"]
+            Jfb = pin.getFrameJacobian(smodel, sdata, sfid, _LWA)
+            accb = pin.getFrameClassicalAcceleration(smodel, sdata, sfid, _LWA).vector
+        else:
+            Jfb, accb = _NO_JAC, _NO_ACC
+        xd, u, diff, ok = kernels.rhs_theorem(*args, sdata.M, sdata.nle, Jfb, accb, c["Bb"], qb, vb, stance,
+                                              c["Ks"], c["shiprow"], c["sdtau"], c["k2"], angle, c["pos_r"],
+                                              c["order"])
+        if not ok:
+            raise np.linalg.LinAlgError(f"singular matrix in the fused right-hand side of domain {self.d.name}")
+        self.last_u = u
+        if self.log is not None:
+            self.log.append((float(t), self.d.name, float(diff)))
+        return xd
+
+
+_NO_JAC = np.zeros((6, 1))
+_NO_ACC = np.zeros(6)
