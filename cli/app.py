@@ -228,8 +228,11 @@ def simulate_cmd(
                                   "eigenvalues (about 30 two-step simulations)."),
     model2: bool = typer.Option(True, "--model2/--no-model2", help="Run Model 2 (human 24.9 kg heavier) and the "
                                 "nominal-model contrast."),
-    sensor_rates: str = typer.Option("250,500,1000,2000", "--sensor-rates", help="Realistic-mode sensor rates, "
-                                     "Hz, comma-separated ('' to skip): one step of each domain per rate."),
+    sensor_rates: str = typer.Option("1000", "--sensor-rates", help="Realistic-mode sensor rates, Hz, "
+                                     "comma-separated ('' to skip): the sampled prosthesis law on the compliant "
+                                     "socket, both ends of the stiffness range, two steps per rate."),
+    sensor_sweep: bool = typer.Option(False, "--sensor-sweep", help="The full sweep 250,500,1000,2000 Hz "
+                                      "(replaces --sensor-rates; about 4x the time of the plain 1 kHz)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     quiet: bool = QuietOpt,
     verbose: bool = VerboseOpt,
@@ -247,7 +250,7 @@ def simulate_cmd(
         raise typer.BadParameter(f"unknown format(s) {', '.join(bad)}; choose from csv, html, pdf",
                                  param_hint="--format")
     try:
-        rates = [float(x) for x in sensor_rates.split(",") if x.strip()]
+        rates = [float(x) for x in ("250,500,1000,2000" if sensor_sweep else sensor_rates).split(",") if x.strip()]
     except ValueError:
         raise typer.BadParameter(f"expected comma-separated rates in Hz, got {sensor_rates!r}",
                                  param_hint="--sensor-rates") from None

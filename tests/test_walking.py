@@ -11,7 +11,8 @@ from mocap_id import sample
 from mocap_id.io.gait_file import read_gait_document
 
 REQUIRED = ("steps_completed", "theorem_max_abs_Nm", "run1_run2_state_max_abs", "integrator_rtol",
-            "max_eigenvalue_abs", "model2_tracking_rms_rad", "model2_hip_velocity_rms_mps", "contact_violations")
+            "max_eigenvalue_abs", "model2_tracking_rms_rad", "model2_hip_velocity_rms_mps", "contact_violations",
+            "speed_m_s", "double_support_pct", "cadence_steps_min", "sampled_max_abs_dev_Nm")
 
 
 def _cli(*args, cwd=None):
@@ -40,6 +41,15 @@ def test_simulate_writes_the_summary_the_issue_names(tmp_path):
     assert summary["contrast_tracking_rms_rad"] > 100 * summary["model2_tracking_rms_rad"]
     for f in ("run1_timeseries.csv", "run2_steps.csv", "theorem_log.csv", "gait.toml"):
         assert (out / f).is_file(), f
+    # gait metrics from the contact sequence: two footsteps over the two steps' time (cadence), forward pelvis
+    # travel over that time (speed, the gait's hip velocity within its output tracking), single support only
+    steps = [ln.split(",") for ln in (out / "run1_steps.csv").read_text().splitlines()[1:]]
+    head = (out / "run1_steps.csv").read_text().splitlines()[0].split(",")
+    dur = sum(float(r[head.index("duration_s")]) for r in steps)
+    assert summary["cadence_steps_min"] == pytest.approx(60.0 * 2 / dur, rel=1e-9)
+    assert summary["double_support_pct"] == 0.0  # the flat-foot domains are single support
+    assert 0.5 < summary["speed_m_s"] < 0.7  # the shipped gait's hip velocity is 0.6 m/s
+    assert summary["sampled_max_abs_dev_Nm"] == {}  # --sensor-rates '' skips the sampled runs
 
 
 def test_simulate_bad_gait_file_is_one_line_and_exit_1(tmp_path):
@@ -61,15 +71,21 @@ def test_gait_optimize_infeasible_request_exits_1_and_writes_the_report(tmp_path
 
 
 @pytest.mark.slow
-def test_simulate_realistic_mode_curve_shrinks_with_the_sensor_rate(tmp_path):
+def test_simulate_realistic_mode_on_the_compliant_socket(tmp_path):
     out = tmp_path / "sim"
-    r = _cli("simulate", "--steps", "2", "--no-poincare", "--no-model2", "--format", "csv", "--out", str(out),
-             "--sensor-rates", "500,1000,2000")
+    r = _cli("simulate", "--steps", "2", "--no-poincare", "--no-model2", "--format", "csv,html", "--out", str(out),
+             "--sensor-rates", "1000,2000")
     assert r.returncode == 0, r.stderr
-    rm = json.loads((out / "summary.json").read_text())["realistic_mode"]
-    for d in ("pt", "pw"):
-        du = [rm[d][k]["max_abs_du_s_Nm"] for k in ("500", "1000", "2000")]
-        assert du[0] > du[1] > du[2] > 0, (d, du)  # the sampled loop approaches theorem mode
+    summary = json.loads((out / "summary.json").read_text())
+    rm, dev = summary["realistic_mode"], summary["sampled_max_abs_dev_Nm"]
+    assert set(dev) == {"1000", "2000"} and set(rm["ends"]) == {"soft", "stiff"}
+    # every deviation is between two consecutive held torques of one domain: positive and far inside the device
+    # limit (the order in the period is pinned on a short run, tests/test_socket.py)
+    for label, e in rm["ends"].items():
+        for r in ("1000", "2000"):
+            assert 0.0 < e["rates"][r]["max_abs_dev_Nm"] < 120.0, (label, r)
+    assert dev["1000"] == max(e["rates"]["1000"]["max_abs_dev_Nm"] for e in rm["ends"].values())
+    assert "Verdict" in (out / "report.html").read_text(encoding="utf-8") and rm["verdict"]
     assert (out / "realistic_mode.csv").is_file()
 
 

@@ -146,11 +146,12 @@ class SimulateOutcome(_Outcome):
             lines.append(f"Model 2 (+24.9 kg human): prosthesis output tracking RMS {s['model2_tracking_rms_rad']:.2e} rad,"
                          f" law deviation {s['model2_law_deviation_max']:.1e}; nominal-model prosthesis controller: "
                          f"{s['contrast_tracking_rms_rad']:.2e} rad")
+        if s.get("speed_m_s") is not None:
+            lines.append(f"gait (run 1): {s['speed_m_s']:.3g} m/s, {s['cadence_steps_min']:.4g} steps/min, double "
+                         f"support {s['double_support_pct']:.3g} % of the gait cycle")
         rm = s.get("realistic_mode")
         if rm:
-            lines.append("realistic mode (sampled load cell, ZOH), max |u_s - theorem| N·m: " + "; ".join(
-                f"{d} " + ", ".join(f"{r} Hz {e['max_abs_du_s_Nm']:.3g}" for r, e in per.items())
-                for d, per in rm.items()))
+            lines.append("sampled sensors on the compliant socket: " + rm["verdict"])
         lines.append(f"-> {self.out}")
         return "\n".join(lines)
 
@@ -202,36 +203,33 @@ def _steps_table(summaries):
     return pd.DataFrame(rows)
 
 
-#: Sensor rates of the realistic-mode curve (Hz): ū_s from a load cell and phase sampled at these rates.
+#: Sensor rates of the full realistic-mode sweep (Hz, ``--sensor-sweep``): 250 Hz (a slow embedded loop) to 2 kHz.
 DEFAULT_SENSOR_RATES_HZ = (250.0, 500.0, 1000.0, 2000.0)
+#: Sensor rate of a plain run (Hz): the 1 kHz the separable controller is judged at.
+PLAIN_SENSOR_RATES_HZ = (1000.0,)
 
 
 def _realistic_curve(models, gait, rates, progress) -> dict:
-    """Per domain (one step from its start) and rate: max |ū_s realistic − ū_s theorem mode| (N·m), tracking and
-    the one-sample loop gain (:func:`mocap_id.simulate.sensors.realistic_mode_curve`)."""
-    from mocap_id.simulate.sensors import realistic_mode_curve
+    """The sampled prosthesis law on the compliant socket at both ends of the stiffness range, per rate: max |held
+    − exact| prosthesis torque (N·m), the rate needed for 10 N·m and the verdict in words
+    (:func:`mocap_id.simulate.sensors.compliant_sweep`; two steps from the gait's start, pt then pw)."""
+    from mocap_id.simulate.sensors import compliant_sweep
 
-    out = {}
-    for d in ("pt", "pw"):
-        if progress is not None:
-            progress(f"realistic mode ({d}, {', '.join(f'{r:g}' for r in rates)} Hz)")
-        c = realistic_mode_curve(models, gait, rates=tuple(rates), steps=1, domain0=d)
-        out[d] = {f"{float(r):g}": {"max_abs_du_s_Nm": c[float(r)]["max_abs_du_s_Nm"],
-                                    "max_loop_gain": c[float(r)]["max_loop_gain"],
-                                    "tracking_rms": [float(x) for x in c[float(r)]["tracking_rms"].get(d, [])],
-                                    "status": c[float(r)]["status"]} for r in rates}
-    return out
+    return compliant_sweep(models, gait, rates=tuple(rates), steps=2, progress=progress)
 
 
 def simulate_study(gait=None, subject=None, prosthesis=None, *, steps: int = 100, out=None,
                    formats=("csv", "html", "pdf"), poincare: bool = True, model2: bool = True,
-                   contrast: bool = True, replay_steps: int = 4, sensor_rates=DEFAULT_SENSOR_RATES_HZ,
+                   contrast: bool = True, replay_steps: int = 4, sensor_rates=PLAIN_SENSOR_RATES_HZ,
                    progress=None) -> SimulateOutcome:
     """Run the paper's simulation study (:func:`mocap_id.simulate.study.run_study`) and write a results folder
     (default ``./reports/simulate/``): ``summary.json``, per-run time series and per-step tables (CSV), the
     theorem log, the gait used (``gait.toml``) and the report (HTML/PDF, Figs. 4–6). ``sensor_rates`` (Hz; empty
-    to skip): the realistic-mode curve, one step of each domain per rate, in ``summary.json["realistic_mode"]``
-    and ``realistic_mode.csv``."""
+    to skip; default 1 kHz, :data:`DEFAULT_SENSOR_RATES_HZ` for the sweep): the sampled prosthesis law on the
+    compliant socket at both ends of the stiffness range, in ``summary.json["realistic_mode"]``,
+    ``summary.json["sampled_max_abs_dev_Nm"]`` and ``realistic_mode.csv``. The gait's speed, double support and
+    cadence (run 1, from its contact sequence) are ``speed_m_s``, ``double_support_pct``,
+    ``cadence_steps_min``."""
     import pandas as pd
 
     from mocap_id._version import __version__
@@ -257,6 +255,11 @@ def simulate_study(gait=None, subject=None, prosthesis=None, *, steps: int = 100
     if any(not (math.isfinite(r) and r > 0) for r in rates):
         raise ValidationError(f"sensor rates must be positive numbers in Hz, got {list(sensor_rates)}")
     summary["realistic_mode"] = _realistic_curve(models, g, rates, progress) if rates else None
+    summary["sampled_max_abs_dev_Nm"] = (dict(summary["realistic_mode"]["max_abs_dev_Nm"])
+                                         if summary["realistic_mode"] else {})
+    from mocap_id.simulate.runs import gait_metrics
+
+    summary.update(gait_metrics(models, study.run1.sim).to_dict())
     out_dir = Path(out) if out is not None else Path.cwd() / "reports" / "simulate"
     with atomic_folder(out_dir) as tmp:  # a crash never leaves a half-written result
         runs = {"run1": study.run1, "run2": study.run2, "run4": study.run4, "run5": study.run5}
@@ -276,9 +279,17 @@ def simulate_study(gait=None, subject=None, prosthesis=None, *, steps: int = 100
             pd.DataFrame({"t_s": log[:, 0], "domain": list(study.run2.theorem_log_domains),
                           "theorem_abs_diff_Nm": log[:, 1]}).to_csv(tmp / "theorem_log.csv", index=False)
             if summary["realistic_mode"]:
-                rows = [{"domain": d, "rate_hz": float(r), **{k: v for k, v in e.items() if k != "tracking_rms"},
-                         **{f"tracking_rms_{i}": x for i, x in enumerate(e["tracking_rms"])}}
-                        for d, per in summary["realistic_mode"].items() for r, e in per.items()]
+                rows = []
+                for label, e in summary["realistic_mode"]["ends"].items():
+                    for r, v in e["rates"].items():
+                        rows.append({"socket": label, "k_translational_N_m": e["socket"]["k_x_N_m"],
+                                     "k_rotational_Nm_rad": e["socket"]["k_rz_Nm_rad"], "rate_hz": float(r),
+                                     "max_abs_dev_Nm": v["max_abs_dev_Nm"],
+                                     **{f"max_abs_dev_{d}_Nm": x for d, x in v["max_abs_dev_by_domain"].items()},
+                                     "impact_hold_max_Nm": v["impact_hold_max_Nm"],
+                                     **{f"max_deflection_{a}": x for a, x in zip(("x_m", "y_m", "rz_rad"),
+                                                                                 v["max_deflection"])},
+                                     "status": v["status"], "steps_completed": v["steps_completed"]})
                 pd.DataFrame(rows).to_csv(tmp / "realistic_mode.csv", index=False)
         write_gait(tmp / "gait.toml", g, provenance={"source": summary["gait"]})
         atomic_write_text(tmp / "summary.json", json.dumps(plain(summary), indent=2) + "\n", "summary")

@@ -410,3 +410,53 @@ def rhs_theorem(M, nle, Jf, acc, p, Rf, anchor, q, v, B, sock, omega, K0, hip, J
                                  v_hip, eps, bz, td, y2d, d1, d2)
     u, diff, ok4 = theorem_loop(u_ref, u_h, u_tau, sub, Sfree[n + 3:].copy(), tS, angle, pos_r, order, loop_tau)
     return closed_loop(S, v, u), u, diff, ok and ok2 and ok3 and ok4
+
+
+@njit
+def compliant_columns(M, nle, Jf, acc, p, Rf, anchor, q, v, B, sock, omega, ks, cs):
+    """Eq. 17 of the compliant-socket plant (:class:`~mocap_id.simulate.socket.CompliantFlow`) as KKT columns:
+    the stance-foot constraint only, the socket spring–damper Q_f = −K θ_f − C θ̇_f as a generalized force.
+    Returns (S (n + 3, 2 + m): columns Baumgarte drift, plain drift, inputs; rows θ̈ then the foot wrench, ok)."""
+    n = M.shape[0]
+    m = B.shape[1]
+    K = np.zeros((n + 3, n + 3))
+    R = np.zeros((n + 3, 2 + m))
+    for i in range(n):
+        for j in range(i, n):
+            K[i, j] = M[i, j]
+            K[j, i] = M[i, j]
+    h = np.empty(3)
+    h[0] = p[0] - anchor[0]
+    h[1] = p[1] - anchor[1]
+    h[2] = (math.atan2(Rf[1, 0], Rf[0, 0]) - anchor[2] + math.pi) % (2.0 * math.pi) - math.pi
+    for r in range(3):
+        fr = _FOOT_ROWS[r]
+        jv = 0.0
+        for j in range(n):
+            K[n + r, j] = Jf[fr, j]
+            K[j, n + r] = -Jf[fr, j]
+            jv += Jf[fr, j] * v[j]
+        jdv = acc[fr]
+        R[n + r, 0] = -(jdv + 2.0 * omega * jv + omega * omega * h[r]) if omega > 0.0 else -jdv
+        R[n + r, 1] = -jdv
+    for i in range(n):
+        R[i, 0] = -nle[i]
+        for j in range(m):
+            R[i, 2 + j] = B[i, j]
+    for r in range(3):
+        R[sock[r], 0] += -ks[r] * q[sock[r]] - cs[r] * v[sock[r]]
+    for i in range(n):
+        R[i, 1] = R[i, 0]
+    return lu_solve(K, R)
+
+
+@njit
+def rhs_compliant(M, nle, Jf, acc, p, Rf, anchor, q, v, B, sock, omega, K0, hip, J2, dtau, p_plus, span, v_hip,
+                  eps, bz, ks, cs, u_s, pos_s):
+    """The compliant plant under the human rows of the full-system law on the compliant model (phase from the
+    state) and a held prosthesis torque ``u_s`` at the positions ``pos_s`` of u. Returns (ẋ (2n,), u (m,), ok)."""
+    S, ok = compliant_columns(M, nle, Jf, acc, p, Rf, anchor, q, v, B, sock, omega, ks, cs)
+    u, _, _, _, _, _, _, _, ok2 = full_laws(q, v, S[:, 1:], K0, hip, J2, dtau, p_plus, span, v_hip, eps, bz, False)
+    for i in range(pos_s.shape[0]):
+        u[pos_s[i]] = u_s[i]
+    return closed_loop(S, v, u), u, ok and ok2

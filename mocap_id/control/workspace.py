@@ -282,6 +282,16 @@ class ControlWorkspace:
         W[:, 2 + ms:] = -KS[:, 1 + ms:]
         return _augmented_solve(W, 2, extra=2 + ms)
 
+    def law_and_subsystem(self, q: np.ndarray, v: np.ndarray, S: np.ndarray):
+        """For a plant whose θ̈ = S[:, 0] + S[:, 1:] u is given (``S`` (nv, 1 + m), e.g. the compliant socket's):
+        the full-system law u(x) on it (phase from the state), the subsystem law's columns [c | k_τ | K_F]
+        (m_s, 5) at this state's socket pose and velocity (ū_s = c + K_F F_f + k_τ τ̈, F_f world axes), the
+        row (τ̈ at u = 0, ∂τ̈/∂u) and the socket pose (x, y, angle)."""
+        u, _, _, tS, phase = self._laws(q, v, S, False)
+        pin.forwardKinematics(self._model, self._data, q, v)
+        pose, vel = self.socket_state(q)
+        return u, self._subsystem(pose, vel, q, v, phase), tS, pose
+
     # -- the two controllers -------------------------------------------------------------------------------
     def full_law(self, q: np.ndarray, v: np.ndarray, context=None) -> np.ndarray:
         """Run 1: u(x) of :func:`~mocap_id.control.full_system.full_system_law` (phase from the state), N·m,

@@ -546,25 +546,41 @@ def fig_torque_limits(c: _Ctx) -> Figure:
 
 
 def fig_realistic(c: _Ctx) -> Figure:
-    """The realistic-mode curve: max |ū_s sampled − ū_s theorem mode| against the sensor rate, per domain."""
-    fig = new_figure(top=0.88, bottom=0.12)
+    """The sampled prosthesis law on the compliant socket: max |held − exact| prosthesis torque against the sensor
+    rate, at both ends of the socket stiffness range and per domain, with the 10 N·m target, the device limit
+    and the verdict in words (``summary.json["realistic_mode"]``, computed by the simulation)."""
+    import textwrap
+
+    fig = new_figure(top=0.9, bottom=0.36)
     ax = fig.subplots(1, 1)
     rm = c.realistic
-    if not rm:
-        _say(ax, "realistic mode not run (mocap-id simulate --sensor-rates)")
+    if not rm or "ends" not in rm:
+        _say(ax, "realistic mode not run (mocap-id simulate --sensor-rates / --sensor-sweep)")
         return fig
-    for d, per in rm.items():
+    styles = {"stiff": "-", "soft": "--"}
+    limit = max(c.data.torque_limits_Nm.get(n, 0.0) for n in c.models.full.spec.group_names("s")) \
+        if c.data is not None else 120.0
+    for label, e in rm["ends"].items():
+        per = e["rates"]
         rates = np.array([float(r) for r in per])
-        du = np.array([per[r]["max_abs_du_s_Nm"] for r in per])
-        rho = max(per[r]["max_loop_gain"] for r in per)
-        ax.loglog(rates, du, "o-", color=DOMAIN_COLORS.get(d, "k"),
-                  label=f"{DOMAIN_NAMES.get(d, d)}: one-sample loop gain ρ ≈ {rho:.3f}")
-        ax.loglog(rates, du[0] * rates[0] / rates, ":", color=DOMAIN_COLORS.get(d, "k"), lw=0.9)
+        for d in ("pt", "pw"):
+            du = np.array([per[r]["max_abs_dev_by_domain"].get(d, np.nan) for r in per])
+            open_ = [per[r]["status"] != "completed" for r in per]
+            ax.plot(rates, du, "o" + styles.get(label, ":"), color=DOMAIN_COLORS.get(d, "k"),
+                    mfc="none" if any(open_) else None,
+                    label=f"{label} socket ({e['socket']['k_x_N_m'] / 1e3:g} kN/m, {e['socket']['k_rz_Nm_rad']:g} "
+                          f"N·m/rad), {DOMAIN_NAMES.get(d, d)}" + (" — run not completed" if any(open_) else ""))
+    ax.axhline(rm.get("target_Nm", 10.0), color="#2ca02c", ls=":", lw=1.2, label=f"target {rm.get('target_Nm', 10):g} N·m")
+    ax.axhline(limit, color="#d62728", ls="--", lw=1.2, label=f"device limit {limit:g} N·m")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
     ax.set_xlabel("sensor rate f_s [Hz] (load cell, IMU and phase sampled, zero-order hold)")
-    ax.set_ylabel("max |u_s sampled − u_s theorem mode| [N·m]")
+    ax.set_ylabel("max |u_s held − u_s exact| [N·m]")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8.5, title="dotted: first order in 1/f_s", title_fontsize=8)
-    fig.suptitle("Realistic mode: the sampled prosthesis law against theorem mode (one step per domain)")
+    ax.legend(fontsize=7.5, loc="upper right")
+    fig.text(0.06, 0.02, "\n".join(textwrap.wrap("Verdict: " + rm.get("verdict", ""), 150)), fontsize=7.5,
+             va="bottom", ha="left")
+    fig.suptitle("Sampled sensors on a compliant socket: the held prosthesis torque against theorem mode")
     return fig
 
 
@@ -576,7 +592,7 @@ SIMULATION_FIGURES: tuple[tuple[str, str, Callable[[_Ctx], Figure]], ...] = (
     ("poincare", "Step-to-step stability (Poincaré eigenvalues)", fig_poincare),
     ("contact", "Contact validity over time (run 1)", fig_contact),
     ("torques", "Joint torques against their limits (run 1)", fig_torque_limits),
-    ("realistic", "Realistic mode: sampled load cell and phase against theorem mode", fig_realistic),
+    ("realistic", "Realistic mode: sampled sensors on a compliant socket against theorem mode", fig_realistic),
 )
 _TEXT_PAGES = ("Simulation study: model, gait and settings", "Key numbers")
 
@@ -605,7 +621,10 @@ def simulation_html_string(study, models, gait, *, data, dpi: int = 80, images: 
                                                       table_id="table-key-numbers"))]
     for k, (anchor, title, fn) in enumerate(SIMULATION_FIGURES):
         png = images[k] if images is not None else png_bytes(fn(c), dpi=dpi)
-        sections.append((anchor, title, img_tag(png, title)))
+        body = img_tag(png, title)
+        if anchor == "realistic" and realistic and realistic.get("verdict"):
+            body = f'<p class="verdict"><strong>Verdict.</strong> {escape(realistic["verdict"])}</p>' + body
+        sections.append((anchor, title, body))
     sections.append(("notes", "How to read it", "<ul>" + "".join(f"<li>{escape(n)}</li>" for n in NOTES) + "</ul>"))
     return page(_title(models), sections, __version__)
 

@@ -130,3 +130,59 @@ class FusedRHS:
 
 _NO_JAC = np.zeros((6, 1))
 _NO_ACC = np.zeros(6)
+
+
+class CompliantFusedRHS:
+    """ẋ(t, x) of the compliant-socket plant (:mod:`~mocap_id.simulate.socket`) under the human's full-system law
+    and the prosthesis torque held by a sampled controller (``held(t)``), in one compiled call
+    (:func:`~mocap_id.control.kernels.rhs_compliant`); the same ẋ as ``CompliantFlow.rhs`` with that controller,
+    to rounding.
+
+    Parameters
+    ----------
+    ws : ControlWorkspace
+    d : Domain
+    anchor : Anchor
+    baumgarte : float
+    socket : SocketCompliance
+    held : callable
+        t -> ū_s (m_s,) held at t (N·m).
+    """
+
+    def __init__(self, ws: ControlWorkspace, d: Domain, anchor: Anchor, baumgarte: float, socket, held):
+        full = ws.models.full
+        self.d, self._held = d, held
+        self._n = full.nv
+        self._model, self._data = full.model, full.data()
+        self._fid = full.frame_id[f"foot_{d.stance_side}_sole"]
+        self._bx = full.index["base_x"]
+        self._ax = float(anchor.x)
+        self._anchor = np.array([0.0, anchor.y, anchor.angle])
+        self._omega = float(baumgarte)
+        self._c = ws.kernel_constants()
+        self._sock = np.ascontiguousarray(full.group("f"), dtype=np.int64)
+        self._ks = np.ascontiguousarray(socket.stiffness, dtype=float)
+        self._cs = np.ascontiguousarray(socket.damping, dtype=float)
+        self._pos_s = np.ascontiguousarray(ws._pos_s, dtype=np.int64)
+        self.n_evaluations = 0
+
+    def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
+        """ẋ (2n,) at x = (q, v) (world base_x)."""
+        n, c = self._n, self._c
+        q = x[:n].copy()
+        q[self._bx] -= self._ax
+        v = np.ascontiguousarray(x[n:])
+        model, data, fid = self._model, self._data, self._fid
+        pin.computeAllTerms(model, data, q, v)
+        Jf = pin.getFrameJacobian(model, data, fid, _LWA)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+        Mf = data.oMf[fid]
+        u_s = np.ascontiguousarray(self._held(t), dtype=float)
+        xd, _, ok = kernels.rhs_compliant(data.M, data.nle, Jf, acc, Mf.translation, Mf.rotation, self._anchor, q, v,
+                                          c["B"], self._sock, self._omega, c["K0"], c["hip"], c["J2"], c["dtau"],
+                                          c["p_plus"], c["span"], c["v_hip"], c["eps"], c["bz"], self._ks, self._cs,
+                                          u_s, self._pos_s)
+        self.n_evaluations += 1
+        if not ok:
+            raise np.linalg.LinAlgError(f"singular matrix in the compliant right-hand side of domain {self.d.name}")
+        return xd

@@ -46,6 +46,7 @@ from mocap_id.simulate.domains import (
 )
 from mocap_id.simulate.guard import Gate, SwingFoot, clearance_event, touchdown_event
 from mocap_id.simulate.impact import ImpactResult, impact_map
+from mocap_id.simulate.socket import CompliantFlow, SocketCompliance, compliant_impact
 
 #: Run statuses.
 STATUSES = ("completed", "step_timeout", "blow_up", "drift_exceeded", "touchdown_behind", "singular",
@@ -89,6 +90,11 @@ class IntegrationSettings:
     sample_period : float or None
         Sample period T (s) of a sampled controller (which must have a ``sample`` method, see the module
         docstring); ``None``: a continuous controller.
+    socket : SocketCompliance or None
+        ``None``: the rigid socket (θ_f held at 0 by constraints, paper eq. 12). A
+        :class:`~mocap_id.simulate.socket.SocketCompliance`: the compliant plant of :mod:`~mocap_id.simulate.socket`
+        (a spring–damper on θ_f, F_f a state; impacts through the foot alone); the drift bound then covers the
+        stance foot only.
     fused : bool
         Use the controller's fused right-hand side when it offers one (``controller.fused_rhs(domain, anchor,
         baumgarte)`` returning a callable ẋ(t, x) with an ``n_evaluations`` count, or None;
@@ -109,6 +115,7 @@ class IntegrationSettings:
     output_dt: float | None = None
     mu: float = FRICTION_DEFAULT
     sample_period: float | None = None
+    socket: SocketCompliance | None = None
     fused: bool = True
 
 
@@ -255,11 +262,10 @@ class _Runner:
     def __init__(self, models, controller, d, anchor, ground_y, st: IntegrationSettings, t0, clock=None):
         self.models, self.d, self.st = models, d, st
         self.clock = clock
-        self.flow = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
+        self.flow = _flow(models, d, anchor, st, t0)
         self.controller = controller
         self.n = models.full.nv
         self.foot = SwingFoot(models, d, ground_y) if d.has_contact else None
-        self._mon = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
         self._rm = models.full
         self._mdata = self._rm.data()
         self._sock = self._rm.group("f")
@@ -269,7 +275,8 @@ class _Runner:
         # a controller may offer its own fused flow + law evaluation (simulate.fused); same ẋ to rounding
         self.fused = None
         offer = getattr(controller, "fused_rhs", None)
-        if clock is None and st.fused and callable(offer):
+        # the controller's fused plant must be this run's plant (rigid, or the same compliant socket)
+        if st.fused and callable(offer) and getattr(controller, "socket", None) is st.socket:
             self.fused = offer(d, anchor, st.baumgarte)
 
     @property
@@ -290,7 +297,7 @@ class _Runner:
     def drift(self, x) -> float:
         """max|h| at state x."""
         q = x[:self.n]
-        hs = float(np.max(np.abs(q[self._sock])))
+        hs = float(np.max(np.abs(q[self._sock]))) if self.st.socket is None else 0.0  # compliant: θ_f is free
         if self._fid < 0:
             return hs
         pin.forwardKinematics(self._rm.model, self._mdata, q)
@@ -398,8 +405,15 @@ class _SampleClock:
             self.k += 1
 
 
+def _flow(models, d, anchor, st: IntegrationSettings, t0: float):
+    """The plant's flow of domain d: rigid socket (DomainFlow) or compliant (CompliantFlow)."""
+    if st.socket is not None and d.has_contact:
+        return CompliantFlow(models, d, anchor, st.socket, baumgarte=st.baumgarte, t_start=t0)
+    return DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
+
+
 def _record(models, controller, d, anchor, st, t0, ts, X, ground_y):
-    flow = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
+    flow = _flow(models, d, anchor, st, t0)
     n = models.full.nv
     nc = d.n_constraints
     m = models.full.B.shape[1]
@@ -523,7 +537,7 @@ def simulate(models: SystemModels, controller: Controller, x0: np.ndarray, domai
     clock = _SampleClock(controller, st.sample_period, t0) if st.sample_period is not None else None
     if clock is not None:  # the first sample is taken before the probe asks for u(t0)
         clock.fire(_Runner(models, controller, d, anchor, ground_y, st, t0), t0, x)
-    probe = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
+    probe = _flow(models, d, anchor, st, t0)
     u0 = probe.input(probe.context(t0, x[:n], x[n:]), controller)
     if u0.shape != (m,) or not np.all(np.isfinite(u0)):
         raise ValueError(f"the controller must return a finite array of shape ({m},); got {u0!r}")
@@ -543,7 +557,8 @@ def simulate(models: SystemModels, controller: Controller, x0: np.ndarray, domai
             X[-1] = x_end
             U, F, H, JV, contact = _record(models, controller, d, anchor, st, t, ts, X, ground_y)
             if end == "touchdown":
-                impact = impact_map(models, next_domain(models, d), x_end[:n], x_end[n:])
+                reset = impact_map if st.socket is None else compliant_impact
+                impact = reset(models, next_domain(models, d), x_end[:n], x_end[n:])
         else:  # failed inside the first solve_ivp call: only the initial state is known
             ts, X = np.array([t]), x[None, :]
             U, F, H, JV = (np.full((1, c), np.nan) for c in (m, d.n_constraints, d.n_constraints, d.n_constraints))

@@ -566,3 +566,65 @@ def replay_subsystem(models: SystemModels, gait: Gait, recorded: RunResult, *, s
         diff[name] = max(diff.get(name, 0.0), float(np.max(np.abs(xs - xr))))
     return ReplayResult(t=tuple(ts_all), x_sub=tuple(xs_all), x_ref=tuple(xr_all), max_abs_diff=diff,
                         domains=tuple(doms))
+
+
+def feet_in_contact(d: Domain) -> frozenset:
+    """Sides ("l", "r") with a foot on the ground in domain ``d``: the domain's ``feet_in_contact`` if it says
+    (multi-contact domains with double support), else its stance side (single support), else none (flight)."""
+    sides = getattr(d, "feet_in_contact", None)
+    if sides is not None:
+        return frozenset(sides)
+    return frozenset((d.stance_side,)) if d.has_contact else frozenset()
+
+
+@dataclass(frozen=True)
+class GaitMetrics:
+    """Spatiotemporal parameters of a simulated walk, from its contact sequence (SI units).
+
+    Attributes
+    ----------
+    speed_m_s : float
+        Forward displacement of the pelvis (``base_x``) from the start to the last foot strike, over that time.
+    double_support_pct : float
+        Time with both feet on the ground over the same time, percent: the share of the gait cycle when the time
+        holds whole strides (the runs start at a foot strike, phase 0 of a step).
+    cadence_steps_min : float
+        Foot strikes (a foot that was not on the ground lands) per minute over the same time.
+    n_footsteps : int
+    duration_s : float
+        Start to last foot strike, s.
+    """
+
+    speed_m_s: float
+    double_support_pct: float
+    cadence_steps_min: float
+    n_footsteps: int
+    duration_s: float
+
+    def to_dict(self) -> dict:
+        """Plain values."""
+        return {k: getattr(self, k) for k in ("speed_m_s", "double_support_pct", "cadence_steps_min",
+                                              "n_footsteps", "duration_s")}
+
+
+def gait_metrics(models: SystemModels, sim: SimulationResult) -> GaitMetrics:
+    """:class:`GaitMetrics` of a run, computed from its domains and impacts only (any domain sequence: a foot
+    strike is an impact after which a foot is on the ground that was not before it; double support is the time
+    spent in domains with both feet on the ground). NaN when the run has no foot strike."""
+    bx = models.full.index["base_x"]
+    t0, x0 = sim.steps[0].t_start, float(sim.steps[0].q[0, bx])
+    n, t_last, x_last, ds = 0, t0, x0, 0.0
+    ds_upto_last = 0.0
+    for s in sim.steps:
+        before = feet_in_contact(s.domain)
+        if len(before) >= 2:
+            ds += s.t_end - s.t_start
+        if s.impact is not None and feet_in_contact(s.impact.domain) - before:
+            n += 1
+            t_last, x_last, ds_upto_last = s.t_end, float(s.q[-1, bx]), ds
+    dur = t_last - t0
+    if n == 0 or dur <= 0.0:
+        nan = float("nan")
+        return GaitMetrics(nan, nan, nan, 0, float(dur))
+    return GaitMetrics(speed_m_s=(x_last - x0) / dur, double_support_pct=100.0 * ds_upto_last / dur,
+                       cadence_steps_min=60.0 * n / dur, n_footsteps=n, duration_s=float(dur))

@@ -47,7 +47,7 @@ from mocap_id.control.theorem_mode import theorem_mode_inputs
 from mocap_id.model.build import SystemModels
 from mocap_id.simulate.domains import Domain, FlowContext, domain
 from mocap_id.simulate.hybrid import simulate
-from mocap_id.simulate.runs import RunResult, run, separable_tracking, step_summaries
+from mocap_id.simulate.runs import TORQUE_LIMIT_NM, RunResult, run, separable_tracking, step_summaries
 
 #: Sensor rates of :func:`realistic_mode_curve` (Hz): 250 Hz (a slow embedded loop) to 2 kHz.
 DEFAULT_RATES_HZ = (250.0, 500.0, 1000.0, 2000.0)
@@ -288,3 +288,302 @@ def realistic_mode_curve(models: SystemModels, gait: Gait, rates=DEFAULT_RATES_H
             "steps_completed": sr.run.steps_completed,
         }
     return out
+
+
+# -- the sampled controller on the compliant socket ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CompliantSample:
+    """One sample instant of :class:`CompliantSampledController`.
+
+    Attributes
+    ----------
+    t : float
+        s.
+    domain : str
+    F_f : ndarray, shape (3,)
+        Load cell: the socket spring–damper wrench, world axes (N, N, N·m) — a function of the state.
+    u_s_bar : ndarray, shape (m_s,)
+        ū_s(𝒳_k, 𝒯_k) computed at t_k and held (N·m): the exact (theorem-mode) torque at this state.
+    held_deviation : float
+        max |ū_{k−1} − ū_k| (N·m): how far the torque held over the interval that ends here is from the exact
+        torque at the state reached; NaN at the first sample of a domain (the held value belongs to the other
+        domain's law, see :func:`run_compliant`).
+    theorem_diff : float
+        max |u_s(x) − ū_k| (N·m): the prosthesis rows of the full-system law on the compliant plant against the
+        subsystem law at the same state.
+    """
+
+    t: float
+    domain: str
+    F_f: np.ndarray
+    u_s_bar: np.ndarray
+    held_deviation: float
+    theorem_diff: float
+
+
+class CompliantSampledController:
+    """The separable controller on the compliant-socket plant (:mod:`~mocap_id.simulate.socket`): the human's
+    continuous full-system law u_r(x) and ū_s(𝒳, 𝒯) sampled at ``rate_hz`` with a zero-order hold.
+
+    With the socket compliant, F_f is the spring–damper force (a state) and, in pw, τ̈ of the human stance leg does
+    not depend on the prosthesis torque (the prosthesis touches the human only through the spring), so the
+    sampled law has no algebraic loop: at t_k it reads exactly the F_f and 𝒯 of the state and ū_k is the exact
+    (theorem-mode) torque there. Its only error is the hold, measured at every sample as
+    :attr:`CompliantSample.held_deviation`. The human law is the human rows of the full-system law u(x) (eq. 2,
+    phase from the state) on the compliant plant's own dynamics (the flow's context: foot constraint only, the
+    spring–damper force in the drift). The rigid model's law is not a usable human law here: it commands the
+    torso and swing leg as if the thigh were welded to the socket, and the closed loop blows up within 0.15 s at
+    either end of the stiffness range. At every sample the prosthesis rows of that same law are compared with
+    ū_k (:attr:`CompliantSample.theorem_diff`): Theorem 2 on the compliant plant, where F_f is a state.
+
+    Parameters
+    ----------
+    models : SystemModels
+    gait : Gait
+    socket : SocketCompliance
+        The plant's socket (``simulate(..., socket=socket)``); the fused right-hand side is used only with it.
+    rate_hz : float
+    """
+
+    def __init__(self, models: SystemModels, gait: Gait, socket, rate_hz: float):
+        if not rate_hz > 0.0:
+            raise ValueError(f"rate_hz must be > 0 Hz, got {rate_hz}")
+        self.models, self.gait, self.socket = models, gait, socket
+        self.rate_hz = float(rate_hz)
+        self.period = 1.0 / self.rate_hz
+        full = models.full
+        self._pos_r, self._pos_s = _input_split(full)
+        self._om = {d: output_map(full, d) for d in ("pt", "pw")}
+        self._rz = full.index["socket_rz"]
+        self._ws: dict = {}
+        self._t: list[float] = []
+        self._u: list[np.ndarray] = []
+        self.samples: list[CompliantSample] = []
+
+    def _workspace(self, name: str):
+        from mocap_id.control.workspace import ControlWorkspace
+
+        ws = self._ws.get(name)
+        if ws is None:
+            ws = self._ws[name] = ControlWorkspace(self.models, name, self.gait)
+        return ws
+
+    def _compose(self, u_r: np.ndarray, u_s: np.ndarray) -> np.ndarray:
+        u = np.empty(self._pos_r.size + self._pos_s.size)
+        u[self._pos_r], u[self._pos_s] = u_r, u_s
+        return u
+
+    def held(self, t: float) -> np.ndarray:
+        """ū_s held at time t (N·m)."""
+        i = bisect.bisect_right(self._t, float(t) + 1e-9 * self.period) - 1
+        if i < 0:
+            raise ValueError(f"no sample taken at or before t = {t:.6g} s")
+        return self._u[i]
+
+    def sample(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain, context: FlowContext) -> None:
+        """Read 𝒳 (socket pose and velocity, prosthesis joints, load cell) and, in pw, 𝒯 at t; compute ū_s and
+        hold it."""
+        name = d.name
+        context = self._context(q, v, d, context)
+        S = np.column_stack([context.qdd_free, context.qdd_u])
+        u_law, cols, tS, pose = self._workspace(name).law_and_subsystem(context.q, context.v, S)
+        u_r = u_law[self._pos_r]
+        prev = self._u[-1] if self._u else None
+        u = self._compose(u_r, prev if prev is not None else np.zeros(self._pos_s.size))
+        # Q_f acts along the axes of socket_x / socket_y, i.e. the thigh's (the parent of the socket joint): rotate
+        # by the socket's angle less its own rotation θ_f,rz (the two coincide only for the rigid socket)
+        F_f = _socket_rotation(pose[2] - context.q[self._rz]) @ context.F(u)[3:6]
+        # pw: τ̈ of the motion the laws linearize (the Baumgarte-free columns, as runs 1 and 2 use); it does not
+        # depend on the prosthesis torque (see the class text). pt: k_τ = 0 (τ from the prosthesis joints)
+        tdd = float(tS[0] + tS[1:] @ u) if name == "pw" else 0.0
+        u_bar = cols[:, 0] + cols[:, 2:] @ F_f + cols[:, 1] * tdd
+        same = bool(self.samples) and self.samples[-1].domain == name and t > context.t_start + 1e-12
+        dev = float(np.max(np.abs(prev - u_bar))) if (prev is not None and same) else float("nan")
+        self._t.append(float(t))
+        self._u.append(u_bar)
+        self.samples.append(CompliantSample(t=float(t), domain=name, F_f=F_f, u_s_bar=u_bar, held_deviation=dev,
+                                            theorem_diff=float(np.max(np.abs(u_law[self._pos_s] - u_bar)))))
+
+    def _context(self, q, v, d: Domain, context: FlowContext | None) -> FlowContext:
+        if context is None or context.domain.name != d.name:
+            from mocap_id.simulate.domains import anchor_at
+            from mocap_id.simulate.socket import CompliantFlow
+
+            context = CompliantFlow(self.models, d, anchor_at(self.models, d, q), self.socket).context(0.0, q, v)
+        return context
+
+    def _law(self, q, v, d: Domain, context: FlowContext | None) -> np.ndarray:
+        """u(x) (6,) of the full-system law on the compliant plant's dynamics at (q, v) (N·m)."""
+        context = self._context(q, v, d, context)
+        S = np.column_stack([context.qdd_free, context.qdd_u])
+        return self._workspace(d.name)._laws(context.q, context.v, S, False)[0]
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain,
+                 context: FlowContext | None = None) -> np.ndarray:
+        """u = (u_r(x), held ū_s) (6,), N·m."""
+        return self._compose(self._law(q, v, d, context)[self._pos_r], self.held(t))
+
+    def fused_rhs(self, d: Domain, anchor, baumgarte: float):
+        """The compliant plant and this controller in one compiled call
+        (:class:`~mocap_id.simulate.fused.CompliantFusedRHS`), or None without numba."""
+        from mocap_id.simulate import fused
+
+        if d.name not in ("pt", "pw") or anchor is None or not fused.available():
+            return None
+        return fused.CompliantFusedRHS(self._workspace(d.name), d, anchor, baumgarte, self.socket, self.held)
+
+
+@dataclass(frozen=True)
+class CompliantRun:
+    """A sampled run on the compliant socket.
+
+    Attributes
+    ----------
+    socket : SocketCompliance
+    rate_hz : float
+    sim : SimulationResult
+    samples : tuple of CompliantSample
+    max_dev_by_domain : dict of str to float
+        max :attr:`CompliantSample.held_deviation` per domain (N·m), inside the domains.
+    impact_hold_max_Nm : float
+        Over the first hold interval after each impact: the held (old-law) torque against the new domain's
+        exact torque — the law switches at the impact and a fixed-rate controller sees it up to T late.
+    max_deflection : ndarray, shape (3,)
+        max |θ_f| per socket axis over the recorded samples (m, m, rad).
+    max_spring_force : ndarray, shape (3,)
+        max |F_f| per socket axis (N, N, N·m).
+    """
+
+    socket: object
+    rate_hz: float
+    sim: object
+    samples: tuple
+    max_dev_by_domain: dict
+    impact_hold_max_Nm: float
+    max_deflection: np.ndarray
+    max_spring_force: np.ndarray
+
+    @property
+    def max_dev_Nm(self) -> float:
+        """Largest hold deviation over both domains (N·m)."""
+        return max(self.max_dev_by_domain.values(), default=float("nan"))
+
+
+def preload_from_rigid(models: SystemModels, gait: Gait, socket, domain0: str = "pt", tau0: float = 0.0):
+    """The gait's state at ``tau0`` with the socket spring pre-deflected to carry the rigid theorem-mode F_f of
+    that state (θ_f = −K⁻¹ F_f, θ̇_f = 0; the stance foot kept at its anchor), so a run does not start with the
+    limb dropping into an unloaded spring. Returns (x0 (24,), anchor)."""
+    from mocap_id.simulate.domains import anchor_at
+    from mocap_id.simulate.socket import preloaded_state
+
+    q0, v0 = gait_state(models, domain0, gait, tau0)
+    d = domain(models, domain0)
+    anchor = anchor_at(models, d, q0)
+    F_world = theorem_mode_inputs(models, q0, v0, domain0, gait).F_f
+    X0 = subsystem_inputs_from_full(models.full, q0, v0, np.zeros(3))
+    F_sock = _socket_rotation(X0.socket_pose[2]).T @ F_world
+    return preloaded_state(models, d, anchor, q0, v0, socket.static_deflection(F_sock)), anchor
+
+
+def run_compliant(models: SystemModels, gait: Gait, socket, rate_hz: float, steps: int = 2, *,
+                  domain0: str = "pt", **sim_kw) -> CompliantRun:
+    """Simulate ``steps`` domains of the compliant-socket plant under :class:`CompliantSampledController` at
+    ``rate_hz``, from the gait's start with the spring preloaded (:func:`preload_from_rigid`).
+
+    Integration defaults (``**sim_kw`` overrides them): rtol 1e-6, atol 1e-8 — the deviations measured are
+    N·m-sized, and the stiff socket's ~75 Hz mode at the study's 1e-8 costs ~4 integrator steps per millisecond
+    for nothing —, and one output sample per sample period."""
+    x0, anchor = preload_from_rigid(models, gait, socket, domain0)
+    ctrl = CompliantSampledController(models, gait, socket, rate_hz)
+    sim_kw = {"rtol": 1e-6, "atol": 1e-8, "method": "RK45", "output_dt": ctrl.period, **sim_kw}
+    sim = simulate(models, ctrl, x0, domain(models, domain0), steps=steps, anchor0=anchor, sample_period=ctrl.period,
+                   socket=socket, **sim_kw)
+    by_dom: dict[str, float] = {}
+    for s in ctrl.samples:
+        if np.isfinite(s.held_deviation):
+            by_dom[s.domain] = max(by_dom.get(s.domain, 0.0), s.held_deviation)
+    impact = 0.0
+    for a, b in zip(ctrl.samples[:-1], ctrl.samples[1:]):
+        if a.domain != b.domain:
+            impact = max(impact, float(np.max(np.abs(a.u_s_bar - b.u_s_bar))))
+    sock = models.full.group("f")
+    qs = np.concatenate([st.q[:, sock] for st in sim.steps])
+    Fs = np.concatenate([st.F[:, 3:6] for st in sim.steps])
+    return CompliantRun(socket=socket, rate_hz=float(rate_hz), sim=sim, samples=tuple(ctrl.samples),
+                        max_dev_by_domain=by_dom, impact_hold_max_Nm=impact,
+                        max_deflection=np.nanmax(np.abs(qs), axis=0), max_spring_force=np.nanmax(np.abs(Fs), axis=0))
+
+
+#: Device torque limit the sampled deviation is read against, and the deviation the controller rate must keep
+#: (N·m): the issue's 10 N·m, under a tenth of the AMPRO3's 120 N·m.
+DEVIATION_TARGET_NM = 10.0
+
+
+def compliant_sweep(models: SystemModels, gait: Gait, rates=(1000.0,), steps: int = 2, sockets=None,
+                    progress=None, **sim_kw) -> dict:
+    """The sampled controller on the compliant socket at both ends of the stiffness range (or ``sockets``, a
+    mapping label -> SocketCompliance), per rate.
+
+    Returns
+    -------
+    dict
+        ``{"target_Nm": 10, "ends": {label: {"socket": {...}, "rates": {"1000": {max_abs_dev_Nm,
+        max_abs_dev_by_domain, impact_hold_max_Nm, max_deflection, max_spring_force, status, steps_completed}}}},
+        "max_abs_dev_Nm": {"1000": worst over the ends}, "rate_needed_hz": {label: lowest rate meeting the
+        target or None}}``.
+    """
+    from mocap_id.simulate.socket import range_ends
+
+    ends = dict(sockets) if sockets is not None else range_ends(models)
+    out: dict = {"target_Nm": DEVIATION_TARGET_NM, "ends": {}, "max_abs_dev_Nm": {}, "rate_needed_hz": {}}
+    for label, sk in ends.items():
+        per: dict = {}
+        for r in rates:
+            if progress is not None:
+                progress(f"sampled sensors on the compliant socket ({label}, {float(r):g} Hz)")
+            cr = run_compliant(models, gait, sk, float(r), steps, **sim_kw)
+            per[f"{float(r):g}"] = {
+                "max_abs_dev_Nm": cr.max_dev_Nm, "max_abs_dev_by_domain": dict(cr.max_dev_by_domain),
+                "impact_hold_max_Nm": cr.impact_hold_max_Nm,
+                "max_deflection": [float(x) for x in cr.max_deflection],
+                "max_spring_force": [float(x) for x in cr.max_spring_force],
+                "status": cr.sim.status, "steps_completed": cr.sim.n_steps}
+        out["ends"][label] = {"socket": sk.to_dict(), "rates": per}
+        ok = [float(k) for k, e in per.items() if e["status"] == "completed" and e["max_abs_dev_Nm"]
+              <= DEVIATION_TARGET_NM]
+        out["rate_needed_hz"][label] = min(ok) if ok else None
+    for r in rates:
+        key = f"{float(r):g}"
+        vals = [e["rates"][key]["max_abs_dev_Nm"] for e in out["ends"].values()]
+        out["max_abs_dev_Nm"][key] = max(vals) if vals else None
+    out["verdict"] = sweep_verdict(out)
+    return out
+
+
+def sweep_verdict(sweep: dict, device_limit_Nm: float = TORQUE_LIMIT_NM) -> str:
+    """The result of :func:`compliant_sweep` in words: per end of the stiffness range, the deviation at each rate,
+    the lowest rate that keeps it within the target, and runs that did not complete."""
+    target = sweep["target_Nm"]
+    parts = []
+    for label, e in sweep["ends"].items():
+        sk = e["socket"]
+        per = e["rates"]
+        devs = ", ".join(f"{float(r):g} Hz {v['max_abs_dev_Nm']:.3g} N·m" for r, v in per.items())
+        need = sweep["rate_needed_hz"].get(label)
+        head = (f"{label} socket ({sk['k_x_N_m'] / 1e3:g} kN/m, {sk['k_rz_Nm_rad']:g} N·m/rad): max |held − exact| "
+                f"prosthesis torque {devs}")
+        if need is not None:
+            head += f"; {need:g} Hz is the lowest rate run that keeps it within {target:g} N·m"
+        else:
+            head += f"; no rate run keeps it within {target:g} N·m"
+        bad = [f"{float(r):g} Hz: {v['status']} after {v['steps_completed']} step(s)" for r, v in per.items()
+               if v["status"] != "completed"]
+        if bad:
+            head += " (runs not completed — the deviation is over the part simulated — " + "; ".join(bad) + ")"
+        parts.append(head + ".")
+    parts.append(f"Device limit {device_limit_Nm:g} N·m; the rigid socket's one-sample-late load cell missed theorem "
+                 "mode by hundreds of N·m at these rates (docs/VALIDATION.md): with a compliant socket F_f is a state "
+                 "and the sampled law only lags by the hold.")
+    return " ".join(parts)

@@ -60,11 +60,20 @@ class NominalProsthesisController:
         full = true_models.full
         pros = set(full.spec.group_names("s"))
         self._pros = np.array([k for k, i in enumerate(full.actuated) if full.names[i] in pros])
+        # the laws' fast path (equal to full_system_law to rounding, tests/test_control_fast.py), one per model
+        self._true = FullSystemController(true_models, gait)
+        self._nominal = FullSystemController(nominal_models, gait)
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain,
                  context: FlowContext | None = None) -> np.ndarray:
-        """u (N·m) of the two full-system laws at (q, v); ``context`` is not used (the laws build their own
-        dynamics on each model)."""
+        """u (N·m) of the two full-system laws at (q, v): Model 2's from the flow's context (its plant), the
+        nominal one from its own dynamics on the nominal model."""
+        u = np.array(self._true(t, q, v, d, context=context), dtype=float)
+        u[self._pros] = self._nominal(t, q, v, d)[self._pros]
+        return u
+
+    def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
+        """The same u through the public, validated :func:`~mocap_id.control.full_system.full_system_law`."""
         u = full_system_law(self.true.full, q, v, d.name, self.gait).u.copy()
         u[self._pros] = full_system_law(self.nominal.full, q, v, d.name, self.gait).u[self._pros]
         return u
