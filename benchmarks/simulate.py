@@ -9,7 +9,7 @@ Gait: the shipped optimized gait (``data/sample/gait_optimized.toml``, :func:`mo
 is absent, the gait fitted to the sample stride (:func:`mocap_id.app.sample_gait.fit_sample_gait`, the optimizer's
 starting point), with a printed note. Model: the default (paper subject, right transfemoral, AMPRO3-informed).
 
-seconds_100_steps — wall time of ``runs.run(models, gait, "full", steps=N)`` plus ``run(..., "theorem",
+seconds_100_steps — wall time (the process CPU time is printed before it) of ``runs.run(models, gait, "full", steps=N)`` plus ``run(..., "theorem",
     steps=N)`` (solve_ivp DOP853, rtol 1e-8, the runs' defaults), scaled to 100 steps when ``--steps N`` is
     smaller (printed as "extrapolated"); each run's own time and right-hand-side evaluation count are printed.
 ratio_vs_aba — (A) / (B), each per call, the minimum over ``K`` batches of ``B`` calls (the median is printed
@@ -117,11 +117,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"model '{full.spec.name}' ({full.nv} coordinates), {which}")
 
     # --- 100 steps of runs 1 and 2
-    secs = {}
+    secs, cpu = {}, {}
     for label in ("full", "theorem"):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = run(models, gait, label, steps=args.steps)
         secs[label] = time.perf_counter() - t0
+        cpu[label] = time.process_time() - c0
         extra = f", theorem max |u_s - u_bar_s| {r.theorem_max_abs_Nm:.2e} N·m" if label == "theorem" else ""
         print(f"run {'1' if label == 'full' else '2'} ({label}): {r.steps_completed}/{args.steps} steps "
               f"({r.sim.status}), {secs[label]:.2f} s, {r.sim.n_evaluations} rhs evaluations "
@@ -129,7 +130,9 @@ def main(argv: list[str] | None = None) -> int:
     scale = 100.0 / args.steps
     seconds_100 = scale * (secs["full"] + secs["theorem"])
     print(f"runs 1 + 2: {secs['full'] + secs['theorem']:.2f} s for {args.steps} steps"
-          + (f"; extrapolated to 100 steps: {seconds_100:.1f} s" if args.steps != 100 else ""))
+          + (f"; extrapolated to 100 steps: {seconds_100:.1f} s" if args.steps != 100 else "")
+          + f" (process CPU time {scale * (cpu['full'] + cpu['theorem']):.1f} s per 100 steps: on a shared machine the"
+          " wall time also counts the other processes)")
 
     # --- one closed-loop evaluation of run 2 vs one bare aba, same model and state
     model, data = full.model, full.model.createData()

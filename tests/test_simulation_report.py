@@ -179,3 +179,27 @@ def test_fig6_titles_fit_and_off_scale_samples_are_not_drawn(setup):
             y = np.asarray(line.get_ydata(), float)
             y = y[np.isfinite(y)]
             assert y.size == 0 or (y.min() >= lo and y.max() <= hi), "a curve leaves its axis"
+
+
+def test_sampled_sensor_page_gives_the_verdict_next_to_the_plot(setup, tmp_path):
+    """The sensor page draws what the sweep computed (a made-up sweep here: the report only reads) and says its
+    verdict in words, in the HTML next to the figure."""
+    from mocap_id.report.simulation import _Ctx, fig_realistic
+    from mocap_id.simulate.sensors import sweep_verdict
+
+    models, gait, study = setup
+    per = {"1000": {"max_abs_dev_Nm": 8.0, "max_abs_dev_by_domain": {"pt": 1.5, "pw": 8.0}, "impact_hold_max_Nm": 90.0,
+                    "max_deflection": [0.003, 0.004, 0.04], "max_spring_force": [800.0, 750.0, 160.0],
+                    "status": "completed", "steps_completed": 2}}
+    sweep = {"target_Nm": 10.0, "max_abs_dev_Nm": {"1000": 8.0}, "rate_needed_hz": {"stiff": 1000.0},
+             "ends": {"stiff": {"socket": {"k_x_N_m": 2e5, "k_rz_Nm_rad": 2000.0}, "rates": per}}}
+    sweep["verdict"] = sweep_verdict(sweep)
+    assert "1000 Hz is the lowest rate run that keeps it within 10 N·m" in sweep["verdict"]
+    data = report_data(study, models, gait)
+    fig = fig_realistic(_Ctx(study, models, gait, data, sweep))
+    ax = fig.axes[0]
+    assert any(abs(ln.get_ydata()[0] - 120.0) < 1e-12 for ln in ax.get_lines() if len(ln.get_ydata()) == 2)
+    paths = render_simulation_report(study, models, gait, tmp_path / "s", formats=("html",), data=data,
+                                     realistic=sweep)
+    text = " ".join(_parse(paths["html"].read_text(encoding="utf-8")).text)
+    assert "Verdict." in text and "lowest rate run" in text
