@@ -76,7 +76,31 @@ def test_fused_run_matches_reference_run(models, gait):
     assert np.abs(sa.q - sb.q).max() < 1e-8
     assert np.abs(sa.u - sb.u).max() < 1e-6 * np.abs(sb.u).max()
     assert a.theorem_max_abs_Nm <= BOUND_THEOREM_NM
-    assert len(a.theorem_log) == len(b.theorem_log)
+    # the same evaluations, plus the one per domain at which the simulator checks the fused path against the
+    # reference path (hybrid._Runner.fun)
+    assert len(a.theorem_log) == len(b.theorem_log) + len(a.sim.steps)
+
+
+def test_a_fused_rhs_that_disagrees_with_the_flow_is_dropped(models, gait):
+    # a controller offering a wrong fused evaluation (here: ẋ off by a constant) gets the reference path, so a
+    # domain the kernels do not implement can never run on them by mistake
+    class Wrong(FullSystemController):
+        def fused_rhs(self, d, anchor, baumgarte):
+            f = fused.FusedRHS(self.workspace(d.name), d, anchor, baumgarte, theorem=False)
+
+            class Off:
+                n_evaluations = 0
+
+                def __call__(self, t, x):
+                    return f(t, x) + 1.0
+
+            return Off()
+
+    from mocap_id.simulate.runs import run as run_
+
+    a = run_(models, gait, Wrong(models, gait), steps=1)
+    b = run_(models, gait, "full", steps=1, fused=False)
+    assert a.sim.ok and np.abs(a.sim.steps[0].q - b.sim.steps[0].q).max() < 1e-8
 
 
 def test_controllers_without_fused_domains_fall_back(models, gait):

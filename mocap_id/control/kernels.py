@@ -22,9 +22,11 @@ import math
 import numpy as np
 
 try:  # numba is optional (the ``fast`` extra): ~200 MB with llvmlite, not needed for correct results
+    from numba import config as _numba_config
     from numba import njit as _njit
 
-    HAVE_NUMBA = True
+    # NUMBA_DISABLE_JIT=1 would run these loops as plain Python (slower than the numpy path): treat as absent
+    HAVE_NUMBA = not _numba_config.DISABLE_JIT
 except ImportError:  # pragma: no cover - exercised when the extra is absent
     HAVE_NUMBA = False
 
@@ -35,8 +37,10 @@ except ImportError:  # pragma: no cover - exercised when the extra is absent
 
 
 # cache=True: the compiled code is kept beside the module (or in NUMBA_CACHE_DIR), so only the first run of an
-# installation pays the ~10 s compile
-njit = _njit(cache=True, nogil=True)
+# installation pays the ~10 s compile. fastmath "contract" only: a·b + c may become one fused multiply-add (one
+# rounding instead of two, as the BLAS behind numpy's products does); no reassociation, no finite-math
+# assumptions.
+njit = _njit(cache=True, nogil=True, fastmath={"contract"})
 
 
 @njit
@@ -85,9 +89,70 @@ def lu_solve(A, R):
 
 
 @njit
+def lu_factor(A):
+    """LU with partial pivoting of A (n, n), as LAPACK's ``dgetf2``: (packed LU, row order, ok)."""
+    n = A.shape[0]
+    a = A.copy()
+    perm = np.arange(n)
+    for j in range(n):
+        p = j
+        big = abs(a[j, j])
+        for i in range(j + 1, n):
+            if abs(a[i, j]) > big:
+                big = abs(a[i, j])
+                p = i
+        if big == 0.0:
+            return a, perm, False
+        if p != j:
+            for c in range(n):
+                t = a[j, c]
+                a[j, c] = a[p, c]
+                a[p, c] = t
+            t2 = perm[j]
+            perm[j] = perm[p]
+            perm[p] = t2
+        piv = a[j, j]
+        for i in range(j + 1, n):
+            f = a[i, j] / piv
+            a[i, j] = f
+            if f != 0.0:
+                for c in range(j + 1, n):
+                    a[i, c] -= f * a[j, c]
+    return a, perm, True
+
+
+@njit
+def lu_apply(a, perm, R):
+    """X with A X = R from :func:`lu_factor`'s (a, perm)."""
+    n = a.shape[0]
+    k = R.shape[1]
+    x = np.empty_like(R)
+    for i in range(n):
+        for c in range(k):
+            x[i, c] = R[perm[i], c]
+    for i in range(n):
+        for j in range(i):
+            f = a[i, j]
+            if f != 0.0:
+                for c in range(k):
+                    x[i, c] -= f * x[j, c]
+    for i in range(n - 1, -1, -1):
+        piv = a[i, i]
+        for c in range(k):
+            s = x[i, c]
+            for j in range(i + 1, n):
+                s -= a[i, j] * x[j, c]
+            x[i, c] = s / piv
+    return x
+
+
+@njit
 def scaled_solve(A, R):
     """:func:`lu_solve` after dividing each row of A and R by the row's 2-norm of A (as
-    :func:`~mocap_id.control.affine.scaled_solve`)."""
+    :func:`~mocap_id.control.affine.scaled_solve`), with one step of iterative refinement (the residual of the
+    scaled system solved with the same factors): the small decoupling and loop systems carry cond ~1e2–1e3
+    after scaling, and on torques of thousands of N·m one refinement step keeps their rounding below that of
+    LAPACK's solve (tests/test_simulate_fast.py)."""
     n = A.shape[0]
     As = np.empty_like(A)
     Rs = np.empty_like(R)
@@ -100,7 +165,13 @@ def scaled_solve(A, R):
             As[i, j] = A[i, j] * s
         for j in range(R.shape[1]):
             Rs[i, j] = R[i, j] * s
-    return lu_solve(As, Rs)
+    a, perm, ok = lu_factor(As)
+    if not ok:
+        return Rs, False
+    x = lu_apply(a, perm, Rs)
+    res = Rs - matmul(As, x)
+    x += lu_apply(a, perm, res)
+    return x, True
 
 
 @njit

@@ -53,6 +53,11 @@ STATUSES = ("completed", "step_timeout", "blow_up", "drift_exceeded", "touchdown
             "solver_failed")
 
 
+#: Relative agreement the fused right-hand side must show with the reference path at a domain's first
+#: evaluation (rounding is ~1e-14; a structural mismatch is O(1)).
+_FUSED_CHECK_REL = 1e-8
+
+
 class _Abort(Exception):
     def __init__(self, status: str, message: str):
         super().__init__(message)
@@ -274,6 +279,7 @@ class _Runner:
         self.segments: list[Segment] = []
         # a controller may offer its own fused flow + law evaluation (simulate.fused); same ẋ to rounding
         self.fused = None
+        self._checked = False
         offer = getattr(controller, "fused_rhs", None)
         # the controller's fused plant must be this run's plant (rigid, or the same compliant socket)
         if st.fused and callable(offer) and getattr(controller, "socket", None) is st.socket:
@@ -289,7 +295,17 @@ class _Runner:
             raise _Abort("blow_up", f"non-finite state at t = {t:.6g} s in domain {self.d.name}")
         try:
             if self.fused is not None:
-                return self.fused(t, x)
+                xd = self.fused(t, x)
+                if self._checked:
+                    return xd
+                # once per domain: the fused evaluation must be this domain's flow and controller (a domain whose
+                # constraints differ from the flat-foot pt/pw the kernels implement falls back, never runs wrong)
+                ref = self.flow.rhs(t, x, self.controller)
+                self._checked = True
+                if np.abs(xd - ref).max() <= _FUSED_CHECK_REL * max(1.0, float(np.abs(ref).max())):
+                    return xd
+                self.fused = None
+                return ref
             return self.flow.rhs(t, x, self.controller)
         except np.linalg.LinAlgError as e:
             raise _Abort("singular", f"{e} at t = {t:.6g} s") from None
