@@ -574,8 +574,12 @@ def sweep_verdict(sweep: dict, device_limit_Nm: float = TORQUE_LIMIT_NM) -> str:
         need = sweep["rate_needed_hz"].get(label)
         head = (f"{label} socket ({sk['k_x_N_m'] / 1e3:g} kN/m, {sk['k_rz_Nm_rad']:g} N·m/rad): max |held − exact| "
                 f"prosthesis torque {devs}")
+        within = [float(r) for r, v in per.items() if v["max_abs_dev_Nm"] <= target]
         if need is not None:
             head += f"; {need:g} Hz is the lowest rate run that keeps it within {target:g} N·m"
+        elif within:
+            head += (f"; within {target:g} N·m from {min(within):g} Hz over the part simulated, but no such run "
+                     "completed its steps")
         else:
             head += f"; no rate run keeps it within {target:g} N·m"
         bad = [f"{float(r):g} Hz: {v['status']} after {v['steps_completed']} step(s)" for r, v in per.items()
