@@ -74,52 +74,56 @@ class FusedRHS:
         self._sock = np.ascontiguousarray(full.group("f"), dtype=np.int64)
         self._ns = sub.nv
         self._qb, self._vb = np.empty(sub.nv), np.empty(sub.nv)
+        # the kernel's constant arguments, bound once (a dict lookup per argument per call is ~1 µs)
+        self._mid = (c["B"], self._sock, self._omega, c["K0"], c["hip"], c["J2"], c["dtau"], c["p_plus"], c["span"],
+                     c["v_hip"], c["eps"], c["bz"])
+        self._sub_tail = (c["Ks"], c["shiprow"], c["sdtau"], c["k2"])
+        self._sock_fid, self._sub_fid, self._stance = c["sock_fid"], c["sub_fid"], c["stance"]
+        self._th0, self._row, self._s_idx, self._Bb = c["sock_th0"], c["sock_row"], c["s_idx"], c["Bb"]
+        self._pos_r, self._order = c["pos_r"], c["order"]
         self.n_evaluations = 0
         self.last_u = None
 
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
         """ẋ (2n,) at state x = (q, v) (world base_x)."""
-        n, c = self._n, self._c
+        n = self._n
         q = x[:n].copy()
         q[self._bx] -= self._ax
-        v = np.ascontiguousarray(x[n:])
+        v = x[n:]
         model, data, fid = self._model, self._data, self._fid
         pin.computeAllTerms(model, data, q, v)
         Jf = pin.getFrameJacobian(model, data, fid, _LWA)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
         Mf = data.oMf[fid]
-        args = (data.M, data.nle, Jf, acc, Mf.translation, Mf.rotation, self._anchor, q, v, c["B"], self._sock,
-                self._omega, c["K0"], c["hip"], c["J2"], c["dtau"], c["p_plus"], c["span"], c["v_hip"], c["eps"],
-                c["bz"])
+        head = (data.M, data.nle, Jf, acc, Mf.translation, Mf.rotation, self._anchor, q, v)
         self.n_evaluations += 1
         if not self.theorem:
-            xd, u, ok = kernels.rhs_full(*args)
+            xd, u, ok = kernels.rhs_full(*head, *self._mid)
             if not ok:
                 raise np.linalg.LinAlgError(f"singular matrix in the fused right-hand side of domain {self.d.name}")
             self.last_u = u
             return xd
         # T(x): socket pose and velocity by the full model's kinematics (computeAllTerms did the velocity pass)
-        sf = c["sock_fid"]
+        sf = self._sock_fid
         pos = pin.updateFramePlacement(model, data, sf).translation
         vel = pin.getFrameVelocity(model, data, sf, _LWA).vector
-        angle = c["sock_th0"] + q @ c["sock_row"]
-        qb, vb, s_idx = self._qb, self._vb, c["s_idx"]
+        angle = self._th0 + q @ self._row
+        qb, vb, s_idx = self._qb, self._vb, self._s_idx
         qb[0], qb[1], qb[2] = pos[0], pos[1], angle
         qb[3:] = q[s_idx]
         vb[0], vb[1], vb[2] = vel[0], vel[1], vel[5]
         vb[3:] = v[s_idx]
         smodel, sdata = self._smodel, self._sdata
         pin.computeAllTerms(smodel, sdata, qb, vb)
-        stance = c["stance"]
+        stance = self._stance
         if stance:
-            sfid = c["sub_fid"]
+            sfid = self._sub_fid
             Jfb = pin.getFrameJacobian(smodel, sdata, sfid, _LWA)
             accb = pin.getFrameClassicalAcceleration(smodel, sdata, sfid, _LWA).vector
         else:
             Jfb, accb = _NO_JAC, _NO_ACC
-        xd, u, diff, ok = kernels.rhs_theorem(*args, sdata.M, sdata.nle, Jfb, accb, c["Bb"], qb, vb, stance,
-                                              c["Ks"], c["shiprow"], c["sdtau"], c["k2"], angle, c["pos_r"],
-                                              c["order"])
+        xd, u, diff, ok = kernels.rhs_theorem(*head, *self._mid, sdata.M, sdata.nle, Jfb, accb, self._Bb, qb, vb,
+                                              stance, *self._sub_tail, angle, self._pos_r, self._order)
         if not ok:
             raise np.linalg.LinAlgError(f"singular matrix in the fused right-hand side of domain {self.d.name}")
         self.last_u = u
