@@ -169,6 +169,7 @@ class CompliantFusedRHS:
         self._cs = np.ascontiguousarray(socket.damping, dtype=float)
         self._pos_s = np.ascontiguousarray(ws._pos_s, dtype=np.int64)
         self.n_evaluations = 0
+        self.last_u = None
 
     def __call__(self, t: float, x: np.ndarray) -> np.ndarray:
         """ẋ (2n,) at x = (q, v) (world base_x)."""
@@ -182,7 +183,7 @@ class CompliantFusedRHS:
         acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
         Mf = data.oMf[fid]
         u_s = np.ascontiguousarray(self._held(t), dtype=float)
-        xd, _, ok = kernels.rhs_compliant(data.M, data.nle, Jf, acc, Mf.translation, Mf.rotation, self._anchor, q, v,
+        xd, self.last_u, ok = kernels.rhs_compliant(data.M, data.nle, Jf, acc, Mf.translation, Mf.rotation, self._anchor, q, v,
                                           c["B"], self._sock, self._omega, c["K0"], c["hip"], c["J2"], c["dtau"],
                                           c["p_plus"], c["span"], c["v_hip"], c["eps"], c["bz"], self._ks, self._cs,
                                           u_s, self._pos_s)

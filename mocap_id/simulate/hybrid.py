@@ -428,7 +428,7 @@ def _flow(models, d, anchor, st: IntegrationSettings, t0: float):
     return DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
 
 
-def _record(models, controller, d, anchor, st, t0, ts, X, ground_y):
+def _record(models, controller, d, anchor, st, t0, ts, X, ground_y, fused=None):
     flow = _flow(models, d, anchor, st, t0)
     n = models.full.nv
     nc = d.n_constraints
@@ -437,7 +437,11 @@ def _record(models, controller, d, anchor, st, t0, ts, X, ground_y):
     U, F, H, JV = np.empty((k, m)), np.empty((k, nc)), np.empty((k, nc)), np.empty((k, nc))
     for i, (t, x) in enumerate(zip(ts, X)):
         ctx = flow.context(t, x[:n], x[n:])
-        u = flow.input(ctx, controller)
+        if fused is not None:  # the domain's fused evaluation (checked against this path when the domain began)
+            fused(t, x)
+            u = fused.last_u
+        else:
+            u = flow.input(ctx, controller)
         U[i], F[i], H[i], JV[i] = u, ctx.F(u), ctx.h, ctx.Jv
     contact = None
     if d.has_contact and k:
@@ -571,7 +575,9 @@ def simulate(models: SystemModels, controller: Controller, x0: np.ndarray, domai
         if runner.segments:
             ts, X = _samples(runner.segments, t, t_end, st.output_dt)
             X[-1] = x_end
-            U, F, H, JV, contact = _record(models, controller, d, anchor, st, t, ts, X, ground_y)
+            U, F, H, JV, contact = _record(models, controller, d, anchor, st, t, ts, X, ground_y,
+                                           fused=runner.fused if getattr(runner.fused, "last_u", None) is not None
+                                           else None)
             if end == "touchdown":
                 reset = impact_map if st.socket is None else compliant_impact
                 impact = reset(models, next_domain(models, d), x_end[:n], x_end[n:])
