@@ -439,6 +439,7 @@ def _record(models, controller, d, anchor, st, t0, ts, X, ground_y, fused=None):
         ctx = flow.context(t, x[:n], x[n:])
         if fused is not None:  # the domain's fused evaluation (checked against this path when the domain began)
             fused(t, x)
+            fused.n_evaluations -= 1  # a recorder call, not one spent integrating
             u = fused.last_u
         else:
             u = flow.input(ctx, controller)
