@@ -145,6 +145,26 @@ class ControlWorkspace:
         self._sdata_q = np.empty(ns)
         self._sdata_v = np.empty(ns)
 
+    def kernel_constants(self) -> dict:
+        """The constants of this workspace in the form :mod:`~mocap_id.control.kernels` takes them (contiguous
+        arrays; read only): output rows, phase, Bézier tables, index arrays, subsystem rows."""
+        bz = self._bz
+        f = np.ascontiguousarray
+        return {
+            "K0": f(self._K0), "hip": f(self._hip), "J2": f(self._J2), "dtau": f(self._dtau),
+            "p_plus": float(self._p_plus), "span": float(self._span), "v_hip": float(self._v_hip), "eps": self.eps,
+            "bz": (bz._exp.astype(float), f(bz._binom, dtype=float), f(bz._k_pow, dtype=np.int64),
+                   f(bz._j_pow, dtype=np.int64), f(bz._W), int(bz.k)),
+            "B": f(self._full.B, dtype=float), "Bb": f(self._sub.B, dtype=float),
+            "Ks": f(self._Ks0), "stance": bool(self._stance),
+            "shiprow": f(self._shiprow if self._stance else np.zeros(self._ns)),
+            "sdtau": f(self._sdtau if self._stance else np.zeros(self._ns)),
+            "k2": f(self._sub_k2, dtype=np.int64), "pos_r": f(self._pos_r, dtype=np.int64),
+            "order": f(self._order, dtype=np.int64), "s_idx": f(self._s_idx, dtype=np.int64),
+            "sock_th0": float(self._sock_th0), "sock_row": f(self._sock_row, dtype=float),
+            "sock_fid": int(self._sock_fid), "sub_fid": int(self._sfid),
+        }
+
     # -- pieces -------------------------------------------------------------------------------------------
     def dynamics(self, q: np.ndarray, v: np.ndarray, context=None) -> np.ndarray:
         """Eq. 17 without a Baumgarte term as one array ``S`` (nv + 6, 1 + m): column 0 is (θ̈; F) at u = 0, column
@@ -261,6 +281,16 @@ class ControlWorkspace:
         W[:, 2:2 + ms] = KS[:, 1:1 + ms]
         W[:, 2 + ms:] = -KS[:, 1 + ms:]
         return _augmented_solve(W, 2, extra=2 + ms)
+
+    def law_and_subsystem(self, q: np.ndarray, v: np.ndarray, S: np.ndarray):
+        """For a plant whose θ̈ = S[:, 0] + S[:, 1:] u is given (``S`` (nv, 1 + m), e.g. the compliant socket's):
+        the full-system law u(x) on it (phase from the state), the subsystem law's columns [c | k_τ | K_F]
+        (m_s, 5) at this state's socket pose and velocity (ū_s = c + K_F F_f + k_τ τ̈, F_f world axes), the
+        row (τ̈ at u = 0, ∂τ̈/∂u) and the socket pose (x, y, angle)."""
+        u, _, _, tS, phase = self._laws(q, v, S, False)
+        pin.forwardKinematics(self._model, self._data, q, v)
+        pose, vel = self.socket_state(q)
+        return u, self._subsystem(pose, vel, q, v, phase), tS, pose
 
     # -- the two controllers -------------------------------------------------------------------------------
     def full_law(self, q: np.ndarray, v: np.ndarray, context=None) -> np.ndarray:

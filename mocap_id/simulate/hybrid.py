@@ -46,10 +46,16 @@ from mocap_id.simulate.domains import (
 )
 from mocap_id.simulate.guard import Gate, SwingFoot, clearance_event, touchdown_event
 from mocap_id.simulate.impact import ImpactResult, impact_map
+from mocap_id.simulate.socket import CompliantFlow, SocketCompliance, compliant_impact
 
 #: Run statuses.
 STATUSES = ("completed", "step_timeout", "blow_up", "drift_exceeded", "touchdown_behind", "singular",
             "solver_failed")
+
+
+#: Relative agreement the fused right-hand side must show with the reference path at a domain's first
+#: evaluation (rounding is ~1e-14; a structural mismatch is O(1)).
+_FUSED_CHECK_REL = 1e-8
 
 
 class _Abort(Exception):
@@ -89,6 +95,16 @@ class IntegrationSettings:
     sample_period : float or None
         Sample period T (s) of a sampled controller (which must have a ``sample`` method, see the module
         docstring); ``None``: a continuous controller.
+    socket : SocketCompliance or None
+        ``None``: the rigid socket (θ_f held at 0 by constraints, paper eq. 12). A
+        :class:`~mocap_id.simulate.socket.SocketCompliance`: the compliant plant of :mod:`~mocap_id.simulate.socket`
+        (a spring–damper on θ_f, F_f a state; impacts through the foot alone); the drift bound then covers the
+        stance foot only.
+    fused : bool
+        Use the controller's fused right-hand side when it offers one (``controller.fused_rhs(domain, anchor,
+        baumgarte)`` returning a callable ẋ(t, x) with an ``n_evaluations`` count, or None;
+        :mod:`~mocap_id.simulate.fused`): the same ẋ to rounding, ~5× faster. False: always the flow +
+        controller path.
     """
 
     rtol: float = 1e-8
@@ -104,6 +120,8 @@ class IntegrationSettings:
     output_dt: float | None = None
     mu: float = FRICTION_DEFAULT
     sample_period: float | None = None
+    socket: SocketCompliance | None = None
+    fused: bool = True
 
 
 @dataclass(frozen=True)
@@ -249,22 +267,45 @@ class _Runner:
     def __init__(self, models, controller, d, anchor, ground_y, st: IntegrationSettings, t0, clock=None):
         self.models, self.d, self.st = models, d, st
         self.clock = clock
-        self.flow = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
+        self.flow = _flow(models, d, anchor, st, t0)
         self.controller = controller
         self.n = models.full.nv
         self.foot = SwingFoot(models, d, ground_y) if d.has_contact else None
-        self._mon = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
         self._rm = models.full
         self._mdata = self._rm.data()
         self._sock = self._rm.group("f")
         self._fid = self._rm.frame_id[f"foot_{d.stance_side}_sole"] if d.has_contact else -1
         self._anchor = anchor.as_array() if anchor is not None else None
         self.segments: list[Segment] = []
+        # a controller may offer its own fused flow + law evaluation (simulate.fused); same ẋ to rounding
+        self.fused = None
+        self._checked = False
+        offer = getattr(controller, "fused_rhs", None)
+        # the controller's fused plant must be this run's plant (rigid, or the same compliant socket)
+        if st.fused and callable(offer) and getattr(controller, "socket", None) is st.socket:
+            self.fused = offer(d, anchor, st.baumgarte)
+
+    @property
+    def n_evaluations(self) -> int:
+        """Right-hand-side evaluations of this domain (either path)."""
+        return self.flow.n_evaluations + (self.fused.n_evaluations if self.fused is not None else 0)
 
     def fun(self, t, x):
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             raise _Abort("blow_up", f"non-finite state at t = {t:.6g} s in domain {self.d.name}")
         try:
+            if self.fused is not None:
+                xd = self.fused(t, x)
+                if self._checked:
+                    return xd
+                # once per domain: the fused evaluation must be this domain's flow and controller (a domain whose
+                # constraints differ from the flat-foot pt/pw the kernels implement falls back, never runs wrong)
+                ref = self.flow.rhs(t, x, self.controller)
+                self._checked = True
+                if np.abs(xd - ref).max() <= _FUSED_CHECK_REL * max(1.0, float(np.abs(ref).max())):
+                    return xd
+                self.fused = None
+                return ref
             return self.flow.rhs(t, x, self.controller)
         except np.linalg.LinAlgError as e:
             raise _Abort("singular", f"{e} at t = {t:.6g} s") from None
@@ -272,7 +313,7 @@ class _Runner:
     def drift(self, x) -> float:
         """max|h| at state x."""
         q = x[:self.n]
-        hs = float(np.max(np.abs(q[self._sock])))
+        hs = float(np.max(np.abs(q[self._sock]))) if self.st.socket is None else 0.0  # compliant: θ_f is free
         if self._fid < 0:
             return hs
         pin.forwardKinematics(self._rm.model, self._mdata, q)
@@ -380,8 +421,15 @@ class _SampleClock:
             self.k += 1
 
 
-def _record(models, controller, d, anchor, st, t0, ts, X, ground_y):
-    flow = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
+def _flow(models, d, anchor, st: IntegrationSettings, t0: float):
+    """The plant's flow of domain d: rigid socket (DomainFlow) or compliant (CompliantFlow)."""
+    if st.socket is not None and d.has_contact:
+        return CompliantFlow(models, d, anchor, st.socket, baumgarte=st.baumgarte, t_start=t0)
+    return DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
+
+
+def _record(models, controller, d, anchor, st, t0, ts, X, ground_y, fused=None):
+    flow = _flow(models, d, anchor, st, t0)
     n = models.full.nv
     nc = d.n_constraints
     m = models.full.B.shape[1]
@@ -389,7 +437,12 @@ def _record(models, controller, d, anchor, st, t0, ts, X, ground_y):
     U, F, H, JV = np.empty((k, m)), np.empty((k, nc)), np.empty((k, nc)), np.empty((k, nc))
     for i, (t, x) in enumerate(zip(ts, X)):
         ctx = flow.context(t, x[:n], x[n:])
-        u = flow.input(ctx, controller)
+        if fused is not None:  # the domain's fused evaluation (checked against this path when the domain began)
+            fused(t, x)
+            fused.n_evaluations -= 1  # a recorder call, not one spent integrating
+            u = fused.last_u
+        else:
+            u = flow.input(ctx, controller)
         U[i], F[i], H[i], JV[i] = u, ctx.F(u), ctx.h, ctx.Jv
     contact = None
     if d.has_contact and k:
@@ -505,7 +558,7 @@ def simulate(models: SystemModels, controller: Controller, x0: np.ndarray, domai
     clock = _SampleClock(controller, st.sample_period, t0) if st.sample_period is not None else None
     if clock is not None:  # the first sample is taken before the probe asks for u(t0)
         clock.fire(_Runner(models, controller, d, anchor, ground_y, st, t0), t0, x)
-    probe = DomainFlow(models, d, anchor, baumgarte=st.baumgarte, t_start=t0)
+    probe = _flow(models, d, anchor, st, t0)
     u0 = probe.input(probe.context(t0, x[:n], x[n:]), controller)
     if u0.shape != (m,) or not np.all(np.isfinite(u0)):
         raise ValueError(f"the controller must return a finite array of shape ({m},); got {u0!r}")
@@ -523,16 +576,19 @@ def simulate(models: SystemModels, controller: Controller, x0: np.ndarray, domai
         if runner.segments:
             ts, X = _samples(runner.segments, t, t_end, st.output_dt)
             X[-1] = x_end
-            U, F, H, JV, contact = _record(models, controller, d, anchor, st, t, ts, X, ground_y)
+            U, F, H, JV, contact = _record(models, controller, d, anchor, st, t, ts, X, ground_y,
+                                           fused=runner.fused if getattr(runner.fused, "last_u", None) is not None
+                                           else None)
             if end == "touchdown":
-                impact = impact_map(models, next_domain(models, d), x_end[:n], x_end[n:])
+                reset = impact_map if st.socket is None else compliant_impact
+                impact = reset(models, next_domain(models, d), x_end[:n], x_end[n:])
         else:  # failed inside the first solve_ivp call: only the initial state is known
             ts, X = np.array([t]), x[None, :]
             U, F, H, JV = (np.full((1, c), np.nan) for c in (m, d.n_constraints, d.n_constraints, d.n_constraints))
             contact = None
         records.append(StepRecord(index=k, domain=d, anchor=anchor, t=ts, q=X[:, :n].copy(), v=X[:, n:].copy(),
                                   u=U, F=F, h=H, Jv=JV, contact=contact, end=end, impact=impact,
-                                  n_evaluations=runner.flow.n_evaluations, segments=tuple(runner.segments)))
+                                  n_evaluations=runner.n_evaluations, segments=tuple(runner.segments)))
         if end != "touchdown":
             status, message = end, msg
             break

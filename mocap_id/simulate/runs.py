@@ -69,6 +69,16 @@ class _WorkspaceController:
         self.models, self.gait = models, gait
         self._ws: dict[str, ControlWorkspace] = {}
 
+    def _fused(self, d: Domain, anchor, baumgarte: float, theorem: bool, log=None):
+        if d.name not in ("pt", "pw") or anchor is None or type(self) not in (FullSystemController,
+                                                                              TheoremModeController):
+            return None  # a subclass may change the law: it keeps the reference path
+        from mocap_id.simulate import fused
+
+        if not fused.available():
+            return None
+        return fused.FusedRHS(self.workspace(d.name), d, anchor, baumgarte, theorem=theorem, log=log)
+
     def workspace(self, name: str) -> ControlWorkspace:
         """The fast-path workspace of domain ``name`` for this controller's models and gait (built on first use)."""
         ws = self._ws.get(name)
@@ -90,6 +100,11 @@ class FullSystemController(_WorkspaceController):
                  context: FlowContext | None = None) -> np.ndarray:
         """u(x) (6,), N·m: the full-system law at (q, v) in domain ``d``."""
         return self.workspace(d.name).full_law(q, v, _usable(context, d))
+
+    def fused_rhs(self, d: Domain, anchor, baumgarte: float):
+        """The closed loop's ẋ(t, x) in one compiled call (:class:`~mocap_id.simulate.fused.FusedRHS`), or None
+        when the kernels are not installed or the domain is not pt / pw."""
+        return self._fused(d, anchor, baumgarte, theorem=False)
 
     def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
         """The same u through the public, validated :func:`~mocap_id.control.full_system.full_system_law`."""
@@ -125,6 +140,11 @@ class TheoremModeController(_WorkspaceController):
         u, diff = self.workspace(d.name).theorem_mode(q, v, _usable(context, d))
         self.log.append((float(t), d.name, diff))
         return u
+
+    def fused_rhs(self, d: Domain, anchor, baumgarte: float):
+        """The closed loop's ẋ(t, x) in one compiled call (:class:`~mocap_id.simulate.fused.FusedRHS`), logging
+        to ``log`` as a call does; None when the kernels are not installed or the domain is not pt / pw."""
+        return self._fused(d, anchor, baumgarte, theorem=True, log=self.log)
 
     def validated(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain) -> np.ndarray:
         """The same u through the public, validated :func:`~mocap_id.control.theorem_mode.theorem_mode_inputs` (not
@@ -546,3 +566,65 @@ def replay_subsystem(models: SystemModels, gait: Gait, recorded: RunResult, *, s
         diff[name] = max(diff.get(name, 0.0), float(np.max(np.abs(xs - xr))))
     return ReplayResult(t=tuple(ts_all), x_sub=tuple(xs_all), x_ref=tuple(xr_all), max_abs_diff=diff,
                         domains=tuple(doms))
+
+
+def feet_in_contact(d: Domain) -> frozenset:
+    """Sides ("l", "r") with a foot on the ground in domain ``d``: the domain's ``feet_in_contact`` if it says
+    (multi-contact domains with double support), else its stance side (single support), else none (flight)."""
+    sides = getattr(d, "feet_in_contact", None)
+    if sides is not None:
+        return frozenset(sides)
+    return frozenset((d.stance_side,)) if d.has_contact else frozenset()
+
+
+@dataclass(frozen=True)
+class GaitMetrics:
+    """Spatiotemporal parameters of a simulated walk, from its contact sequence (SI units).
+
+    Attributes
+    ----------
+    speed_m_s : float
+        Forward displacement of the pelvis (``base_x``) from the start to the last foot strike, over that time.
+    double_support_pct : float
+        Time with both feet on the ground over the same time, percent: the share of the gait cycle when the time
+        holds whole strides (the runs start at a foot strike, phase 0 of a step).
+    cadence_steps_min : float
+        Foot strikes (a foot that was not on the ground lands) per minute over the same time.
+    n_footsteps : int
+    duration_s : float
+        Start to last foot strike, s.
+    """
+
+    speed_m_s: float
+    double_support_pct: float
+    cadence_steps_min: float
+    n_footsteps: int
+    duration_s: float
+
+    def to_dict(self) -> dict:
+        """Plain values."""
+        return {k: getattr(self, k) for k in ("speed_m_s", "double_support_pct", "cadence_steps_min",
+                                              "n_footsteps", "duration_s")}
+
+
+def gait_metrics(models: SystemModels, sim: SimulationResult) -> GaitMetrics:
+    """:class:`GaitMetrics` of a run, computed from its domains and impacts only (any domain sequence: a foot
+    strike is an impact after which a foot is on the ground that was not before it; double support is the time
+    spent in domains with both feet on the ground). NaN when the run has no foot strike."""
+    bx = models.full.index["base_x"]
+    t0, x0 = sim.steps[0].t_start, float(sim.steps[0].q[0, bx])
+    n, t_last, x_last, ds = 0, t0, x0, 0.0
+    ds_upto_last = 0.0
+    for s in sim.steps:
+        before = feet_in_contact(s.domain)
+        if len(before) >= 2:
+            ds += s.t_end - s.t_start
+        if s.impact is not None and feet_in_contact(s.impact.domain) - before:
+            n += 1
+            t_last, x_last, ds_upto_last = s.t_end, float(s.q[-1, bx]), ds
+    dur = t_last - t0
+    if n == 0 or dur <= 0.0:
+        nan = float("nan")
+        return GaitMetrics(nan, nan, nan, 0, float(dur))
+    return GaitMetrics(speed_m_s=(x_last - x0) / dur, double_support_pct=100.0 * ds_upto_last / dur,
+                       cadence_steps_min=60.0 * n / dur, n_footsteps=n, duration_s=float(dur))
