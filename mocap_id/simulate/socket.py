@@ -16,7 +16,7 @@ long axis (axial, "pistoning"), socket_rz the sagittal rotation.
 
 **Parameters.** A single measured stiffness of the transfemoral limb–socket coupling in the sagittal plane is
 not available; published estimates vary widely between people, sockets, liners and activities (a pneumatic
-suspension displaced 6 mm under 90 N, ≈ 15 kN/m axially, PMC4208197; rotational limb–socket stiffness estimated
+suspension displaced 6 mm under 90 N, ≈ 15 kN/m axially, an air pneumatic suspension for total-contact sockets, Sensors 14(9), 2014, PMC4208197; rotational limb–socket stiffness estimated
 from motion capture differed significantly between individuals, activities and speeds, J. Appl. Biomech.
 37(1):21, 2021; reduced dynamic interface models, Curr. Dir. Biomed. Eng. 3(1), 2017,
 doi:10.1515/cdbme-2017-0004). We therefore take a range and report both ends: translational 20–200 kN/m,
