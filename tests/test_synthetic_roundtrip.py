@@ -148,9 +148,10 @@ def _block_mean(st, x: np.ndarray) -> np.ndarray:
                             for j in range(x.shape[1])])
 
 
-def _plate_loads(st, smooth, threshold_N: float = 20.0) -> dict[str, np.ndarray]:
+def _plate_loads(st, smooth, thresholds: dict[str, float]) -> dict[str, np.ndarray]:
     """Per foot (n, 3): (Fx, Fy, M about the world origin) its plates measure, as the pipeline documents it:
-    samples above the 20 N threshold, block-averaged, smoothed like the kinematics."""
+    samples above each plate's threshold (the pipeline's, recorded per plate: fitted to the plate's noise,
+    here the floor since the synthetic plates are noise-free), block-averaged, smoothed like the kinematics."""
     t = st.analog_time
     out = {}
     for s in ("l", "r"):
@@ -162,8 +163,15 @@ def _plate_loads(st, smooth, threshold_N: float = 20.0) -> dict[str, np.ndarray]
             on = (t >= f.strike_s) & (t < f.off_s)
             F = np.nan_to_num(w.force) * on[:, None]
             P = np.nan_to_num(w.point)
+            # the C3D reader gives no COP below its 20 N (a real plate's COP of a few N is noise); inside a
+            # loaded interval the pipeline holds the nearest COP above it (plates._fill_cop), so the same here
+            cop_ok = on & (F[:, 1] >= 20.0)
+            if cop_ok.any():
+                idx = np.flatnonzero(on)
+                for j in range(2):
+                    P[idx, j] = np.interp(idx, np.flatnonzero(cop_ok), P[cop_ok, j])
             Mo = (np.nan_to_num(w.moment) + P[:, 0] * F[:, 1] - P[:, 1] * F[:, 0]) * on
-            acc += np.column_stack([F, Mo]) * (F[:, 1] > threshold_N)[:, None]
+            acc += np.column_stack([F, Mo]) * (F[:, 1] > thresholds[f.plate])[:, None]
         out[s] = smooth(_block_mean(st, acc))
     return out
 
@@ -178,9 +186,10 @@ def _predict(ctx, plates: bool = True):
     st, res = ctx.st, ctx.res
     gain, smooth, edge = _method(res)
     q, v, a = st.design.evaluate(st.time, gain=gain)
-    measured = _plate_loads(st, smooth)
-    if not plates:
-        measured = {s: 0.0 * m for s, m in measured.items()}
+    if plates:
+        measured = _plate_loads(st, smooth, res.metadata["ground_reactions"]["threshold_N"])
+    else:
+        measured = {s: np.zeros((st.time.size, 3)) for s in ("l", "r")}
     loads = {s: _wrench(np.where(res.contact[s][:, None], 0.0, measured[s])) for s in ("l", "r")}
     contact = {s: np.asarray(res.contact[s]) for s in ("l", "r")}
     # double support without plates: the pipeline's documented split (smooth transition, from its events)
@@ -487,7 +496,8 @@ def test_prosthesis_only_analysis(amp, source, tmp_path):
     x = np.hstack([pose, st.q[:, idx]])
     xv, xa = _window_derivatives(x, h, n_avg)
     i = slice(EDGE, st.time.size - EDGE)
-    plate_load = _wrench(_plate_loads(st, lambda y: _moving_mean(y, n_avg))[side])
+    plate_load = _wrench(_plate_loads(st, lambda y: _moving_mean(y, n_avg),
+                                         res.metadata["ground_reactions"]["threshold_N"])[side])
     F_meas = _load_cell_measured(amp, lambda y: _moving_mean(y, n_avg))
 
     def path_fn(q, v, a, F=F_meas):

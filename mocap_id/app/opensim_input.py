@@ -80,7 +80,9 @@ def assign_loads(plates: list[PlateSignal], feet: Mapping[str, FootLandmarks], t
         unassigned |= part.unassigned
     st = {**dict(any_part.settings), "plates": [pl.name for pl in plates],
           "assignment": f"by the ExternalLoads file {file_md['plate_feet_source']} (each force set on the foot "
-                        "it is applied to)", "plate_feet": plate_feet}
+                        "it is applied to)", "plate_feet": plate_feet,
+          "plate_thresholds_N": {k: v for part in parts.values() for k, v in part.settings["plate_thresholds_N"].items()},
+          "plate_noise": {k: v for part in parts.values() for k, v in part.settings["plate_noise"].items()}}
     st.pop("tolerance_m", None)
     return FootLoads(any_part.time, loads, assignments, contacts, shared, unassigned, st)
 

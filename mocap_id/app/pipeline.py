@@ -43,7 +43,7 @@ from mocap_id.io.settings import AnalysisSettings
 from mocap_id.io.trial import Trial
 from mocap_id.kinematics import markers
 from mocap_id.kinematics.coordinates import coordinates_from_landmarks, segment_lengths_from_static
-from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS
+from mocap_id.kinematics.defaults import DERIVATIVE_DEFAULTS, PLATE_DEFAULTS
 from mocap_id.kinematics.derivatives import differentiate, smooth_like
 from mocap_id.kinematics.events import (
     events_from_kinematics,
@@ -115,7 +115,15 @@ def _options_used(deriv_settings: Mapping[str, Any]) -> dict[str, Any]:
     return {k: deriv_settings[k] for k in DERIVATIVE_DEFAULTS[deriv_settings["method"]] if k in deriv_settings}
 
 
-def _sagittal_plates(trial: Trial, frame: SagittalFrame, threshold: float) -> list[PlateSignal]:
+def _cop_threshold(settings: AnalysisSettings) -> float:
+    """N: below this a filtered marker-rate load is given at the origin, not at a COP (the explicit plate
+    threshold, else the fixed level of docs/FORMATS.md §Defaults: a fitted threshold of a few N suits the
+    analog contact detection, not the COP of a smoothed load)."""
+    v = settings.plate_threshold_N
+    return float(v) if isinstance(v, (int, float)) else float(PLATE_DEFAULTS["cop_threshold_N"])
+
+
+def _sagittal_plates(trial: Trial, frame: SagittalFrame) -> list[PlateSignal]:
     out = []
     for p in trial.force_plates:
         F = frame.to_world(p.force)
@@ -296,13 +304,13 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
         return landmarks[f"p{kind}_{s}" if amp and s == side else f"{kind}_{s}"][:, :2]
 
     feet = {s: FootLandmarks(heel=foot_landmark("heel", s), toe=foot_landmark("toe", s), ankle=None) for s in legs}
-    plates = _sagittal_plates(trial, frame, settings.plate_threshold_N)
+    plates = _sagittal_plates(trial, frame)
     grf: dict[str, PlanarWrench] = {}
     foot_loads = None
     if plates:
         foot_loads = assign_loads(plates, feet, time, settings, trial.metadata)
         grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
-                               settings.plate_threshold_N) for s in legs}
+                               _cop_threshold(settings)) for s in legs}
     sets = []
     if "file" in settings.event_precedence and trial.events:
         sets.append(map_file_events(trial.events))
@@ -363,10 +371,10 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     feet = {s: FootLandmarks(heel=landmarks[f"heel_{s}"], toe=landmarks[f"toe_{s}"], ankle=None) for s in legs}
     foot_loads, grf = None, {}
     if grf_trial is not None and grf_trial.force_plates:
-        plates = _sagittal_plates(grf_trial, frame, settings.plate_threshold_N)
+        plates = _sagittal_plates(grf_trial, frame)
         foot_loads = assign_loads(plates, feet, time, settings, grf_trial.metadata)
         grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
-                               settings.plate_threshold_N) for s in legs}
+                               _cop_threshold(settings)) for s in legs}
     sets = []
     if "plate" in settings.event_precedence and foot_loads is not None:
         sets.append(events_from_plates(foot_loads))
@@ -455,7 +463,12 @@ def _metadata(trial: Trial, prepared: _Prepared, **extra: Any) -> dict[str, Any]
                                             else []),
                              "filtering": "resampled to the marker rate by impulse-conserving block averages, "
                                           "then filtered exactly like the kinematics (see 'derivatives')",
-                             "threshold_N": settings.plate_threshold_N},
+                             "threshold_N": (dict(foot_loads.settings["plate_thresholds_N"])
+                                             if foot_loads is not None else {}),
+                             "threshold_setting": settings.plate_threshold_N,
+                             "plate_noise": dict(foot_loads.settings["plate_noise"]) if foot_loads is not None
+                             else {},
+                             "cop_threshold_N": _cop_threshold(settings)},
         "events": {"sources": sorted({e.source for e in prepared.events.events}),
                    "count": len(prepared.events.events)},
         "settings": settings.to_dict(),

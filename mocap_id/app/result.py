@@ -162,7 +162,8 @@ class AnalysisResult:
         out["socket_wrench"] = socket_wrench_table(idx, sw.F_f_world, sw.F_f_socket)
         out["residuals"] = pd.DataFrame(sw.residual, index=idx, columns=["Fx_N", "Fy_N", "Mz_Nm"])
         cols = {}
-        thr = float(self.metadata.get("ground_reactions", {}).get("threshold_N", PLATE_DEFAULTS["threshold_N"]))
+        thr = float(self.metadata.get("ground_reactions", {}).get("cop_threshold_N",
+                                                                  PLATE_DEFAULTS["cop_threshold_N"]))
         for s, w in self.grf.items():
             cop = cop_of(w, thr)
             cols.update({f"{s}_Fx_N": w.force[:, 0], f"{s}_Fy_N": w.force[:, 1], f"{s}_cop_x_m": cop[:, 0],

@@ -4,7 +4,7 @@ a TOML file (``mocap-id analyze --settings F``) whose keys are its fields, e.g.:
     derivative = "butterworth"   # window | butterworth | savgol
     cutoff_hz = 6.0
     marker_map = "plugin_gait"
-    plate_threshold_N = 20.0
+    plate_threshold_N = "fitted"  # or a number in N for every plate
     vertical = "+z"              # optional overrides of the detected lab axes
 
 A plain dataclass with no numerical imports, so that a batch's main process (which only hands the settings to
@@ -26,7 +26,6 @@ from mocap_id.kinematics.defaults import (
     DERIVATIVE_METHODS,
     FITTED,
     MAX_GAP_FRAMES,
-    PLATE_DEFAULTS,
 )
 
 #: Choices of ``ground_reactions_off_plates`` (the first is the default).
@@ -47,8 +46,10 @@ class AnalysisSettings:
         s and Hz. ``"fitted"`` (default): fitted to the trial by Winter's residual analysis (docs/FORMATS.md
         §Defaults "derivatives"); a number is used as given (``window_s = 0.05`` is the paper's fixed window).
     savgol_window_s, savgol_order : float, int
-    plate_threshold_N : float
-        Vertical load below which a plate is unloaded (no COP), N.
+    plate_threshold_N : float or "fitted"
+        N, vertical load below which a plate is unloaded. ``"fitted"`` (default): each plate's own, a multiple of
+        its unloaded noise (docs/FORMATS.md §Defaults "plate threshold"); a number is used for every plate
+        (``20.0`` is the usual fixed value).
     max_gap : int
         Longest marker gap (frames) that is interpolated; longer gaps are refused.
     marker_map : str or None
@@ -85,7 +86,7 @@ class AnalysisSettings:
     cutoff_hz: float | str = FITTED
     savgol_window_s: float = DERIVATIVE_DEFAULTS["savgol"]["savgol_window_s"]
     savgol_order: int = DERIVATIVE_DEFAULTS["savgol"]["savgol_order"]
-    plate_threshold_N: float = PLATE_DEFAULTS["threshold_N"]
+    plate_threshold_N: float | str = FITTED
     max_gap: int = MAX_GAP_FRAMES
     marker_map: str | None = None
     vertical: str | None = None
@@ -104,10 +105,11 @@ class AnalysisSettings:
                                   f"got {self.derivative!r}")
         for k in ("window_s", "cutoff_hz", "savgol_window_s", "plate_threshold_N", "trial_timeout_s"):
             v = getattr(self, k)
-            if k in ("window_s", "cutoff_hz") and v == FITTED:
+            fittable = k in ("window_s", "cutoff_hz", "plate_threshold_N")
+            if fittable and v == FITTED:
                 continue
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                alt = ' or "fitted"' if k in ("window_s", "cutoff_hz") else ""
+                alt = ' or "fitted"' if fittable else ""
                 raise ValidationError(f"settings: {k} must be a positive number{alt}, got {v!r}")
         v = self.treadmill_speed_m_s
         if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):

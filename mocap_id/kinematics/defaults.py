@@ -32,7 +32,18 @@ PLATE_DEFAULTS = {
     "tolerance_m": 0.15,  # COP to sole segment
     "still_speed_m_s": 0.5,  # a stance foot's heel or toe moves slower; a swing foot's both faster
     "shared_min_s": 0.02,  # evidence of two feet on one plate must last this long
+    "cop_threshold_N": 20.0,  # a filtered marker-rate load below this is given at the origin, not at a COP
 }
+
+#: The plate threshold fitted to each plate's unloaded noise (``threshold_N = "fitted"``, the analysis default;
+#: :func:`mocap_id.kinematics.plates.noise_threshold`): threshold = baseline + ``k`` robust standard deviations of
+#: the vertical force over the plate's clearly unloaded samples, clipped to [``floor_N``, ``ceiling_N``].
+#: ``k`` = 5: a Gaussian noise sample exceeds 5 sigma with probability 3e-7, under one sample per minute at 10 kHz,
+#: and an isolated one is dropped by ``min_duration_s`` anyway. ``floor_N`` = 2 N: a noise-free (simulated) plate
+#: still needs a level, and the centre of pressure of a smaller load is meaningless. ``ceiling_N`` = 50 N: a plate
+#: noisier than 10 N is faulty, and is warned about. Clearly unloaded: farther than ``margin_s`` from any sample
+#: above ``ceiling_N`` (loading ramps are shorter), at least ``min_unloaded_s`` of them, else ``threshold_N``.
+PLATE_NOISE_DEFAULTS = {"k": 5.0, "floor_N": 2.0, "ceiling_N": 50.0, "margin_s": 0.05, "min_unloaded_s": 0.05}
 
 #: Longest marker gap (frames) that is interpolated; a longer one is refused with its frame range.
 MAX_GAP_FRAMES = 10

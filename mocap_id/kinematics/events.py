@@ -330,15 +330,18 @@ def events_from_plates(loads: FootLoads) -> GaitEvents:
     """
     if not isinstance(loads, FootLoads):
         raise ValidationError(f"expected the FootLoads of assign_plates, got {type(loads).__name__}")
-    thr = loads.settings.get("threshold_N", PLATE_DEFAULTS["threshold_N"])
+    per_plate = loads.settings.get("plate_thresholds_N") or {}
+    default = loads.settings.get("threshold_N", PLATE_DEFAULTS["threshold_N"])
     out = []
     for side, contacts in loads.contacts.items():
         for c in contacts:
             plates = "+".join(c.plates)
+            # the plates' own thresholds (fitted to their noise, or the setting), the largest when several
+            thr = max((per_plate[p] for p in c.plates if p in per_plate), default=default)
             if not c.truncated_start:
-                out.append(GaitEvent(c.start, side, STRIKE, "plate", f"{plates} rising {thr:g} N crossing"))
+                out.append(GaitEvent(c.start, side, STRIKE, "plate", f"{plates} rising {thr:.3g} N crossing"))
             if not c.truncated_end:
-                out.append(GaitEvent(c.end, side, OFF, "plate", f"{plates} falling {thr:g} N crossing"))
+                out.append(GaitEvent(c.end, side, OFF, "plate", f"{plates} falling {thr:.3g} N crossing"))
     return GaitEvents(_events(out))
 
 

@@ -9,7 +9,9 @@ module is part of the math core: numpy only, no I/O.
 Three steps, one entry point :func:`assign_plates`:
 
 1. **Loaded intervals** (:func:`loaded_intervals`) of each plate: runs where the vertical force exceeds
-   ``threshold_N`` (20 N). Noise is handled by hysteresis *in time*: dips below the threshold shorter than
+   ``threshold_N`` — a number, or ``"fitted"`` (the analysis default): per plate, a multiple of its own unloaded
+   noise (:func:`noise_threshold`), so that a quiet 10 kHz plate keeps the first and last milliseconds of a
+   contact that a fixed 20 N would cut. Noise is handled by hysteresis *in time*: dips below the threshold shorter than
    ``min_gap_s`` are bridged and runs shorter than ``min_duration_s`` are dropped — except runs cut by the
    record's first or last sample (partial contacts: a plate loaded for the last 0.03 s of a trial is a contact
    the recording ended in, and is kept when at least two samples exceed the threshold). Interval ends are the
@@ -66,7 +68,7 @@ import pandas as pd
 
 from mocap_id.dynamics.inverse import PlanarWrench
 from mocap_id.errors import DataQualityError, MissingFieldError, ValidationError
-from mocap_id.kinematics.defaults import PLATE_DEFAULTS
+from mocap_id.kinematics.defaults import FITTED, PLATE_DEFAULTS, PLATE_NOISE_DEFAULTS
 
 __all__ = [
     "SIDES",
@@ -79,6 +81,7 @@ __all__ = [
     "FootLoads",
     "PlateAssignmentWarning",
     "loaded_intervals",
+    "noise_threshold",
     "sole_distance",
     "assign_plates",
     "block_edges",
@@ -446,6 +449,86 @@ def loaded_intervals(
     return tuple(out)
 
 
+def _near(mask: np.ndarray, m: int) -> np.ndarray:
+    """(n,) bool: within ``m`` samples of a True sample of ``mask`` (a dilation, by cumulative sums)."""
+    c = np.concatenate([[0], np.cumsum(mask, dtype=np.int64)])
+    idx = np.arange(mask.size)
+    return (c[np.minimum(idx + m + 1, mask.size)] - c[np.maximum(idx - m, 0)]) > 0
+
+
+def noise_threshold(
+    time: Any,
+    fy: Any,
+    *,
+    k: float = PLATE_NOISE_DEFAULTS["k"],
+    floor_N: float = PLATE_NOISE_DEFAULTS["floor_N"],
+    ceiling_N: float = PLATE_NOISE_DEFAULTS["ceiling_N"],
+    margin_s: float = PLATE_NOISE_DEFAULTS["margin_s"],
+    min_unloaded_s: float = PLATE_NOISE_DEFAULTS["min_unloaded_s"],
+    fallback_N: float = DEFAULTS["threshold_N"],
+) -> dict[str, Any]:
+    """A plate's load threshold from its own unloaded noise (docs/FORMATS.md §Defaults "plate threshold").
+
+    The clearly unloaded samples are those farther than ``margin_s`` from any sample above ``ceiling_N`` (a
+    loading ramp from the ceiling to zero is shorter). Over them the baseline is the median and the noise the
+    robust standard deviation 1.4826·MAD (the median absolute deviation; unbiased for Gaussian noise and blind
+    to the few loaded samples that may remain). The threshold is ``baseline + k·noise`` clipped to
+    [``floor_N``, ``ceiling_N``].
+
+    Parameters
+    ----------
+    time : array_like, shape (n,)
+        s, strictly increasing.
+    fy : array_like, shape (n,)
+        Vertical force on the body, N; NaN samples are ignored.
+    k, floor_N, ceiling_N, margin_s, min_unloaded_s : float
+        Multiple of the noise, N, N, s, s (:data:`mocap_id.kinematics.defaults.PLATE_NOISE_DEFAULTS`).
+    fallback_N : float
+        N, used when fewer than ``min_unloaded_s`` of samples are clearly unloaded (a plate loaded throughout).
+
+    Returns
+    -------
+    dict
+        ``threshold_N``, ``noise_N`` (robust SD), ``baseline_N`` (median), ``unloaded_samples`` (count),
+        ``source`` ("noise", "floor", "ceiling" or "fallback") and ``note`` (one sentence or "").
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(20000) * 1e-4
+    >>> fy = np.random.default_rng(0).normal(0.0, 0.5, t.size) + 700.0 * ((t > 0.5) & (t < 1.2))
+    >>> d = noise_threshold(t, fy)
+    >>> round(d["noise_N"], 1), round(d["threshold_N"], 1), d["source"]
+    (0.5, 2.5, 'noise')
+    """
+    t = _check_time(time, "noise_threshold")
+    f = _check_array(fy, (t.size,), "noise_threshold: vertical force")
+    kk = _number(k, "k", "noise multiples")
+    lo, hi = _number(floor_N, "floor_N", "N"), _number(ceiling_N, "ceiling_N", "N")
+    if lo > hi:
+        raise ValidationError(f"noise_threshold: floor_N ({lo:g} N) must not exceed ceiling_N ({hi:g} N)")
+    dt = float(np.median(np.diff(t)))
+    finite = np.isfinite(f)
+    loaded = finite & (np.nan_to_num(f) > hi)
+    quiet = finite & ~_near(loaded, int(math.ceil(_number(margin_s, "margin_s", "s") / dt)))
+    count = int(np.count_nonzero(quiet))
+    if count * dt < _number(min_unloaded_s, "min_unloaded_s", "s") or count < 3:
+        return {"threshold_N": float(fallback_N), "noise_N": float("nan"), "baseline_N": float("nan"),
+                "unloaded_samples": count, "source": "fallback",
+                "note": f"fewer than {min_unloaded_s:g} s of clearly unloaded samples: the fixed "
+                        f"{fallback_N:g} N is used"}
+    base = float(np.median(f[quiet]))
+    noise = 1.4826 * float(np.median(np.abs(f[quiet] - base)))
+    raw = base + kk * noise
+    thr = min(max(raw, lo), hi)
+    source = "floor" if raw < lo else "ceiling" if raw > hi else "noise"
+    note = (f"unloaded noise {noise:.2f} N around {base:.2f} N would need {raw:.1f} N: clipped to the ceiling "
+            f"{hi:g} N (a noisy or offset plate; its unloaded samples may still read as contacts)"
+            if source == "ceiling" else "")
+    return {"threshold_N": float(thr), "noise_N": noise, "baseline_N": base, "unloaded_samples": count,
+            "source": source, "note": note}
+
+
 def sole_distance(point: np.ndarray, heel: np.ndarray, toe: np.ndarray) -> np.ndarray:
     """Distance from points to the heel–toe segments, m.
 
@@ -603,7 +686,7 @@ def assign_plates(
     feet: Mapping[str, FootLandmarks],
     time: Any,
     *,
-    threshold_N: float = DEFAULTS["threshold_N"],
+    threshold_N: float | str = DEFAULTS["threshold_N"],
     min_duration_s: float = DEFAULTS["min_duration_s"],
     min_gap_s: float = DEFAULTS["min_gap_s"],
     tolerance_m: float = DEFAULTS["tolerance_m"],
@@ -621,8 +704,12 @@ def assign_plates(
         "l" and/or "r", landmarks (n, 2) at the marker time stamps.
     time : array_like, shape (n,)
         Marker time stamps, s, strictly increasing, same clock as the plates.
-    threshold_N, min_duration_s, min_gap_s : float
-        Loaded intervals (:func:`loaded_intervals`): N, s, s.
+    threshold_N : float or "fitted"
+        N, the load threshold of every plate; ``"fitted"``: each plate's own, from its unloaded noise
+        (:func:`noise_threshold`). Recorded per plate in ``settings["plate_thresholds_N"]`` (and the noise in
+        ``settings["plate_noise"]``).
+    min_duration_s, min_gap_s : float
+        Loaded intervals (:func:`loaded_intervals`): s, s.
     tolerance_m : float
         m. Largest median COP-to-sole distance for an assignment; also the "near" distance of the shared
         tests.
@@ -654,8 +741,9 @@ def assign_plates(
     t = _check_time(time, "marker time")
     n = t.size
     feet_ = _check_feet(feet, n)
+    fitted = isinstance(threshold_N, str) and threshold_N == FITTED
     opt = {
-        "threshold_N": _number(threshold_N, "threshold_N", "N"),
+        "threshold_N": FITTED if fitted else _number(threshold_N, "threshold_N", "N (or \"fitted\")"),
         "min_duration_s": _number(min_duration_s, "min_duration_s", "s"),
         "min_gap_s": _number(min_gap_s, "min_gap_s", "s"),
         "tolerance_m": _number(tolerance_m, "tolerance_m", "m", positive=True),
@@ -679,6 +767,8 @@ def assign_plates(
     pairs: list[tuple[LoadedInterval, PlateAssignment]] = []
     notes: list[str] = []
     dropped_outside = 0
+    thresholds: dict[str, float] = {}
+    noise: dict[str, dict[str, Any]] = {}
     for plate in checked:
         fy = plate.force[:, 1]
         if not np.any(np.isfinite(fy)):
@@ -687,8 +777,16 @@ def assign_plates(
         k = _bin_index(plate.time, edges)
         inside = (k >= 0) & (k < n)
         counts = np.bincount(k[inside], minlength=n).astype(float)
-        intervals = loaded_intervals(plate.time, np.where(np.isfinite(plate.force).all(1), fy, np.nan),
-                                     threshold_N=opt["threshold_N"], min_duration_s=opt["min_duration_s"],
+        fy_ok = np.where(np.isfinite(plate.force).all(1), fy, np.nan)
+        if fitted:
+            noise[plate.name] = noise_threshold(plate.time, fy_ok)
+            if noise[plate.name]["note"]:
+                notes.append(f"force plate '{plate.name}' threshold: {noise[plate.name]['note']}")
+            thresholds[plate.name] = noise[plate.name]["threshold_N"]
+        else:
+            thresholds[plate.name] = float(opt["threshold_N"])
+        intervals = loaded_intervals(plate.time, fy_ok,
+                                     threshold_N=thresholds[plate.name], min_duration_s=opt["min_duration_s"],
                                      min_gap_s=opt["min_gap_s"], name=plate.name)
         for iv in intervals:
             a = _classify(iv, plate, t, feet_, speed, opt)
@@ -739,8 +837,15 @@ def assign_plates(
             notes.append(f"force plate '{a.plate}' loaded {a.start:.3f}-{a.end:.3f} s is {what} ({a.reason})")
     for note in notes:
         warnings.warn(note, PlateAssignmentWarning, stacklevel=2)
+    for iv, a in pairs:
+        if (iv.truncated_start or iv.truncated_end) and a.side in SIDES:
+            cut = " and ".join(w for w, c in (("start", iv.truncated_start), ("end", iv.truncated_end)) if c)
+            notes.append(f"force plate '{a.plate}' loaded {a.start:.3f}-{a.end:.3f} s is a contact cut by the "
+                         f"recording's {cut}: kept as a partial contact (no foot event at the cut)")
     settings = {
         **opt,
+        "plate_thresholds_N": thresholds,
+        "plate_noise": noise,
         "resampling": "block average over bins centred on the marker time stamps (midpoints between frames); "
                       "force and moment about the world origin averaged, point = vertical-force-weighted COP",
         "assignment": "median COP distance to the heel-toe segment of each foot, within tolerance_m",

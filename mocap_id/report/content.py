@@ -152,7 +152,16 @@ def title_block(result: Any, summary: Mapping[str, Any]) -> list[tuple[str, str]
         types = (f.get("plate_types") or [])
         plates = ", ".join(f"{p}" + (f" (type {types[i]})" if i < len(types) else "")
                            for i, p in enumerate(gr.get("plates", []))) or "none"
-        rows.append(("Force plates", plates + f"; threshold {_fmt(gr.get('threshold_N'))} N"))
+        thr, noise = gr.get("threshold_N"), gr.get("plate_noise") or {}
+        if isinstance(thr, Mapping):  # per plate (since the fitted threshold)
+            thr = ", ".join(f"{p} {_fmt(v, 3)} N" + (f" (noise {_fmt(noise[p].get('noise_N'), 2)} N)"
+                                                      if isinstance(noise.get(p), Mapping) else "")
+                            for p, v in thr.items()) or "–"
+            how = (" fitted to each plate's unloaded noise" if gr.get("threshold_setting") == "fitted"
+                   else " as set")
+            rows.append(("Force plates", plates + f"; threshold{how}: {thr}"))
+        else:
+            rows.append(("Force plates", plates + f"; threshold {_fmt(thr)} N"))
         for a in gr.get("assignment", []) or []:
             rows.append((f"  {a.get('plate')} →", (f"foot {a.get('side')}, {_fmt(a.get('start_s'), 4)} – "
                                                    f"{_fmt(a.get('end_s'), 4)} s, peak {_fmt(a.get('peak_N'), 4)} N "
