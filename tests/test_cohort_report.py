@@ -115,14 +115,22 @@ def test_cohort_html_tables_equal_cohort_csv(batch):
     for _, c in df.iterrows():
         for j in JOINTS:
             r = peaks[(c["subject_id"], c["trial"], j)]
+            # a peak on a frame whose foot load was estimated off the plates is marked, as in the trial report
             assert [r["max N·m"], r["min N·m"], r["max N·m/kg"], r["min N·m/kg"]] == [
-                f"{c[f'{j}_{k}']:.4g}" for k in ("max_Nm", "min_Nm", "max_Nm_per_kg", "min_Nm_per_kg")]
-    # per subject: the mean over the subject's trials
+                f"{c[f'{j}_{k}']:.4g}" + (" (est.)" if c[f"{j}_{k.split('_')[0]}_from_estimated"] else "")
+                for k in ("max_Nm", "min_Nm", "max_Nm_per_kg", "min_Nm_per_kg")]
+    assert df[[f"{j}_{k}_from_estimated" for j in JOINTS for k in ("max", "min")]].to_numpy().any(), \
+        "the sample trials have peaks on estimated frames: the marks are exercised"
+    # per subject: the mean over the subject's trials of the measured peaks; estimated ones left out and counted
     subj = {(r["subject"], r["joint"]): r for r in _rows(p, "peaks-subject")}
     for sid, g in df.groupby("subject_id"):
         for j in JOINTS:
-            assert subj[(sid, j)]["trials"] == str(len(g))
-            assert subj[(sid, j)]["mean max N·m/kg"] == f"{g[f'{j}_max_Nm_per_kg'].mean():.4g}"
+            est = g[f"{j}_max_from_estimated"].to_numpy(bool)
+            n_est = max(int(est.sum()), int(g[f"{j}_min_from_estimated"].to_numpy(bool).sum()))
+            assert subj[(sid, j)]["trials"] == str(len(g)) + (f" ({n_est} est.)" if n_est else "")
+            x = g[f"{j}_max_Nm_per_kg"]
+            want = f"{x.mean():.4g} (est.)" if est.all() else f"{x[~est].mean():.4g}"
+            assert subj[(sid, j)]["mean max N·m/kg"] == want
     # roles: S01's virtual socket is on the right, S02's on the left
     assert peaks[("S01", "walk1", "knee_r")]["side"] == "virtual socket side"
     assert peaks[("S02", "walk1", "knee_r")]["side"] == "other side"

@@ -633,7 +633,8 @@ def cohort_table(root: str | Path, records: Sequence[TrialRecord]):
 
     Columns: ``subject_id``, ``trial``, ``body_mass_kg``, ``equivalence_max_abs_Nm`` (max over the subsystem
     joints) and ``equivalence_<joint>_max_abs_Nm``; ``<joint>_{max,min}_Nm`` and ``..._Nm_per_kg`` (full
-    system); ``<parameter>_<side>_mean`` from ``spatiotemporal_summary``; ``<parameter>_si_pct`` from
+    system) and ``<joint>_{max,min}_from_estimated`` (the peak lies on a frame whose foot load was estimated off
+    the plates); ``<parameter>_<side>_mean`` from ``spatiotemporal_summary``; ``<parameter>_si_pct`` from
     ``symmetry`` (intact vs prosthetic side). A column absent for a trial is empty.
     """
     import math
@@ -656,6 +657,8 @@ def cohort_table(root: str | Path, records: Sequence[TrialRecord]):
         for j, pk in (s.get("peak_torques") or {}).items():
             for k in ("max_Nm", "min_Nm", "max_Nm_per_kg", "min_Nm_per_kg"):
                 row[f"{j}_{k}"] = (pk or {}).get(k)  # a joint with no valid frame has no peak (null)
+            for k in ("max", "min"):  # the peak's frame had its foot load estimated off the plates
+                row[f"{j}_{k}_from_estimated"] = bool((pk or {}).get(f"{k}_from_estimated", False))
         sp = read_result_table(folder, "spatiotemporal_summary")
         if sp is not None and {"parameter", "side", "mean"} <= set(sp.columns):
             for _, x in sp.iterrows():
@@ -711,6 +714,16 @@ def build_cohort(root: str | Path, records: Sequence[TrialRecord]) -> dict[str, 
     if len(df):
         summary["equivalence_max_abs_Nm"] = num(df["equivalence_max_abs_Nm"].max())
         cols = [c for c in df.columns if c.endswith(("_Nm_per_kg", "_si_pct"))]
-        summary["mean_over_trials"] = {c: num(df[c].astype(float).mean()) for c in cols}
+        means, excluded = {}, {}
+        for c in cols:
+            x = df[c].astype(float)
+            flag = c.replace("_Nm_per_kg", "_from_estimated")
+            if c.endswith("_Nm_per_kg") and flag in df:  # peaks on estimated frames are not measurements
+                est = df[flag].astype(bool).to_numpy()
+                excluded[c] = int(est.sum())
+                x = x[~est]
+            means[c] = num(x.mean())
+        summary["mean_over_trials"] = means
+        summary["mean_over_trials_estimated_excluded"] = excluded
         summary["trials_per_subject"] = {str(k): int(v) for k, v in df.groupby("subject_id", sort=False).size().items()}
     return summary

@@ -47,6 +47,7 @@ from mocap_id.report.figures import (
     _outside_legend,
     new_figure,
     png_bytes,
+    set_title,
 )
 from mocap_id.report.html_report import escape, img_tag, kv_table, page, table
 
@@ -166,15 +167,36 @@ PEAKS_TRIAL_HEADER = ["subject", "trial", "joint", "side", *PEAK_HEADER_UNITS]
 PEAKS_SUBJECT_HEADER = ["subject", "joint", "side", "trials", *(f"mean {u}" for u in PEAK_HEADER_UNITS)]
 
 
+#: Marks a peak on a frame whose foot load was estimated off the plates (as the trial report's peak table).
+ESTIMATED_MARK = content.ESTIMATED_MARK
+PEAKS_NOTE = ("Net internal joint moments: + flexor (hip, knee), + dorsiflexor (ankle); N·m/kg by the subject's "
+              f"mass. '{ESTIMATED_MARK.strip()}': the peak lies on a frame whose ground reaction was estimated off "
+              "the plates (computed, not measured).")
+PEAKS_SUBJECT_NOTE = ("Net internal joint moments: + flexor (hip, knee), + dorsiflexor (ankle). Means over the "
+                      "subject's trials of the measured peaks only: a peak on a frame whose ground reaction was "
+                      "estimated off the plates is left out, and 'trials' says how many there are (e.g. '3 (1 "
+                      "est.)'); when every trial's peak is estimated, their mean is shown marked "
+                      f"'{ESTIMATED_MARK.strip()}'.")
+
+
+def _estimated(row: Mapping[str, Any] | pd.Series, j: str, k: str) -> bool:
+    """Whether peak ``k`` (one of :data:`_PEAK_KEYS`) of joint ``j`` lies on an estimated frame."""
+    v = row.get(f"{j}_{k.split('_', 1)[0]}_from_estimated") if hasattr(row, "get") else None
+    return bool(v) and not (isinstance(v, float) and math.isnan(v)) and str(v).lower() not in ("false", "0")
+
+
 def peak_trial_rows(data: CohortData) -> list[list[str]]:
-    """Per trial and joint: the full system's peak torques, as in cohort.csv (``.4g``)."""
+    """Per trial and joint: the full system's peak torques, as in cohort.csv (``.4g``); a peak on a frame whose
+    foot load was estimated off the plates is marked :data:`ESTIMATED_MARK`."""
     df = data.table
     rows = []
     for _, r in df.iterrows():
         side = data.side(r["subject_id"], r["trial"])
         for j in _joints(df):
             rows.append([r["subject_id"], r["trial"], j, side.role(j[-1]),
-                         *(_num(_col(r, f"{j}_{k}"), ".4g") for k in _PEAK_KEYS)])
+                         *(_num(_col(r, f"{j}_{k}"), ".4g")
+                           + (ESTIMATED_MARK if _estimated(r, j, k) and math.isfinite(_col(r, f"{j}_{k}")) else "")
+                           for k in _PEAK_KEYS)])
     return rows
 
 
@@ -187,12 +209,22 @@ def _subject_groups(data: CohortData):
 
 
 def peak_subject_rows(data: CohortData) -> list[list[str]]:
-    """Per subject and joint: the mean over the subject's trials of each peak."""
+    """Per subject and joint: the mean over the subject's trials of each measured peak (:data:`PEAKS_SUBJECT_NOTE`:
+    peaks on estimated frames left out and counted; all estimated: their mean, marked)."""
     rows = []
     for s, g, side in _subject_groups(data):
         for j in _joints(data.table):
-            rows.append([s, j, side.role(j[-1]), str(len(g)),
-                         *(_num(g[f"{j}_{k}"].astype(float).mean(), ".4g") for k in _PEAK_KEYS)])
+            cells, n_est = [], 0
+            for k in _PEAK_KEYS:
+                x = g[f"{j}_{k}"].astype(float)
+                est = np.array([_estimated(r, j, k) for _, r in g.iterrows()], bool) & np.isfinite(x.to_numpy())
+                n_est = max(n_est, int(est.sum()))
+                if est.all() and est.any():
+                    cells.append(_num(x.mean(), ".4g") + ESTIMATED_MARK)
+                else:
+                    cells.append(_num(x[~est].mean(), ".4g"))
+            rows.append([s, j, side.role(j[-1]), str(len(g)) + (f" ({n_est} est.)" if n_est else ""),
+                         *cells])
     return rows
 
 
@@ -286,7 +318,7 @@ def fig_equivalence_trials(data: CohortData) -> Figure:
     ax.set_ylabel(r"max $|u_s - \bar u|$ over the trial [N·m] (log)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=9, loc="upper right")
-    ax.set_title(f"exact zeros ({n_zero}) drawn at {LOG_FLOOR_NM:g} N·m", fontsize=9)
+    set_title(ax, f"exact zeros ({n_zero}) drawn at {LOG_FLOOR_NM:g} N·m", fontsize=9)
     fig.suptitle("Equivalence across trials: full-system minus subsystem torques (subsystem fed the full "
                  "system's F_f), max per trial")
     return fig
@@ -379,7 +411,7 @@ def fig_cohort_cycles(data: CohortData, prosthetic: bool) -> Figure:
             ax.tick_params(labelsize=8)
             ax.set_xlim(0, 100)
             if r == 0:
-                ax.set_title("joint angle" if q == "angle" else "joint torque per body mass (net internal moment)",
+                set_title(ax, "joint angle" if q == "angle" else "joint torque per body mass (net internal moment)",
                              fontsize=10)
             if r == 2:
                 ax.set_xlabel("gait cycle [%] (0 % = foot strike)")
@@ -410,9 +442,9 @@ def _sections(data: CohortData) -> list[tuple[str, str, str, list[list[str]], in
         ("failed", "Failed trials and their errors", FAILURE_HEADER, failure_rows(data), 99,
          "Recorded by the batch (batch_summary.json); a failed trial never stops the others."),
         ("peaks-subject", "Peak torques per subject (full system, mean over trials)", PEAKS_SUBJECT_HEADER,
-         peak_subject_rows(data), 3, "Net internal joint moments: + flexor (hip, knee), + dorsiflexor (ankle)."),
+         peak_subject_rows(data), 3, PEAKS_SUBJECT_NOTE),
         ("peaks-trial", "Peak torques per trial (full system)", PEAKS_TRIAL_HEADER, peak_trial_rows(data), 4,
-         "Net internal joint moments: + flexor (hip, knee), + dorsiflexor (ankle); N·m/kg by the subject's mass."),
+         PEAKS_NOTE),
         ("equivalence-table", "Equivalence per trial", equivalence_header(data), equivalence_rows(data), 2,
          "max over the trial of |u_s − ū| per subsystem joint: full system vs the subsystem fed its F_f."),
         ("spatiotemporal-subject", "Spatiotemporal parameters and symmetry per subject (mean over trials)",

@@ -18,8 +18,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 #: Lower display bound of the log-scale equivalence plot: exact zeros (|u_s − ū| = 0 in floating point) cannot be
 #: drawn on a log axis, so they are drawn at this floor and the caption says so.
@@ -30,7 +32,11 @@ EQUIVALENCE_BOUND_NM = 1e-9
 
 PAGE_SIZE_IN = (11.69, 8.27)  # A4 landscape
 SIDE_COLORS = {"l": "#1f77b4", "r": "#d62728"}
-SUPPORT_COLORS = {"plate": "#2ca02c", "contact constraint": "#ff7f0e", "swing": "#dddddd"}
+SUPPORT_COLORS = {"plate": "#2ca02c", "estimated": "#ff7f0e", "contact constraint": "#ff7f0e", "swing": "#dddddd"}
+#: Background of the frames whose ground reaction was estimated off the plates (per side, in the side's colour)
+#: and of the invalid frames (torques not reported; grey hatch), in every time plot (:func:`status_spans`).
+ESTIMATED_ALPHA = 0.10
+INVALID_STYLE = {"facecolor": "none", "edgecolor": "0.45", "hatch": "////", "lw": 0}
 
 JOINT_KINDS = ("hip", "knee", "ankle")
 ANGLE_SIGN = {"hip": "+ flexion", "knee": "+ flexion", "ankle": "+ dorsiflexion"}
@@ -50,6 +56,13 @@ def new_figure(size: tuple[float, float] = PAGE_SIZE_IN, **margins: float) -> Fi
     FigureCanvasAgg(fig)
     fig.subplots_adjust(**{**MARGINS, **margins})
     return fig
+
+
+def set_title(ax, text: str, **kw: Any) -> None:
+    """``ax.set_title`` at the fixed height y = 1 (+ the usual pad): matplotlib's automatic title position measures
+    the axis' tick labels at every draw of every titled panel (measured: ~13 % of the report's drawing time) to
+    lift a title over top tick labels, which these figures never have."""
+    ax.set_title(text, y=1.0, **kw)
 
 
 def png_bytes(fig: Figure, dpi: int = 80) -> bytes:
@@ -88,11 +101,21 @@ def _kind(joint: str) -> str:
 
 
 def _events_lines(ax, events: pd.DataFrame) -> None:
+    """Foot strikes (solid) and offs (dotted) as full-height lines in the side's colour: one LineCollection per
+    kind, not one Line2D per event (drawing ~20 events x 3 panels x 2 outputs as separate artists cost a tenth of
+    the report's drawing time)."""
     if events is None or events.empty:
         return
-    for _, e in events.iterrows():
-        ax.axvline(e["time_s"], color=SIDE_COLORS.get(e["side"], "k"), lw=0.6,
-                   ls="-" if e["kind"] == "strike" else ":", alpha=0.6)
+    t = events["time_s"].to_numpy(float)
+    side = events["side"].astype(str).to_numpy()
+    kind = events["kind"].astype(str).to_numpy()
+    for strike in (True, False):
+        k = (kind == "strike") == strike
+        if k.any():
+            ax.add_collection(LineCollection([[(x, 0.0), (x, 1.0)] for x in t[k]],
+                                             colors=[SIDE_COLORS.get(s, "k") for s in side[k]], linewidths=0.6,
+                                             linestyles="-" if strike else ":", alpha=0.6,
+                                             transform=ax.get_xaxis_transform(), gid="events"), autolim=False)
 
 
 def _no_data(fig: Figure, title: str, why: str) -> Figure:
@@ -101,6 +124,57 @@ def _no_data(fig: Figure, title: str, why: str) -> Figure:
     ax.text(0.5, 0.5, why, ha="center", va="center", fontsize=12, wrap=True)
     fig.suptitle(title)
     return fig
+
+
+def status_spans(T: Mapping[str, pd.DataFrame], side: str) -> dict[str, list[tuple[float, float]]]:
+    """Time spans (s) of ``side``'s frames whose load was estimated off the plates (valid ones) and of its invalid
+    frames, from ``tables/frame_status`` (:mod:`mocap_id.app.validity`): each run of frames [a, b] spans
+    ``t[a] − Δ/2`` to ``t[b] + Δ/2`` (Δ the median step), so a run covers its frames' whole sample intervals.
+
+    Returns
+    -------
+    dict
+        ``"estimated"`` and ``"invalid"`` → list of (t0, t1); empty without a frame-status table.
+    """
+    out: dict[str, list[tuple[float, float]]] = {"estimated": [], "invalid": []}
+    F = T.get("frame_status")
+    if F is None or f"load_{side}" not in F:
+        return out
+    t = F.index.to_numpy(dtype=float)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    invalid = F[f"status_{side}"].to_numpy().astype(str) != "valid"
+    estimated = np.isin(F[f"load_{side}"].to_numpy().astype(str), ("estimated", "contact constraint")) & ~invalid
+    for key, mask in (("estimated", estimated), ("invalid", invalid)):
+        d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+        for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1):
+            out[key].append((float(t[a] - dt / 2), float(t[b] + dt / 2)))
+    return out
+
+
+def _shade_status(ax, T: Mapping[str, pd.DataFrame], sides=("l", "r")) -> None:
+    """Shade ``sides``' estimated (side colour) and invalid (grey hatch) frames over the whole height of ``ax``:
+    one collection per side and kind (``gid`` ``"estimated_l"``, ``"invalid_r"``, …), not one patch per run."""
+    for s in sides:
+        spans = status_spans(T, s)
+        for key, style in (("estimated", {"facecolor": SIDE_COLORS[s], "alpha": ESTIMATED_ALPHA, "lw": 0}),
+                           ("invalid", INVALID_STYLE)):
+            if spans[key]:
+                verts = [[(a, 0.0), (b, 0.0), (b, 1.0), (a, 1.0)] for a, b in spans[key]]
+                ax.add_collection(PolyCollection(verts, transform=ax.get_xaxis_transform(), zorder=0.5,
+                                                 gid=f"{key}_{s}", **style), autolim=False)
+
+
+def _status_handles(T: Mapping[str, pd.DataFrame], sides=("l", "r"), result: Any = None) -> list[tuple[Any, str]]:
+    """Legend entries (handle, label) for the shading :func:`_shade_status` drew (only kinds present)."""
+    out = []
+    for s in sides:
+        if status_spans(T, s)["estimated"]:
+            name = side_label(result, s) if result is not None else s
+            out.append((Patch(facecolor=SIDE_COLORS[s], alpha=ESTIMATED_ALPHA * 2.5, lw=0),
+                        f"{name}: load estimated off the plates"))
+    if any(status_spans(T, s)["invalid"] for s in sides):
+        out.append((Patch(**{**INVALID_STYLE, "lw": 0.5}), "invalid frames: torques not reported"))
+    return out
 
 
 # --------------------------------------------------------------------------------------------------- figures
@@ -127,11 +201,13 @@ def fig_over_time(result: Any, T: Mapping[str, pd.DataFrame], what: str) -> Figu
                     continue
                 y = table[j].to_numpy()
             ax.plot(t, y, color=SIDE_COLORS[s], lw=1.3, label=side_label(result, s))
+        if what != "angle":  # kinetics depend on the ground reaction; angles (the markers) do not
+            _shade_status(ax, T)
         _events_lines(ax, T.get("events"))
         ax.axhline(0, color="0.6", lw=0.5)
         ax.set_ylabel(f"{kind} [{unit}]\n{sign}", fontsize=9)
         ax.grid(alpha=0.3)
-    _outside_legend(fig, axes, events=True)
+    _outside_legend(fig, axes, events=True, extra=None if what == "angle" else _status_handles(T, result=result))
     axes[-1].set_xlabel("time [s]")
     title = {"angle": "Joint angles over time", "torque": "Joint torques (net internal moments, full system) "
              "over time", "power": "Joint powers over time (torque × angular velocity)"}[what]
@@ -175,7 +251,7 @@ def fig_cycles(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
             ax.set_ylabel(f"{kind} {q} [{unit}]\n{sign}", fontsize=8)
             ax.tick_params(labelsize=8)
             if r == 0:
-                ax.set_title(q, fontsize=10)
+                set_title(ax, q, fontsize=10)
             if r == 2:
                 ax.set_xlabel("gait cycle [%]")
             ax.set_xlim(0, 100)
@@ -194,6 +270,9 @@ def fig_ground_reactions(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     if not sides:
         return _no_data(fig, "Ground reactions", "No ground reaction in this result.")
     axes = fig.subplots(len(sides), 2, sharex=True, squeeze=False)
+    how = str(getattr(result, "metadata", {}).get("settings", {}).get("ground_reactions_off_plates", "estimate"))
+    solved = ("solved from contact constraints (computed, not measured)" if how == "contact_constraints"
+              else "estimated off the plates (computed, not measured)")
     for i, s in enumerate(sides):
         sup = D.get(f"support_{s}")
         on_plate = (sup.to_numpy() == "plate") if sup is not None else np.ones(t.size, bool)
@@ -205,27 +284,29 @@ def fig_ground_reactions(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
                 ax.plot(t, np.where(on_plate, np.nan, y), color=SIDE_COLORS[s], lw=0.6, alpha=0.4,
                         label="plate reading outside the foot's assigned plate contact (not used)")
             if f"{s}_contact_{comp}_N" in G:
-                ax.plot(t, G[f"{s}_contact_{comp}_N"].to_numpy(), color="k", lw=1.3, ls="--",
-                        label="solved from contact constraints")
-            if sup is not None:
-                _shade_support(ax, t, sup.to_numpy())
+                ax.plot(t, G[f"{s}_contact_{comp}_N"].to_numpy(), color="k", lw=1.3, ls="--", label=solved)
+            if sup is not None:  # plate and swing here; estimated and invalid frames by _shade_status
+                lab = sup.to_numpy().astype(str)
+                _shade_support(ax, t, np.where(np.isin(lab, ("estimated", "contact constraint")), "", lab))
+            _shade_status(ax, T, (s,))
             ax.axhline(0, color="0.6", lw=0.5)
             ax.grid(alpha=0.3)
             ax.set_ylabel(f"{side_label(result, s)}\n{comp} [N] ({'+ forward' if comp == 'Fx' else '+ up'})",
                           fontsize=8)
             if i == 0:
-                ax.set_title(f"{comp} ({'horizontal' if comp == 'Fx' else 'vertical'})", fontsize=10)
+                set_title(ax, f"{comp} ({'horizontal' if comp == 'Fx' else 'vertical'})", fontsize=10)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    _outside_legend(fig, axes.ravel())
-    fig.suptitle("Ground reactions on each foot (world axes); background: plate (green), contact constraint "
-                 "(orange), swing (grey)", fontsize=11)
+    _outside_legend(fig, axes.ravel(), extra=_status_handles(T, sides, result))
+    fig.suptitle("Ground reactions on each foot (world axes); background: plate (green), estimated off the "
+                 "plates (side colour), invalid (hatched), swing (grey)", fontsize=11)
     return fig
 
 
-def _outside_legend(fig: Figure, axes, events: bool = False, fontsize: int = 8) -> None:
+def _outside_legend(fig: Figure, axes, events: bool = False, fontsize: int = 8,
+                    extra: list[tuple[Any, str]] | None = None) -> None:
     """One figure legend below the panels with every distinct label of ``axes``; with ``events`` also the
-    meaning of the vertical event lines."""
+    meaning of the vertical event lines; ``extra`` (handle, label) pairs at the end (the status shading)."""
     handles, labels = [], []
     if events:
         handles += [Line2D([], [], color="0.4", lw=0.8), Line2D([], [], color="0.4", lw=0.8, ls=":")]
@@ -235,8 +316,13 @@ def _outside_legend(fig: Figure, axes, events: bool = False, fontsize: int = 8) 
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)
-    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0), fontsize=fontsize,
-               ncols=min(len(labels), 4))
+    for h, lab in extra or ():
+        handles.append(h)
+        labels.append(lab)
+    # columns that fit the page's width: ~130 characters of 8-pt text beside the handles, fewer at larger sizes
+    longest = max((len(lab) for lab in labels), default=1) + 6
+    ncols = max(1, min(len(labels), 4, int(130 * 8 / fontsize) // longest))
+    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0), fontsize=fontsize, ncols=ncols)
 
 
 def _runs(labels: np.ndarray):
@@ -263,6 +349,7 @@ def fig_fig1(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     LC = T.get("subsystem_torques_load_cell")
     able = getattr(result, "metadata", {}).get("prosthesis") is None  # a virtual socket: there is no prosthesis
     whole = "whole body" if able else "human + prosthesis"
+    ps = tuple(x for x in (prosthesis_side(result),) if x)  # the subsystem joints' torques depend on its foot
     for ax, j in zip(axes, joints):
         if "torques" in T and j in T["torques"]:
             ax.plot(t, T["torques"][j].to_numpy(), color="#1f77b4", lw=3.0, alpha=0.6,
@@ -270,11 +357,12 @@ def fig_fig1(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
         ax.plot(t, S[j].to_numpy(), color="k", lw=1.1, ls="--", label=r"subsystem $\bar u$ (fed $F_f$)")
         if LC is not None and j in LC:
             ax.plot(t, LC[j].to_numpy(), color="#9467bd", lw=1.0, label=r"subsystem $\bar u$ (load-cell $F_f$)")
+        _shade_status(ax, T, ps)
         _events_lines(ax, T.get("events"))
         ax.axhline(0, color="0.6", lw=0.5)
         ax.grid(alpha=0.3)
         ax.set_ylabel(f"{j} [N·m]\n{TORQUE_SIGN.get(_kind(j), '')}", fontsize=9)
-    _outside_legend(fig, axes, events=True, fontsize=9)
+    _outside_legend(fig, axes, events=True, fontsize=9, extra=_status_handles(T, ps, result))
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("Fig. 1 (Gehlhar, Reher & Ames): subsystem joint torques, full system vs equivalent subsystem")
     return fig
@@ -298,7 +386,7 @@ def fig_equivalence(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     ax.set_ylabel(r"$|u_s - \bar u|$ [N·m] (log)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=9, loc="upper right")
-    ax.set_title(f"exact zeros ({n_zero} samples) drawn at {LOG_FLOOR_NM:g} N·m", fontsize=9)
+    set_title(ax, f"exact zeros ({n_zero} samples) drawn at {LOG_FLOOR_NM:g} N·m", fontsize=9)
     fig.suptitle("Equivalence error: full-system torques minus subsystem torques (subsystem fed the full "
                  "system's F_f)")
     return fig
@@ -313,26 +401,28 @@ def fig_socket_wrench(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     ax = axes[0, 0]
     ax.plot(t, W["Fx_world_N"], label="Fx (+ forward)")
     ax.plot(t, W["Fy_world_N"], label="Fy (+ up)")
-    ax.set_title("force, world axes", fontsize=10)
+    set_title(ax, "force, world axes", fontsize=10)
     ax.set_ylabel("[N]")
     ax = axes[0, 1]
     ax.plot(t, W["Fx_socket_N"], label="Fx socket (+ anterior)")
     ax.plot(t, W["Fy_socket_N"], label="Fy socket (along the pylon)")
-    ax.set_title("force, socket axes", fontsize=10)
+    set_title(ax, "force, socket axes", fontsize=10)
     ax = axes[1, 0]
     ax.plot(t, W["Mz_Nm"], color="C2", label="Mz (about +z)")
-    ax.set_title("moment, world", fontsize=10)
+    set_title(ax, "moment, world", fontsize=10)
     ax.set_ylabel("[N·m]")
     ax = axes[1, 1]
     ax.plot(t, W["Mz_socket_Nm"], color="C2", label="Mz socket")
-    ax.set_title("moment, socket frame", fontsize=10)
+    set_title(ax, "moment, socket frame", fontsize=10)
+    ps = tuple(x for x in (prosthesis_side(result),) if x)  # F_f depends on the prosthesis foot's load only
     for ax in axes.ravel():
+        _shade_status(ax, T, ps)
         _events_lines(ax, T.get("events"))
         ax.axhline(0, color="0.6", lw=0.5)
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("time [s]")
-    _outside_legend(fig, axes.ravel(), events=True)
+    _outside_legend(fig, axes.ravel(), events=True, extra=_status_handles(T, ps, result))
     fig.suptitle("Socket wrench $F_f$ (by the residual limb on the prosthesis, at the socket origin)")
     return fig
 
@@ -343,25 +433,20 @@ def fig_residuals(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     R = T["residuals"]
     t = R.index.to_numpy()
     axes = fig.subplots(3, 1, sharex=True)
-    D = T["domains"]
-    solved = np.zeros(t.size, bool)
-    for c in D.columns:
-        if c.startswith("support_"):
-            solved |= D[c].to_numpy() == "contact constraint"
     for ax, (c, lab) in zip(axes, (("Fx_N", "Fx [N]"), ("Fy_N", "Fy [N]"), ("Mz_Nm", "Mz [N·m]"))):
         y = R[c].to_numpy()
-        _shade_support(ax, t, np.where(solved, "contact constraint", "x"))
+        _shade_status(ax, T)
         ax.plot(t, y, color="C3", lw=1.2)
         ax.set_ylabel(lab)
-        ax.set_title(f"max |{c.split('_')[0]}| = {np.nanmax(np.abs(y)):.3g}", fontsize=9, loc="right")
+        set_title(ax, f"max |{c.split('_')[0]}| = {np.nanmax(np.abs(y)):.3g}", fontsize=9, loc="right")
         _events_lines(ax, T.get("events"))
         ax.axhline(0, color="0.6", lw=0.5)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
-    _outside_legend(fig, axes, events=True)
+    _outside_legend(fig, axes, events=True, extra=_status_handles(T, result=result))
     fig.suptitle("Base residuals (floating-base generalized force not explained by the ground reactions)\n"
-                 "orange background: a foot solved with contact constraints, which absorb the residual (zero by "
-                 "construction there)", fontsize=11)
+                 "shaded: a foot's load estimated off the plates, chosen to explain the residual (contact "
+                 "constraints: zero by construction there); hatched: invalid frames", fontsize=11)
     return fig
 
 
@@ -395,8 +480,8 @@ def fig_support(result: Any, T: Mapping[str, pd.DataFrame]) -> Figure:
     ax.grid(alpha=0.3, axis="x")
     ax.set_xlim(t[0] - dt, t[-1] + dt)
     fig.legend(loc="upper center", bbox_to_anchor=(0.5, 0.47), ncols=len(seen), fontsize=8)
-    fig.suptitle("Where each foot's load came from: force plate, contact constraint (no plate) or swing; "
-                 "and the hybrid-system domain")
+    fig.suptitle("Where each foot's load came from: force plate, estimated off the plates (or contact "
+                 "constraint) or swing; and the hybrid-system domain")
     y = 0.38
     fig.text(0.17, y, "Frames per load source and per domain", fontsize=10, weight="bold", va="top")
     for c in rows:
