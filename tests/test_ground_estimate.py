@@ -20,6 +20,7 @@ import pytest
 
 from mocap_id.app.pipeline import _feet_from_q, analyze_trial
 from mocap_id.app.result import cop_of
+from mocap_id.app.validity import COM_HEIGHT_FRACTION
 from mocap_id.dynamics.ground_estimate import FRICTION_COEFFICIENT
 from mocap_id.dynamics.inverse import full_system_id
 from mocap_id.io.definitions import load_models
@@ -103,10 +104,8 @@ def test_gait_c3d_invalid_frames_are_nan_named_once_on_stderr_and_in_the_status_
 @pytest.fixture(scope="module")
 def one_plate_removed():
     st = synthetic_trial(load_models())
-    # default ground_reactions_off_plates = "estimate"; the paper's 0.05 s window, for which these bounds were
-    # derived: with the fitted window (0.02 s on this trial) the first double-support frame after the removed
-    # plate's strike differs by 10 N from the plate, against a 1.9 N bound (open: issue 12)
-    settings = AnalysisSettings(marker_map=st.marker_map, window_s=0.05)
+    # the defaults: ground_reactions_off_plates = "estimate", the window fitted to the trial (0.02 s here)
+    settings = AnalysisSettings(marker_map=st.marker_map)
     ref = _quiet(analyze_trial, st.trial, None, None, settings)
     cut_trial = replace(st.trial, force_plates=tuple(p for p in st.trial.force_plates if p.name != "FP1"))
     cut = _quiet(analyze_trial, cut_trial, None, None, settings)
@@ -152,7 +151,8 @@ def test_estimate_recovers_the_removed_plate_in_single_support(one_plate_removed
 
 def test_estimate_in_double_support(one_plate_removed):
     """Double support: with the other foot on its plate the unmeasured foot is determined (errors 1-4 N, within
-    the plate analysis' own residual + 1 N); with both feet off the plates the split is the documented rule
+    the plate analysis' own residual + 1 N, where the plate's COP is on the model's sole; where it is beyond it, a
+    bound derived from the estimate's objective, below); with both feet off the plates the split is the documented rule
     (smooth-transition vertical share + minimum joint-moment effort), not the synthetic truth's (which splits
     every component by one share): reported, not claimed — seen up to 188 N (Fx) / 123 N (Fy) there, where the
     contact-constraint solve's weighted minimum norm, which assumes a share-proportional split like the truth,
@@ -166,7 +166,36 @@ def test_estimate_in_double_support(one_plate_removed):
     both = ds & (cut.support[other] == "estimated")
     assert other_on_plate.sum() >= 8 and both.sum() >= 8
     err = np.abs(cut.full.contact[side].force - ref.grf[side].force)
-    assert np.all(err[other_on_plate] <= np.abs(ref.full.residual[other_on_plate, :2]) + 1.0)
+    res = ref.full.residual
+    # How far the plate's COP lies beyond the model's sole (heel-toe of the model's foot), m. The estimate keeps
+    # its COP on the sole; the synthetic truth's does not always (its base fit allows 5 cm; late in this stance
+    # it is up to 2.7 cm beyond the toe). The fitted 0.02 s window keeps that excursion; the paper's 0.05 s
+    # window averaged it back to within 3 mm of the toe — which is why this test once needed window_s = 0.05.
+    fk = _feet_from_q(load_models(), ref.q, ("l", "r"))
+    cop = cop_of(ref.grf[side], 20.0)[:, 0]
+    lo = np.minimum(fk[f"heel_{side}"][:, 0], fk[f"toe_{side}"][:, 0])
+    hi = np.maximum(fk[f"heel_{side}"][:, 0], fk[f"toe_{side}"][:, 0])
+    beyond = np.nan_to_num(np.maximum(lo - cop, cop - hi).clip(min=0.0))
+    on_sole = other_on_plate & (beyond == 0.0)
+    off_sole = other_on_plate & (beyond > 0.0)
+    assert on_sole.sum() >= 8 and off_sole.any()
+    # on the sole the estimate explains the base rows exactly, so per component it differs from the plate by the
+    # plate analysis' own residual (+ 1 N for the minimum-effort bias, ~1e-3 N, with margin)
+    assert np.all(err[on_sole] <= np.abs(res[on_sole, :2]) + 1.0)
+    # beyond it, derived: the estimate minimizes |r_F|^2 + |r_M / 1 m|^2 (forces and moments in body weight and
+    # body weight x 1 m). The plate's force moved to the sole is feasible and leaves (r_F, |r_M| + Fy d), so the
+    # optimum has |r_F,opt| <= |r_F| + |r_M| / 1 m + Fy d / 1 m, and |F_est - F_plate| = |r_F,opt - r_F| is at
+    # most that plus |r_F|; + 1 N as above. Seen: 9.9 N against a bound of 29 N at the worst frame.
+    Fy = ref.grf[side].force[:, 1]
+    nF = np.linalg.norm(res[:, :2], axis=1)
+    bound = 2 * nF + np.abs(res[:, 2]) + Fy * beyond + 1.0
+    assert np.all(np.linalg.norm(err, axis=1)[off_sole] <= bound[off_sole])
+    # and where the moment left over exceeds the validity bound, the frame says so (never silently wrong)
+    spec = load_models().full.spec
+    moment_bound = 0.01 * spec.total_mass * spec.gravity * COM_HEIGHT_FRACTION * cut.metadata["subject"]["height_m"]
+    left = np.abs(cut.full.residual[:, 2])
+    assert (left[off_sole & cut.valid(side)] <= moment_bound).all()
+    assert (~cut.valid(side))[off_sole].any()  # here the worst frames are flagged
     # both off the plates: the estimate explains the dynamics (zero residual), pushes, and hands the vertical
     # load over from the trailing to the leading foot
     assert np.abs(cut.full.residual[both]).max() < 0.05
