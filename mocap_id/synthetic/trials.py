@@ -683,7 +683,8 @@ def synthetic_trial(models: SystemModels | None = None, *, duration_s: float = 4
                     analog_rate_hz: float = 1000.0, speed_m_s: float = 1.1, plates: int = 2,
                     plate_footfalls: Sequence[int] | None = None, load_cell: bool = True,
                     lab_forward: str = "+x", lab_vertical: str = "+z", marker_map: str | None = None,
-                    stance_fraction: float = 0.6, seed: int | None = None) -> SyntheticTrial:
+                    stance_fraction: float = 0.6, seed: int | None = None,
+                    motion: Any = None) -> SyntheticTrial:
     """A kinematically prescribed walking trial, exactly consistent with ``models`` (module docstring).
 
     Parameters
@@ -714,6 +715,9 @@ def synthetic_trial(models: SystemModels | None = None, *, duration_s: float = 4
         "plugin_gait" otherwise.
     stance_fraction : float
         Stance share of the stride.
+    motion : callable, optional
+        ``motion(design) -> GaitDesign``: changes the designed gait before anything is measured from it (e.g.
+        :func:`mocap_id.synthetic.running.with_impacts`); the result stays exactly model-consistent.
     seed : int, optional
         None: the trial starts at 30 % of the right stride. An integer: at a random point of the stride and
         with the walkway shifted by a random amount along the lab's forward axis (±0.5 m); the motion itself
@@ -757,6 +761,7 @@ def synthetic_trial(models: SystemModels | None = None, *, duration_s: float = 4
     shift = float(rng.uniform(-0.5, 0.5)) if rng is not None else 0.0
 
     base = design_gait(full, speed_m_s=speed_m_s, stance_fraction=stance_fraction, frame_rate_hz=rate_hz)
+    base = base if motion is None else motion(base)
     if duration_s < 2.0 * base.period_s:
         raise ValidationError(f"synthetic_trial: duration_s {duration_s:g} s is shorter than two strides "
                               f"({2 * base.period_s:.3g} s at {speed_m_s:g} m/s)")
