@@ -6,6 +6,10 @@ back (in alternating order, so that neither always gets the warmer file cache or
 is the median of the paired ratios. The last stdout line is ``ratio_report_vs_tables=<x> seconds_default=<s>``
 (``%.4g``; s: the median wall time of the default run, seconds). Goal: x ≤ 2.0. Exits 0 whatever the ratio.
 stderr shows the medians of both runs and each run's own stage times (read, analysis, write) from ``--json``.
+
+``--figures`` adds, in this process, where the report's time goes: per figure of the Gait report the seconds to
+build it, to save it as the HTML's PNG and as a PDF page (median of ``--repeats``), and matplotlib's floor — a
+blank A4 figure saved both ways — so that what drawing costs, and what is left to cut, has numbers.
 """
 
 from __future__ import annotations
@@ -36,10 +40,48 @@ def _run(exe: str, out: Path, extra: list[str]) -> tuple[float, dict]:
     return wall, json.loads(p.stdout)["trials"][0]["seconds"]
 
 
+def _figure_costs(repeats: int) -> None:
+    """Per-figure build / PNG / PDF seconds of the Gait report, and a blank page's, to stderr (medians)."""
+    import io
+    import warnings
+
+    from mocap_id.app.pipeline import analyze_file
+    from mocap_id.report.figures import figure_list, new_figure, png_bytes
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = analyze_file(sample.path("Gait.c3d"), sample.path("gait_subject.toml"))
+    T = res.tables()
+
+    def timed(fn) -> float:
+        t = time.perf_counter()
+        fn()
+        return time.perf_counter() - t
+
+    rows = {}
+    for key, _, fn in [("blank page", "", lambda r, T: new_figure())] + list(figure_list(res)):
+        b, p, d = [], [], []
+        for _ in range(repeats):
+            holder = {}
+            b.append(timed(lambda: holder.setdefault("f", fn(res, T))))
+            p.append(timed(lambda: png_bytes(holder["f"])))
+            d.append(timed(lambda: holder["f"].savefig(io.BytesIO(), format="pdf")))
+        rows[key] = tuple(statistics.median(x) for x in (b, p, d))
+    print(f"{'figure':14s} build_s  png_s  pdf_s", file=sys.stderr)
+    for key, (b, p, d) in rows.items():
+        print(f"{key:14s} {b:7.3f} {p:6.3f} {d:6.3f}", file=sys.stderr)
+    figs = [v for k, v in rows.items() if k != "blank page"]
+    print(f"{'all figures':14s} {sum(v[0] for v in figs):7.3f} {sum(v[1] for v in figs):6.3f} "
+          f"{sum(v[2] for v in figs):6.3f}", file=sys.stderr)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--figures", action="store_true", help="also time each report figure in this process")
     args = ap.parse_args()
+    if args.figures:
+        _figure_costs(args.repeats)
     exe = mocap_id_exe()
     if exe is None:
         print("mocap-id is not installed (pip install -e .)")

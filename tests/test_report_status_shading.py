@@ -95,4 +95,30 @@ def test_the_shading_is_one_artist_per_side_and_kind_not_one_per_run(gait):
     _, _, figs = gait
     ax = figs["torques"].axes[0]
     gids = [c.get_gid() for c in ax.collections if c.get_gid()]
-    assert sorted(gids) == sorted({"estimated_l", "estimated_r", "invalid_l", "invalid_r"})
+    assert sorted(g for g in gids if g != "events") == sorted({"estimated_l", "estimated_r", "invalid_l",
+                                                                "invalid_r"})
+    assert gids.count("events") == 2  # the event lines likewise: one collection for strikes, one for offs
+
+
+def test_dense_lines_are_rasterized_in_the_pdf_only(tmp_path):
+    """A 10 kHz trial's curves (tens of thousands of points) go into the PDF as an image, the short ones as
+    vectors; the PNG is drawn the same either way."""
+    from mocap_id.report.figures import DENSE_LINE_POINTS, new_figure, png_bytes, rasterize_dense
+    from mocap_id.report.pdf_report import write_pdf
+
+    def page():
+        fig = new_figure()
+        ax = fig.add_subplot()
+        t = np.linspace(0, 1, 4 * DENSE_LINE_POINTS)
+        ax.plot(t, np.sin(40 * t), label="dense")
+        ax.plot(t[::100], np.cos(40 * t[::100]), label="short")
+        return fig
+
+    fig = page()
+    before = png_bytes(fig)
+    assert rasterize_dense(fig) == 1
+    dense, short = fig.axes[0].get_lines()
+    assert dense.get_rasterized() and not short.get_rasterized()
+    assert png_bytes(fig) == before  # Agg draws raster anyway: identical bytes
+    write_pdf([page()], tmp_path / "r.pdf", "t")
+    assert b"/Subtype /Image" in (tmp_path / "r.pdf").read_bytes()  # the dense curve became an image

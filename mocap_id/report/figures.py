@@ -65,6 +65,26 @@ def set_title(ax, text: str, **kw: Any) -> None:
     ax.set_title(text, y=1.0, **kw)
 
 
+#: Lines with more points than this are rasterized in the PDF (:func:`rasterize_dense`): a 10 kHz trial's curves
+#: hold tens of thousands of points each, which as vector paths make the page slow to write and to display,
+#: while at print size they are no sharper than a 150-dpi image of them.
+DENSE_LINE_POINTS = 5000
+#: Resolution of the rasterized parts of a PDF page, dots per inch.
+PDF_RASTER_DPI = 150
+
+
+def rasterize_dense(fig: Figure, points: int = DENSE_LINE_POINTS) -> int:
+    """Mark the lines of ``fig`` with more than ``points`` vertices as rasterized (vector outputs draw them as
+    an image at the save resolution; the PNG is unaffected); returns how many were marked."""
+    n = 0
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            if len(line.get_xdata(orig=False)) > points:
+                line.set_rasterized(True)
+                n += 1
+    return n
+
+
 def png_bytes(fig: Figure, dpi: int = 80) -> bytes:
     """``fig`` as PNG bytes at ``dpi``."""
     buf = io.BytesIO()

@@ -15,7 +15,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from mocap_id.report import content
-from mocap_id.report.figures import figure_list, new_figure
+from mocap_id.report.figures import PDF_RASTER_DPI, figure_list, new_figure, rasterize_dense
 
 TEXT_PAGES_ANALYSIS = (("title", "Trial, settings and what was detected"), ("notes", "Notes"),
                        ("spatiotemporal", "Spatiotemporal parameters, symmetry and peak torques"))
@@ -238,12 +238,13 @@ def write_pdf(pages, path: Path, title: str, *, core_fonts: bool = False, expect
     try:
         with PdfPages(path, metadata={"Title": title, "Creator": "mocap_id"}) as pdf:
             for fig in pages:
+                rasterize_dense(fig)  # a high-rate trial's long curves as an image, not as vector paths
                 if core_fonts and core_fonts_can_draw(fig):
                     _spell_for_core_fonts(fig)
                     with mpl.rc_context(CORE_FONTS_RC):
-                        pdf.savefig(fig)
+                        pdf.savefig(fig, dpi=PDF_RASTER_DPI)
                 else:
-                    pdf.savefig(fig)
+                    pdf.savefig(fig, dpi=PDF_RASTER_DPI)
                 n += 1
     finally:
         log.removeFilter(_WeightNameFilter)
