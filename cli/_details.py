@@ -87,8 +87,12 @@ def analysis_lines(entry: Mapping[str, Any], metadata: Mapping[str, Any]) -> lis
         types = f.get("plate_types") or []
         named = [f"{p} (type {t})" for p, t in zip(plates, types)] if len(types) == len(plates) else list(plates)
         text = f"plates: {', '.join(map(str, named)) or 'none'}"
-        if gr.get("threshold_N") is not None:
-            text += f"; contact threshold {_num(gr['threshold_N'])} N"
+        thr = gr.get("threshold_N")
+        if isinstance(thr, Mapping) and thr:  # per plate (fitted to its noise, or the setting)
+            how = "fitted to each plate's noise" if gr.get("threshold_setting") == "fitted" else "as set"
+            text += f"; contact threshold ({how}) " + ", ".join(f"{p} {_num(v, '.3g')} N" for p, v in thr.items())
+        elif thr is not None and not isinstance(thr, Mapping):
+            text += f"; contact threshold {_num(thr)} N"
         lines.append(text)
         for a in gr.get("assignment") or []:
             if isinstance(a, Mapping):

@@ -66,6 +66,8 @@ def test_verbose_says_what_was_detected_and_decided(tmp_path):
     err = r.stderr
     for expected in ("mocap-id: Gait.c3d: axes: vertical +z", "mocap-id: Gait.c3d: axes: forward -x",
                      "units: markers in mm", "plates: FP1 (type 4), FP2 (type 4)", "plates: FP2 -> right foot",
+                     # per plate, fitted to its noise (issue 12 item 4): Gait.c3d's quiet plates get the 2 N floor
+                     "contact threshold (fitted to each plate's noise) FP1 2 N, FP2 2 N",
                      "segment table: preset paper", "filter/derivatives: window (window_s 0.02",  # fitted (issue 12 item 4): 3 samples at 100 Hz
                      "window_s fitted to the trial (Winter's residual analysis: cut-off 17.4 Hz)",
                      "events: 8 from kinematics, plate", "equivalence (full system vs subsystem fed F_f)",
