@@ -16,6 +16,7 @@ from mocap_id.app.pipeline import analyze_trial
 from mocap_id.io.definitions import load_models
 from mocap_id.io.settings import AnalysisSettings
 from mocap_id.synthetic.running import running_like_trial
+from mocap_id.synthetic.trials import synthetic_trial
 
 OLD = {"window_s": 0.05, "plate_threshold_N": 20.0}  # the fixed defaults before the fit
 
@@ -49,9 +50,14 @@ def _by_kind(r: dict[str, float]) -> dict[str, float]:
 def test_the_trial_has_impacts_and_measured_stances(run):
     st, measured, _ = run
     assert measured.sum() > 1000  # two plate stances of ~0.67 s at 1 kHz
-    fy = np.nansum([st.contact[s].force[:, 1] for s in ("l", "r")], axis=0)
+    plain = synthetic_trial(st.models, duration_s=2.6, rate_hz=1000.0, analog_rate_hz=1000.0, stance_fraction=0.55,
+                            load_cell=False)  # the same gait without the impacts
+    extra = np.nansum([st.contact[s].force[:, 1] - plain.contact[s].force[:, 1] for s in ("l", "r")], axis=0)
     W = st.models.full.spec.total_mass * st.models.full.spec.gravity
-    assert fy.max() > 1.2 * W  # the impacts: a vertical peak well above body weight (walking's is ~1.1)
+    assert extra.max() > 1.0 * W  # each impact adds over a body weight of vertical force (seen 1.25)...
+    # ... for a few ms: the frames above half of it, over the trial's impacts (Gaussian of σ = 4 ms: ~5 ms each)
+    n_impacts = len([f for f in st.footfalls if 0 < f.strike_s < st.time[-1] - 0.1])
+    assert (extra > 0.5 * extra.max()).sum() <= 7 * n_impacts
     assert st.design.quality["impacts"]["harmonics"] > 100  # the 4 ms Gaussian needs its high harmonics
 
 
