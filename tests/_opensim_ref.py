@@ -29,7 +29,7 @@ ID_LOWPASS_HZ = 6.0
 _SCRIPT = textwrap.dedent("""
     import os, sys
     import opensim as osim
-    base, which, do_id, lowpass = sys.argv[1], sys.argv[2], sys.argv[3] == "1", float(sys.argv[4])
+    base, which, lowpass = sys.argv[1], sys.argv[2], float(sys.argv[3])
     os.chdir(os.path.join(base, "Scale"))
     if which == "walk":
         osim.ScaleTool("scale_setup_walk_scaleOnly.xml").run()
@@ -39,26 +39,28 @@ _SCRIPT = textwrap.dedent("""
     os.chdir(os.path.join(base, "IK"))
     os.makedirs("results_" + which, exist_ok=True)
     osim.InverseKinematicsTool("ik_setup_" + which + ".xml").run()
-    if do_id:
-        os.chdir(os.path.join(base, "ID"))
-        tool = osim.InverseDynamicsTool("id_setup_" + which + ".xml")
-        tool.setModelFileName(os.path.join(base, "Scale", "subject_scaled_" + which + ".osim"))
-        tool.setCoordinatesFileName(os.path.join(base, "IK", "results_" + which, "ik_output_" + which + ".mot"))
-        tool.setLowpassCutoffFrequency(lowpass)
-        tool.setResultsDir(os.path.join(base, "ID", "results_" + which))
-        tool.setOutputGenForceFileName("inverse_dynamics.sto")
-        tool.run()
+    os.chdir(os.path.join(base, "ID"))
+    tool = osim.InverseDynamicsTool("id_setup_" + which + ".xml")
+    tool.setModelFileName(os.path.join(base, "Scale", "subject_scaled_" + which + ".osim"))
+    tool.setCoordinatesFileName(os.path.join(base, "IK", "results_" + which, "ik_output_" + which + ".mot"))
+    tool.setLowpassCutoffFrequency(lowpass)
+    tool.setResultsDir(os.path.join(base, "ID", "results_" + which))
+    tool.setOutputGenForceFileName("inverse_dynamics.sto")
+    tool.run()
 """)
 
 
-def run_pipeline(raj: Path, base: Path, which: str, *, inverse_dynamics: bool = True) -> dict[str, Path]:
-    """OpenSim Scale → IK (→ ID) for ``which`` ("walk" or "run") in a copy of the data under ``base``.
+def run_pipeline(raj: Path, base: Path, which: str) -> dict[str, Path]:
+    """OpenSim Scale → IK → ID for ``which`` ("walk" or "run") in a copy of the data under ``base``.
+
+    Tests do not call this directly: the session fixture ``opensim_ref`` (tests/conftest.py) runs it once per trial
+    per test session and every module shares the result (the pipeline takes minutes; nothing downstream writes
+    into ``base``).
 
     Returns
     -------
     dict
-        ``ik`` (IK coordinates .mot), ``model`` (scaled .osim) and, with ``inverse_dynamics``, ``id`` (the
-        generalized forces .sto, N·m).
+        ``ik`` (IK coordinates .mot), ``model`` (scaled .osim) and ``id`` (the generalized forces .sto, N·m).
     """
     pytest.importorskip("opensim")
     if not base.exists():
@@ -67,14 +69,12 @@ def run_pipeline(raj: Path, base: Path, which: str, *, inverse_dynamics: bool = 
         for f in base.rglob("*"):
             f.chmod(0o755 if f.is_dir() else 0o644)
         shutil.copy(raj / "Model" / "Rajagopal2016.osim", base / "generic_unscaled.osim")
-    r = subprocess.run([sys.executable, "-c", _SCRIPT, str(base), which, "1" if inverse_dynamics else "0",
-                        str(ID_LOWPASS_HZ)], capture_output=True, text=True, timeout=1200)
+    r = subprocess.run([sys.executable, "-c", _SCRIPT, str(base), which, str(ID_LOWPASS_HZ)], capture_output=True,
+                       text=True, timeout=1200)
     assert r.returncode == 0, r.stderr[-2000:]
-    out = {"ik": base / "IK" / f"results_{which}" / f"ik_output_{which}.mot",
-           "model": base / "Scale" / f"subject_scaled_{which}.osim"}
-    if inverse_dynamics:
-        out["id"] = base / "ID" / f"results_{which}" / "inverse_dynamics.sto"
-    return out
+    return {"ik": base / "IK" / f"results_{which}" / f"ik_output_{which}.mot",
+            "model": base / "Scale" / f"subject_scaled_{which}.osim",
+            "id": base / "ID" / f"results_{which}" / "inverse_dynamics.sto"}
 
 
 def read_id(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -96,7 +96,8 @@ def read_id(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
 def compare(t_ref: np.ndarray, ref: dict[str, np.ndarray], t: np.ndarray, tau: dict[str, np.ndarray],
             time_range: tuple[float, float]) -> dict[str, dict[str, float]]:
     """Pearson r and RMS difference as % of the reference's peak |moment|, per joint, inside ``time_range``, the
-    tool's moments interpolated to the reference's time stamps (frames where the tool reports NaN left out)."""
+    tool's moments interpolated to the reference's time stamps (frames where the tool reports NaN left out:
+    ``frames`` of the ``inside`` reference frames were compared)."""
     inside = (t_ref >= time_range[0] - 1e-9) & (t_ref <= time_range[1] + 1e-9)
     out = {}
     for j, r in ref.items():
@@ -106,5 +107,5 @@ def compare(t_ref: np.ndarray, ref: dict[str, np.ndarray], t: np.ndarray, tau: d
         x, y = x[ok], y[ok]
         rr = float(np.corrcoef(x, y)[0, 1])
         rms = float(np.sqrt(np.mean((y - x) ** 2)) / np.max(np.abs(x)) * 100)
-        out[j] = {"r": rr, "rms_pct": rms, "frames": int(ok.sum())}
+        out[j] = {"r": rr, "rms_pct": rms, "frames": int(ok.sum()), "inside": int(inside.sum())}
     return out

@@ -29,6 +29,23 @@ def raj(shared_data) -> Path:
 
 
 @pytest.fixture(scope="session")
+def opensim_ref(raj, tmp_path_factory):
+    """OpenSim's own Scale → IK → ID per trial (:func:`tests._opensim_ref.run_pipeline`), run at most once per trial
+    per test session and shared by every module that compares with it: ``opensim_ref("walk")`` → the paths
+    ``ik``, ``model``, ``id``. Skipped where the ``opensim`` wheel is absent."""
+    from tests._opensim_ref import run_pipeline
+
+    cache: dict[str, dict[str, Path]] = {}
+
+    def get(which: str) -> dict[str, Path]:
+        if which not in cache:
+            cache[which] = run_pipeline(raj, tmp_path_factory.mktemp(f"opensim_{which}") / "pipe", which)
+        return cache[which]
+
+    return get
+
+
+@pytest.fixture(scope="session")
 def models():
     """The default human–prosthesis models (:func:`mocap_id.load_models` with no arguments)."""
     from mocap_id import load_models

@@ -7,8 +7,8 @@ Sign conventions: OpenSim's ID output is the generalized force on each coordinat
 knee_angle + flexion (Rajagopal's knee), ankle_angle + dorsiflexion — the senses of the tool's hip, knee and
 ankle moments (docs/NOTATION.md §Conventions), so they are compared without a sign change.
 
-The reference is produced here with the test extra's ``opensim`` wheel, in a subprocess, with the data's setup
-files: ScaleTool, InverseKinematicsTool, then InverseDynamicsTool on the IK result with the scaled model, the
+The reference is produced once per test session (the ``opensim_ref`` fixture, tests/_opensim_ref.py) with the test
+extra's ``opensim`` wheel, in a subprocess, with the data's setup files: ScaleTool, InverseKinematicsTool, then InverseDynamicsTool on the IK result with the scaled model, the
 ExternalLoads file and a 6 Hz low-pass on the coordinates (the upstream setup uses RRA results that are not
 shipped with the data). The tool is run with the same coordinate filter (Butterworth 6 Hz) and, like OpenSim's
 ID, without filtering the ground reactions (``filter_ground_reactions = false``); docs/VALIDATION.md has the
@@ -17,7 +17,6 @@ table and what limits it."""
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -27,87 +26,34 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests._opensim_ref import ID_TIME_RANGE, SUBJECT, compare, read_id
 from tests.test_cli_analyze import run
 
-_OSIM = textwrap.dedent("""
-    import os, sys
-    import opensim as osim
-    base, which = sys.argv[1], sys.argv[2]
-    os.chdir(os.path.join(base, "Scale"))
-    if which == "walk":
-        osim.ScaleTool("scale_setup_walk_scaleOnly.xml").run()
-        osim.ScaleTool("scale_setup_walk.xml").run()
-    else:
-        osim.ScaleTool("scale_setup_run.xml").run()
-    os.chdir(os.path.join(base, "IK"))
-    os.makedirs("results_" + which, exist_ok=True)
-    osim.InverseKinematicsTool("ik_setup_" + which + ".xml").run()
-    os.chdir(os.path.join(base, "ID"))
-    t = osim.InverseDynamicsTool("id_setup_" + which + ".xml")
-    t.setModelFileName(os.path.join(base, "Scale", "subject_scaled_" + which + ".osim"))
-    t.setCoordinatesFileName(os.path.join(base, "IK", "results_" + which, "ik_output_" + which + ".mot"))
-    t.setLowpassCutoffFrequency(6.0)
-    t.setResultsDir(os.path.join(base, "ID", "results_" + which))
-    t.setOutputGenForceFileName("id_" + which + ".sto")
-    t.run()
-""")
-
-# Scale/scale_setup_walk_scaleOnly.xml and Scale/scale_setup_run.xml: the subjects' height and mass
-HEIGHT_MASS = {"walk": (1.829, 85.0668), "run": (1.800, 72.840)}
-# ID/id_setup_walk.xml, ID/id_setup_run.xml
-TIME_RANGE = {"walk": "0.45,1.8", "run": "0.832,1.546"}
 # issue 16's targets for the IK route with the scaled model: (r >=, RMS % of the reference peak <=)
 TARGETS = {"hip": (0.98, 10.0), "knee": (0.97, 15.0), "ankle": (0.99, 5.0)}
 SETTINGS = 'derivative = "butterworth"\ncutoff_hz = 6.0\nfilter_ground_reactions = false\n'
 
 
-def _pipeline(raj: Path, tmp: Path, which: str) -> Path:
-    pytest.importorskip("opensim")
-    base = tmp / "pipe"
-    for sub in ("ExpData", "IK", "ID", "Scale", "Model"):
-        shutil.copytree(raj / sub, base / sub)
-    for f in base.rglob("*"):
-        f.chmod(0o755 if f.is_dir() else 0o644)
-    shutil.copy(raj / "Model" / "Rajagopal2016.osim", base / "generic_unscaled.osim")
-    r = subprocess.run([sys.executable, "-c", _OSIM, str(base), which], capture_output=True, text=True,
-                       timeout=900)
-    assert r.returncode == 0, r.stderr[-2000:]
-    return base
-
-
-def _read_sto(path: Path) -> dict[str, np.ndarray]:
-    """An independent reader for OpenSim's ID output (header up to ``endheader``, then labels and rows)."""
-    lines = path.read_text(encoding="utf-8").splitlines()
-    k = next(i for i, ln in enumerate(lines) if ln.strip() == "endheader")
-    labels = lines[k + 1].split("\t")
-    data = np.array([[float(x) for x in ln.split("\t")] for ln in lines[k + 2:] if ln.strip()])
-    return {lab.strip(): data[:, i] for i, lab in enumerate(labels)}
-
-
-def _compare(out: Path, ref: dict[str, np.ndarray]) -> dict[str, tuple[float, float]]:
+def _compare(out: Path, ref: Path, which: str) -> dict[str, tuple[float, float]]:
     """Pearson r and RMS difference as % of the reference's peak |moment|, per joint, at the reference's times
-    (inside the ID time range); the tool's moments from its torques table."""
+    inside the ID time range (:func:`tests._opensim_ref.compare`); the tool's moments from its torques table."""
     import csv
 
     with (out / "tables" / "torques.csv").open(encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     t_ours = np.array([float(r["time_s"]) for r in rows])
-    t = ref["time"]
+    tau = {f"{j}_{s}": np.array([float(r[f"{j}_{s}"] or "nan") for r in rows])  # "": invalid
+           for j in ("hip", "knee", "ankle") for s in "rl"}
+    t_ref, moments = read_id(ref)
     res = {}
-    for s in "rl":
-        for j, col in (("hip", f"hip_flexion_{s}_moment"), ("knee", f"knee_angle_{s}_moment"),
-                       ("ankle", f"ankle_angle_{s}_moment")):
-            ours = np.interp(t, t_ours, np.array([float(r[f"{j}_{s}"] or "nan") for r in rows]))  # "": invalid
-            ok = np.isfinite(ours)
-            assert ok.mean() > 0.95, f"{j}_{s}: {int((~ok).sum())} frames without a valid moment"
-            a, b = ref[col][ok], ours[ok]
-            res[f"{j}_{s}"] = (float(np.corrcoef(a, b)[0, 1]),
-                               float(100 * np.sqrt(np.mean((a - b) ** 2)) / np.abs(a).max()))
+    for j, f in compare(t_ref, moments, t_ours, tau, ID_TIME_RANGE[which]).items():
+        assert f["frames"] > 0.95 * f["inside"], f"{j}: {f['inside'] - f['frames']} frames without a valid moment"
+        res[j] = (f["r"], f["rms_pct"])
     return res
 
 
-def _analyze(base: Path, raj: Path, which: str, subject: Path, out: Path, *extra: str):
-    r = run("analyze", str(base / "IK" / f"results_{which}" / f"ik_output_{which}.mot"), "--grf",
+def _analyze(ik: Path, raj: Path, which: str, subject: Path, out: Path, *extra: str):
+    r = run("analyze", str(ik), "--grf",
             str(raj / "ExpData" / f"grf_{which}.mot"), "--loads", str(raj / "ID" / f"grf_{which}.xml"),
             "--subject", str(subject), "--out", str(out), "--format", "csv", *extra, cwd=out.parent)
     assert r.returncode == 0, r.stderr
@@ -115,25 +61,25 @@ def _analyze(base: Path, raj: Path, which: str, subject: Path, out: Path, *extra
     return s.parent, json.loads(s.read_text(encoding="utf-8"))
 
 
-def _validate(raj: Path, tmp: Path, which: str) -> dict:
-    base = _pipeline(raj, tmp, which)
-    ref = _read_sto(base / "ID" / f"results_{which}" / f"id_{which}.sto")
-    osim = base / "Scale" / f"subject_scaled_{which}.osim"
+def _validate(raj: Path, pipe: dict[str, Path], tmp: Path, which: str) -> dict:
+    osim = pipe["model"]
     st = tmp / "validation.toml"
     st.write_text(SETTINGS, encoding="utf-8")
-    h, m = HEIGHT_MASS[which]
+    h, m = SUBJECT[which]
     hm = tmp / "S.toml"
     hm.write_text(f'id = "S"\nheight_m = {h}\nmass_kg = {m}\nsex = "male"\nside = "none"\n', encoding="utf-8")
     # the whole trial is analyzed and compared inside the ID time range (a cut trial's filter edges would add
     # an error OpenSim's filtered-then-cut coordinates do not have)
-    d_osim, s_osim = _analyze(base, raj, which, osim, tmp / "osim", "--settings", str(st))
-    d_hm, _ = _analyze(base, raj, which, hm, tmp / "hm", "--settings", str(st))
+    d_osim, s_osim = _analyze(pipe["ik"], raj, which, osim, tmp / "osim", "--settings", str(st))
+    d_hm, _ = _analyze(pipe["ik"], raj, which, hm, tmp / "hm", "--settings", str(st))
     # the must-show run: the ID time range, default settings
-    _, s_must = _analyze(base, raj, which, osim, tmp / "must", "--time-range", TIME_RANGE[which])
-    figures = {"osim": _compare(d_osim, ref), "height_mass": _compare(d_hm, ref)}
-    lo, hi = (float(x) for x in TIME_RANGE[which].split(","))
-    inside = (ref["time"] >= lo - 1e-9) & (ref["time"] <= hi + 1e-9)
-    ref_ankle = {s: float(ref[f"ankle_angle_{s}_moment"][inside].min()) / m for s in "lr"}
+    _, s_must = _analyze(pipe["ik"], raj, which, osim, tmp / "must", "--time-range",
+                         ",".join(map(str, ID_TIME_RANGE[which])))
+    figures = {"osim": _compare(d_osim, pipe["id"], which), "height_mass": _compare(d_hm, pipe["id"], which)}
+    lo, hi = ID_TIME_RANGE[which]
+    t_ref, ref = read_id(pipe["id"])
+    inside = (t_ref >= lo - 1e-9) & (t_ref <= hi + 1e-9)
+    ref_ankle = {s: float(ref[f"ankle_{s}"][inside].min()) / m for s in "lr"}
     print(f"\n{which}: " + json.dumps({k: {j: [round(r, 4), round(e, 1)] for j, (r, e) in v.items()}
                                       for k, v in figures.items()}))
     return {"figures": figures, "summary_osim": s_osim, "summary_must": s_must, "ref_ankle_min": ref_ankle}
@@ -174,13 +120,13 @@ def _check(v: dict, which: str) -> None:
             assert ours <= -0.9 and abs(ours - ref) <= 0.05 * abs(ref), (side, ours, ref)
 
 
-def test_walk_matches_opensim_id(raj, tmp_path):
-    _check(_validate(raj, tmp_path, "walk"), "walk")
+def test_walk_matches_opensim_id(raj, opensim_ref, tmp_path):
+    _check(_validate(raj, opensim_ref("walk"), tmp_path, "walk"), "walk")
 
 
 @pytest.mark.slow
-def test_run_matches_opensim_id(raj, tmp_path):
-    _check(_validate(raj, tmp_path, "run"), "run")
+def test_run_matches_opensim_id(raj, opensim_ref, tmp_path):
+    _check(_validate(raj, opensim_ref("run"), tmp_path, "run"), "run")
 
 
 # ------------------------------------------------------------------------------------------- the .osim reader

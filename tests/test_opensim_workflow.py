@@ -1,8 +1,9 @@
 """OpenSim workflows through the front door (issue 16): ``mocap-id analyze`` with ``--grf``/``--loads`` on the
 Rajagopal et al. (2016) example data (OpenSim's example models), by IK coordinates and by markers, and in a batch.
 
-The IK coordinates are produced here by OpenSim's own ScaleTool and InverseKinematicsTool (the test extra's
-``opensim`` wheel) with the data's setup files, as the data's upstream pipeline does."""
+The IK coordinates are produced by OpenSim's own ScaleTool and InverseKinematicsTool (the test extra's ``opensim``
+wheel) with the data's setup files, as the data's upstream pipeline does, once per session (the ``opensim_ref``
+fixture, tests/conftest.py)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from tests._opensim_ref import ID_TIME_RANGE, STATIC, SUBJECT, run_pipeline
+from tests._opensim_ref import ID_TIME_RANGE, STATIC, SUBJECT
 from tests.test_cli_analyze import run
 
 
@@ -22,13 +23,9 @@ def _subject(path: Path, height: float, mass: float) -> Path:
     return path
 
 
-def _ik(raj: Path, tmp: Path, which: str) -> Path:
-    return run_pipeline(raj, tmp / "pipe", which, inverse_dynamics=False)["ik"]
-
-
 @pytest.fixture(scope="module")
-def ik_walk(raj, tmp_path_factory):
-    return _ik(raj, tmp_path_factory.mktemp("osim"), "walk")
+def ik_walk(opensim_ref):
+    return opensim_ref("walk")["ik"]
 
 
 def _summary(out: Path) -> dict:
@@ -83,8 +80,8 @@ def test_ik_route_walk_whole_trial_runs(raj, ik_walk, tmp_path):
 
 
 @pytest.mark.slow
-def test_ik_route_run_end_to_end(raj, tmp_path):
-    ik = _ik(raj, tmp_path, "run")
+def test_ik_route_run_end_to_end(raj, opensim_ref, tmp_path):
+    ik = opensim_ref("run")["ik"]
     subj = _subject(tmp_path / "S.toml", 1.800, 72.840)  # Scale/scale_setup_run.xml
     out = tmp_path / "out"
     r = run("analyze", str(ik), "--grf", str(raj / "ExpData" / "grf_run.mot"), "--loads",
