@@ -61,8 +61,8 @@ _TARGETS = {"hip": (0.98, 10.0), "knee": (0.97, 15.0), "ankle": (0.99, 5.0)}
 # Walking's right hip comes to 10.3 % RMS (r 0.988), just above the 10 % target; the left 9.0 %. What is left there
 # is a fore-aft hip-centre offset (the static trial's joint-centre markers against the scaled model's hip: a lever of
 # 8-9 mm on the vertical ground reaction explains the stance part, docs/VALIDATION.md §Marker route). Bound 11.5 %:
-# 1.2 points above what is seen, less than the 2-point fall the unfiltered-versus-filtered ground reactions make, so
-# losing the OpenSim-matching settings or the model's segments fails it (height and mass give 19-23 %).
+# 1.2 points above what is seen, so that losing the OpenSim-matching settings (the default filtering: 17.5-23 %; the
+# ground reactions filtered: 12.0 % on the right) or the model's segments (height and mass: 14.9-15.8 %) fails it.
 _WALK_HIP_RMS_MAX = 11.5
 
 
