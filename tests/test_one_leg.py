@@ -306,3 +306,60 @@ def test_one_leg_without_a_trunk_marker(shared_data, tmp_path):
     np.testing.assert_allclose(t5, t6, rtol=1e-8, atol=1e-8)
     s = json.loads((tmp_path / "o5" / "leg5" / "summary.json").read_text(encoding="utf-8"))
     assert any("HAT is taken upright" in n for n in s["kinematics"]["notes"])
+
+
+# ------------------------------------------------------------------------------------------------- in a batch
+
+
+def test_a_batch_manifest_takes_a_one_leg_trial(one_leg, tmp_path):
+    """A manifest trial with ``legs = "r"`` is analyzed like ``mocap-id analyze --legs r``: the same subsystem
+    torques (both write ``%.10g``: compared at 1e-9 relative, the table's rounding) — not the both-legs analysis,
+    which this trial cannot have (it stops with the full system needing two legs)."""
+    _, cli_out, _ = one_leg
+    d = cli_out.parent.parent
+    st = tmp_path / "st.toml"
+    st.write_text((d / "st.toml").read_text(encoding="utf-8") + 'marker_map = "leg2d"\n', encoding="utf-8")
+    subj = (d / "S.toml").read_text(encoding="utf-8").replace('id = "leg"\n', 'id = "L1"\n')
+    top, tables = subj.split("[virtual_socket]", 1)
+    man = tmp_path / "m.toml"
+    man.write_text(top + f'trials = [{{ file = "{d / "leg.trc"}", grf = "{d / "leg_grf.mot"}", legs = "r" }}]\n'
+                   "[subjects.virtual_socket]" + tables.replace("[segments.", "[subjects.segments."),
+                   encoding="utf-8")
+    man.write_text("[[subjects]]\n" + man.read_text(encoding="utf-8"), encoding="utf-8")
+    from mocap_id.app.batch import run_batch
+
+    b = run_batch(man, tmp_path / "b", settings=st, formats=["csv"], workers=1, cohort_report=())
+    (rec,) = b.records
+    assert rec.status == "ok", rec.error_message
+    assert rec.key["legs"] == "r"
+    s = json.loads((tmp_path / "b" / "L1" / "leg" / "summary.json").read_text(encoding="utf-8"))
+    assert s["settings"]["legs"] == "r"
+
+    def table(folder: Path) -> np.ndarray:
+        with (folder / "tables" / "subsystem_torques.csv").open(encoding="utf-8") as fh:
+            return np.array([[float(r[k]) for k in ("hip_r", "knee_r", "ankle_r")] for r in csv.DictReader(fh)])
+
+    np.testing.assert_allclose(table(tmp_path / "b" / "L1" / "leg"), table(cli_out), rtol=1e-9, atol=1e-9)
+
+
+def test_manifest_legs_rules(shared_data, tmp_path):
+    from mocap_id.errors import ValidationError
+    from mocap_id.io.manifest import load_manifest
+
+    f = _write_inputs(shared_data, tmp_path)
+    head = "subject_id,height_m,mass_kg,sex,side,trials,grf,legs\n"
+    man = tmp_path / "m.csv"
+    # a CSV column, per row's trial; a trial without it has both legs
+    (tmp_path / "other.trc").write_bytes(f["trc"].read_bytes())
+    man.write_text(head + f"A,1.75,67.2,average,none,{f['trc'].name},{f['grf'].name},l\n"
+                   "A,,,,,other.trc,,\n", encoding="utf-8")
+    (s,) = load_manifest(man).subjects
+    assert s.legs_of(f["trc"].resolve()) == "l" and s.legs_of((tmp_path / "other.trc").resolve()) == "both"
+    man.write_text(head + f"A,1.75,67.2,average,none,{f['trc'].name},,left\n", encoding="utf-8")
+    with pytest.raises(ValidationError, match="field 'legs' of trial 'leg.trc' must be one of both, r, l; got 'left'"):
+        load_manifest(man)
+    # a one-leg trial must have its socket on that leg: the batch records the reason (the subject's is right)
+    from mocap_id.app.pipeline import analyze_file
+
+    with pytest.raises(ValidationError, match="virtual socket is on the right leg.*--legs r"):
+        analyze_file(f["trc"], f["subject"], grf=f["grf"], legs="l")

@@ -8,9 +8,11 @@ fixture, tests/conftest.py)."""
 from __future__ import annotations
 
 import json
+import re
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests._opensim_ref import ID_TIME_RANGE, STATIC, SUBJECT
@@ -266,6 +268,62 @@ def test_batch_manifest_takes_grf_and_loads_per_trial(raj, ik_walk, tmp_path):
     s = json.loads((tmp_path / "b" / "W" / ik_walk.stem / "summary.json").read_text(encoding="utf-8"))
     assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
     assert s["file"]["grf_file"]["feet_from"].endswith("grf_walk.xml")
+
+
+def test_batch_manifest_takes_a_scaled_osim_subject(raj, opensim_ref, tmp_path):
+    """A manifest subject ``osim = "subject_scaled.osim"`` is the model's body, like ``--subject model.osim``: the
+    batch's torques equal the CLI's on the same IK trial (both tables print ``%.10g``: 1e-9 relative)."""
+    ref = opensim_ref("walk")
+    grf, loads = raj / "ExpData" / "grf_walk.mot", raj / "ID" / "grf_walk.xml"
+    man = tmp_path / "m.toml"
+    man.write_text(f'[[subjects]]\nid = "W"\nosim = "{ref["model"]}"\nloads = "{loads}"\n'
+                   f'trials = [{{ file = "{ref["ik"]}", grf = "{grf}" }}]\n', encoding="utf-8")
+    r = run("batch", str(man), "--out", str(tmp_path / "b"), "--format", "csv", "--workers", "1",
+            "--cohort-report", "", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    b = tmp_path / "b" / "W" / ref["ik"].stem
+    s = json.loads((b / "summary.json").read_text(encoding="utf-8"))
+    assert s["subject"]["opensim"]["lumped"]["foot"][:3] == ["talus_r", "calcn_r", "toes_r"]
+    assert "talus_r + calcn_r + toes_r" in s["model_metadata"]["segment_parameters_source"]["foot"]
+    # the model's digest is in the resume key: a re-scaled model is a new trial
+    rec = json.loads((tmp_path / "b" / "batch_summary.json").read_text(encoding="utf-8"))["trials"][0]
+    assert len(rec["key"]["subject"]["osim_sha256"]) == 64
+    r = run("analyze", str(ref["ik"]), "--grf", str(grf), "--loads", str(loads), "--subject", str(ref["model"]),
+            "--out", str(tmp_path / "cli"), "--format", "csv", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    import csv
+
+    def table(folder: Path) -> np.ndarray:
+        with (folder / "tables" / "torques.csv").open(encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+        return np.array([[float(x[k] or "nan") for k in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l",
+                                                          "ankle_l")] for x in rows])
+
+    np.testing.assert_allclose(table(b), table(tmp_path / "cli" / ref["ik"].stem), rtol=1e-9, atol=1e-9)
+
+
+def test_manifest_osim_rules(raj, tmp_path):
+    from mocap_id.errors import MissingFileError, ValidationError
+    from mocap_id.io.manifest import load_manifest
+
+    model = raj / "Model" / "Rajagopal2016.osim"
+    trc = raj / "ExpData" / "motion_capture_walk.trc"
+    man = tmp_path / "m.csv"
+    # a CSV column; with it the subject columns may be absent
+    man.write_text(f"subject_id,osim,trials\nA,{model},{trc}\n", encoding="utf-8")
+    (s,) = load_manifest(man).subjects
+    assert s.definition["osim"] == str(model.resolve())
+    for body, err, says in (
+            (f"subject_id,osim,mass_kg,trials\nA,{model},80,{trc}\n", ValidationError,
+             "field(s) mass_kg cannot be given with osim"),
+            (f"subject_id,osim,prosthesis,trials\nA,{model},ampro3,{trc}\n", ValidationError,
+             "a subject from an OpenSim model is able-bodied"),
+            (f"subject_id,osim,trials\nA,{tmp_path / 'none.osim'},{trc}\n", MissingFileError,
+             "field 'osim': the file"),
+            (f"subject_id,osim,trials\nA,{trc},{trc}\n", ValidationError, "must name an OpenSim model")):
+        man.write_text(body, encoding="utf-8")
+        with pytest.raises(err, match=re.escape(says)):
+            load_manifest(man)
 
 
 def test_manifest_grf_rules(raj, tmp_path):

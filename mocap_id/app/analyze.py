@@ -119,14 +119,9 @@ def analyze(trials=None, subject=None, prosthesis=None, settings=None, *, static
     pros = resolve_prosthesis(subj, prosthesis)
     one_leg = len(leg_set) == 1
     if one_leg:
-        sock = "r" if subj.socket.side == "right" else "l"
-        if sock != leg_set[0]:
-            what = (f"the amputated side is {subj.side}" if subj.is_amputee else
-                    f"its virtual socket is on the {subj.socket.side} leg")
-            raise ValidationError(f"--legs {leg_set[0]}: a one-leg trial is analyzed as the subsystem below the "
-                                  f"socket of that leg, but {what} (subject {subj.source}); set the subject's "
-                                  f"[virtual_socket] side (segment = \"hip\" for the whole leg) or use --legs "
-                                  f"{sock}")
+        from mocap_id.app.pipeline import check_one_leg
+
+        check_one_leg(subj, leg_set[0])
     out_root = Path(out) if out is not None else Path.cwd() / "reports"
     from mocap_id.io.results import check_output_folder
 

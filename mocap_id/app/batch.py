@@ -170,8 +170,9 @@ def run_trial(job: Mapping[str, Any]) -> dict[str, Any]:
     """Analyze one trial and write its result folder; never raises for a problem of the trial.
 
     Top-level (importable by a ``spawn`` worker or a Dask worker). ``job`` holds ``trial`` (path), ``subject``
-    (mapping), ``subject_source``, ``prosthesis``, ``settings`` (:class:`AnalysisSettings`), ``folder`` and
-    ``formats``. Returns ``{"status": "ok", "summary_sha256", "files", "warnings", "seconds"}`` or
+    (mapping: a subject file's fields, or ``id`` and ``osim``, a scaled OpenSim model), ``subject_source``,
+    ``prosthesis``, ``settings`` (:class:`AnalysisSettings`), ``folder``, ``formats`` and optionally ``grf``,
+    ``loads`` and ``legs`` (``"r"``/``"l"``: a one-leg trial, its equivalent subsystem only). Returns ``{"status": "ok", "summary_sha256", "files", "warnings", "seconds"}`` or
     ``{"status": "failed", "error_type", "error_message", "warnings", "seconds"}``.
     """
     import warnings
@@ -186,9 +187,15 @@ def run_trial(job: Mapping[str, Any]) -> dict[str, Any]:
             from mocap_id.io.manifest import file_sha256, result_files
             from mocap_id.model.subject import subject_from_mapping
 
-            subject = subject_from_mapping(job["subject"], source=job["subject_source"])
+            d = job["subject"]
+            if "osim" in d:  # a scaled OpenSim model (io.manifest): its body, under the manifest's id
+                from mocap_id.io.definitions import load_subject
+
+                subject = replace(load_subject(d["osim"]), id=d["id"])
+            else:
+                subject = subject_from_mapping(d, source=job["subject_source"])
             result = analyze_file(job["trial"], subject, job["prosthesis"], job["settings"], grf=job.get("grf"),
-                                  loads=job.get("loads"))
+                                  loads=job.get("loads"), legs=job.get("legs"))
             folder = write_results_and_reports(result, job["folder"], job["formats"])
             out = {"status": "ok", "summary_sha256": file_sha256(folder / "summary.json"),
                    "files": result_files(folder)}
@@ -498,9 +505,11 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
         except OSError as exc:
             digest = f"unreadable: {exc}"
         extra = s.inputs_of(trial) if hasattr(s, "inputs_of") else {}
+        leg = s.legs_of(trial) if hasattr(s, "legs_of") else "both"
         key = {"trial": str(trial), "sha256": digest, "subject": s.definition,
                **({"inputs": {k: {"path": str(v), "sha256": mf.file_sha256(v)} for k, v in extra.items()}}
                   if extra else {}),
+               **({"legs": leg} if leg != "both" else {}),  # both legs: the key of earlier versions
                "prosthesis": None if p is None else {"spec": p, "sha256": pros_hash[p]},
                "settings": {k: v for k, v in st.to_dict().items() if k != "trial_timeout_s"},  # changes no result
                "formats": fmts, "software_version": __version__}
@@ -516,7 +525,8 @@ def run_batch(manifest: str | Path, out: str | Path, *, workers: int | None = No
             jobs.append((len(records), {"trial": str(trial), "subject": dict(s.definition),
                                         "subject_source": s.source, "prosthesis": p, "settings": st,
                                         "folder": str(root / rec.out), "formats": fmts,
-                                        **{k: str(v) for k, v in extra.items()}}))
+                                        **{k: str(v) for k, v in extra.items()},
+                                        **({"legs": leg} if leg != "both" else {})}))
         records.append(rec)
 
     backend = f"dask {scheduler}" if scheduler else "processes"

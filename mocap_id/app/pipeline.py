@@ -802,16 +802,20 @@ def read_trial(path: str | Path, *, spec: str | None = None, channel_map: str | 
 def analyze_file(path: str | Path, subject: Subject | str | Path | None = None,
                  prosthesis: Prosthesis | str | Path | None = None, settings: AnalysisSettings | None = None, *,
                  static: str | Path | None = None, spec: str | None = None, grf: str | Path | None = None,
-                 loads: str | Path | None = None) -> AnalysisResult:
+                 loads: str | Path | None = None, legs: str | None = None) -> AnalysisResult | ProsthesisResult:
     """Read a trial (and an optional static trial) from disk and :func:`analyze_trial` it. An OpenSim IK
     coordinates ``.mot``/``.sto`` goes to :func:`analyze_ik`; ``grf`` (OpenSim ground reactions) and ``loads``
-    (its ExternalLoads XML) give the ground reactions of a TRC or IK trial."""
+    (its ExternalLoads XML) give the ground reactions of a TRC or IK trial. ``legs`` (``"both"``, ``"r"``,
+    ``"l"``; default the settings' ``legs``): a one-leg marker trial is analyzed as the equivalent subsystem of
+    that leg (:func:`analyze_prosthesis`), which returns a :class:`ProsthesisResult`."""
     settings = settings or AnalysisSettings()
-    if settings.legs != "both":
-        raise ValidationError(f"trial '{path}': settings legs = \"{settings.legs}\": a one-leg trial is analyzed as a "
-                              "subsystem (mocap-id analyze --legs, or analyze_prosthesis(..., legs=...)); the batch "
-                              "and analyze_file analyze both legs")
+    leg = settings.legs if legs is None else legs
+    if leg not in ("both", "r", "l"):
+        raise ValidationError(f"trial '{path}': legs must be one of both, r, l; got {leg!r}")
     if Path(path).suffix.lower() in (".mot", ".sto") and spec is None:
+        if leg != "both":
+            raise ValidationError(f"trial '{path}': legs = \"{leg}\" applies to marker trials; an IK coordinates file "
+                                  "is analyzed with both legs (its pelvis gives the trunk)")
         return analyze_ik(path, grf, subject, prosthesis, settings, coordinate_map="auto", loads=loads)
     trial = read_trial(path, spec=spec, channel_map=settings.channel_map)
     if grf is not None:
@@ -821,4 +825,27 @@ def analyze_file(path: str | Path, subject: Subject | str | Path | None = None,
     elif loads is not None:
         raise ValidationError(f"trial '{path}': an ExternalLoads file ({loads}) needs its ground-reaction file (grf)")
     static_trial = read_trial(static, spec=spec, channel_map=settings.channel_map) if static is not None else None
+    if leg != "both":
+        subj = resolve_subject(subject)
+        check_one_leg(subj, leg)
+        return analyze_prosthesis(trial, subj, prosthesis, replace(settings, legs=leg), static=static_trial,
+                                  legs=(leg,))
     return analyze_trial(trial, subject, prosthesis, settings, static=static_trial)
+
+
+def check_one_leg(subject: Subject, leg: str) -> None:
+    """A one-leg trial (``leg`` ``"r"`` or ``"l"``) is analyzed as the subsystem below the socket of that leg: the
+    subject's socket (amputated side, or virtual socket) must be on it.
+
+    Raises
+    ------
+    ValidationError
+        The socket is on the other leg; the message names the subject and the fix.
+    """
+    sock = "r" if subject.socket.side == "right" else "l"
+    if sock != leg:
+        what = (f"the amputated side is {subject.side}" if subject.is_amputee else
+                f"its virtual socket is on the {subject.socket.side} leg")
+        raise ValidationError(f"--legs {leg}: a one-leg trial is analyzed as the subsystem below the socket of that "
+                              f"leg, but {what} (subject {subject.source}); set the subject's [virtual_socket] side "
+                              f"(segment = \"hip\" for the whole leg) or use --legs {sock}")

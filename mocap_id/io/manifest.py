@@ -31,18 +31,28 @@ Manifest, TOML (paths and globs relative to the manifest's folder)::
     segment = "thigh"
     fraction = 0.5
 
+    [[subjects]]                # a subject from a scaled OpenSim model: its body from the model
+    id = "W02"
+    osim = "W02/subject_scaled.osim"
+    trials = [{ file = "W02/walk.trc", grf = "W02/walk_grf.mot" },
+              { file = "W02/leg2d.trc", legs = "r" }]   # one leg: its equivalent subsystem
+
 Any other field of a subject file (``[segment_lengths]``, ``[tables]``) is accepted too; every subject is
-validated by :func:`mocap_id.model.subject.subject_from_mapping`.
+validated by :func:`mocap_id.model.subject.subject_from_mapping`, or read from its ``osim`` model by
+:func:`mocap_id.io.definitions.load_subject` (then only ``id``, ``trials``, ``grf``, ``loads`` and ``legs`` may
+sit beside it: the body, side and socket are the model's). ``legs`` (``both``, ``r``, ``l``; a subject's, or a
+trial table's own) names the legs a marker trial has; default ``both``.
 
 Manifest, CSV (header row, one row per subject or per trial; rows sharing a ``subject_id`` are merged, their
 subject columns must agree or be left empty)::
 
     subject_id,height_m,mass_kg,sex,side,residual_fraction,prosthesis,virtual_socket_side,
-    virtual_socket_segment,virtual_socket_fraction,trials,grf,loads
+    virtual_socket_segment,virtual_socket_fraction,trials,grf,loads,osim,legs
 
 ``trials`` holds one path or glob, or several separated by ``;``; ``grf`` (an OpenSim ground-reaction
 ``.mot``/``.sto``) and ``loads`` (its ExternalLoads ``.xml``) belong to the row's trial, so a row with ``grf``
-names exactly one trial file (no glob). In TOML a subject's ``grf`` likewise needs exactly one trial, and a
+names exactly one trial file (no glob); ``legs`` belongs to the row's trials too; ``osim`` replaces the subject
+columns (leave them empty; with an ``osim`` column only ``subject_id`` and ``trials`` are required). In TOML a subject's ``grf`` likewise needs exactly one trial, and a
 subject's ``loads`` applies to each of its trials that has a ``grf``. Columns other than ``subject_id``,
 ``height_m``, ``mass_kg``, ``sex``, ``side`` and ``trials`` are optional. (``id`` is accepted for
 ``subject_id`` and ``trial`` for ``trials``.)
@@ -67,10 +77,14 @@ from mocap_id.errors import InputFileError, MissingFieldError, MissingFileError,
 from mocap_id.io.toml import read_toml
 
 CSV_COLUMNS = ("subject_id", "height_m", "mass_kg", "sex", "side", "residual_fraction", "prosthesis",
-               "virtual_socket_side", "virtual_socket_segment", "virtual_socket_fraction", "trials", "grf", "loads")
+               "virtual_socket_side", "virtual_socket_segment", "virtual_socket_fraction", "trials", "grf", "loads",
+               "osim", "legs")
 _CSV_ALIASES = {"id": "subject_id", "trial": "trials"}
 _CSV_REQUIRED = ("subject_id", "height_m", "mass_kg", "sex", "side", "trials")
 _CSV_NUMBERS = ("height_m", "mass_kg", "residual_fraction", "virtual_socket_fraction")
+_LEGS = ("both", "r", "l")
+#: Fields a subject read from an OpenSim model (``osim``) may have beside it: everything else is the model's.
+_OSIM_FIELDS = {"id", "osim"}
 _ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
 
@@ -93,6 +107,8 @@ class ManifestSubject:
     inputs : Mapping[Path, Mapping[str, Path]]
         Trial -> its other input files: ``grf`` (OpenSim ground reactions) and ``loads`` (ExternalLoads XML),
         absolute; trials without any are absent.
+    legs : Mapping[Path, str]
+        Trial -> ``"r"`` or ``"l"`` for a one-leg trial; trials with both legs are absent.
     """
 
     id: str
@@ -101,10 +117,15 @@ class ManifestSubject:
     prosthesis: str | None
     trials: tuple[Path, ...]
     inputs: Mapping[Path, Mapping[str, Path]] = None  # type: ignore[assignment]
+    legs: Mapping[Path, str] = None  # type: ignore[assignment]
 
     def inputs_of(self, trial: Path) -> dict[str, Path]:
         """The ``grf`` / ``loads`` files of one trial (empty when it has none)."""
         return dict((self.inputs or {}).get(trial, {}))
+
+    def legs_of(self, trial: Path) -> str:
+        """The legs of one trial: ``"both"``, ``"r"`` or ``"l"``."""
+        return (self.legs or {}).get(trial, "both")
 
 
 @dataclass(frozen=True)
@@ -168,7 +189,7 @@ def _entries_from_toml(p: Path) -> list:
             raise MissingFieldError(f"{where}: required field 'id' is missing")
         sid = _check_id(where, s["id"])
         where = f"manifest '{p}' subject '{sid}' (entry {k})"
-        d = {key: v for key, v in s.items() if key not in ("trials", "prosthesis", "grf", "loads")}
+        d = {key: v for key, v in s.items() if key not in ("trials", "prosthesis", "grf", "loads", "legs")}
         if "trials" not in s:
             raise MissingFieldError(f"{where}: required field 'trials' is missing (paths or globs)")
         trials = s["trials"]
@@ -177,7 +198,7 @@ def _entries_from_toml(p: Path) -> list:
         if not isinstance(trials, list) or not trials:
             raise ValidationError(f"{where}: field 'trials' must be a non-empty list of paths or globs, "
                                   f"got {s['trials']!r}")
-        trials = [_trial_entry(where, t, s.get("grf"), s.get("loads"), len(trials)) for t in trials]
+        trials = [_trial_entry(where, t, s.get("grf"), s.get("loads"), len(trials), s.get("legs")) for t in trials]
         pros = s.get("prosthesis")
         if pros is not None and not (isinstance(pros, str) and pros):
             raise ValidationError(f"{where}: field 'prosthesis' must be a shipped name or a file, got {pros!r}")
@@ -198,7 +219,8 @@ def _entries_from_csv(p: Path) -> list:
     if unknown:
         raise ValidationError(f"manifest '{p}' line 1: unknown column(s) {', '.join(unknown)}; expected some of "
                               f"{', '.join(CSV_COLUMNS)}")
-    missing = [c for c in _CSV_REQUIRED if c not in header]
+    # a subject from an OpenSim model has no subject columns of its own
+    missing = [c for c in (_CSV_REQUIRED if "osim" not in header else ("subject_id", "trials")) if c not in header]
     if missing:
         raise MissingFieldError(f"manifest '{p}' line 1: required column(s) {', '.join(missing)} missing")
     if len(set(header)) != len(header):
@@ -226,13 +248,13 @@ def _entries_from_csv(p: Path) -> list:
                     raise ValidationError(f"{where}: field '{h}' must be a number, got {c!r}") from None
             else:
                 fields[h] = c
-        fields.pop("grf", None)
-        fields.pop("loads", None)
+        for k in ("grf", "loads", "legs"):
+            fields.pop(k, None)
         patterns = [t.strip() for t in cells["trials"].split(";") if t.strip()]
         if not patterns:
             raise MissingFieldError(f"{where}: required field 'trials' is empty")
-        patterns = [_trial_entry(where, t, cells.get("grf") or None, cells.get("loads") or None, len(patterns))
-                    for t in patterns]
+        patterns = [_trial_entry(where, t, cells.get("grf") or None, cells.get("loads") or None, len(patterns),
+                                 cells.get("legs") or None) for t in patterns]
         if sid not in merged:
             merged[sid] = [where, fields, patterns]
             continue
@@ -263,6 +285,8 @@ def _subject(p: Path, where: str, sid: str, d: dict, prosthesis: str | None, pat
     from mocap_id.model.subject import subject_from_mapping
 
     base = p.parent
+    if "osim" in d:
+        d = _osim_subject(base, where, d, prosthesis)
     tables = d.get("tables")
     if isinstance(tables, Mapping):  # table files are relative to the manifest (to a subject file's folder there)
         tables = dict(tables)
@@ -271,7 +295,8 @@ def _subject(p: Path, where: str, sid: str, d: dict, prosthesis: str | None, pat
                     and not Path(v).is_absolute()):
                 tables[k] = str((base / v).resolve())
         d = {**d, "tables": tables}
-    subject_from_mapping(d, source=where)  # raises naming `where` and the field
+    if "osim" not in d:
+        subject_from_mapping(d, source=where)  # raises naming `where` and the field
     pros = None
     if prosthesis is not None:
         if prosthesis.lower() in SHIPPED:
@@ -292,8 +317,10 @@ def _subject(p: Path, where: str, sid: str, d: dict, prosthesis: str | None, pat
     trials: list[Path] = []
     seen: set[Path] = set()
     inputs: dict[Path, dict[str, Path]] = {}
+    legs: dict[Path, str] = {}
     for pat, extra in patterns:
         files = {}
+        leg = extra.pop("legs", "both")
         for k, v in extra.items():
             f = Path(v) if Path(v).is_absolute() else base / v
             if not f.is_file():
@@ -318,6 +345,8 @@ def _subject(p: Path, where: str, sid: str, d: dict, prosthesis: str | None, pat
                 trials.append(h)
                 if files:
                     inputs[h] = files
+                if leg != "both":
+                    legs[h] = leg
     stems: dict[str, Path] = {}
     for t in trials:
         if t.stem in stems:
@@ -325,24 +354,59 @@ def _subject(p: Path, where: str, sid: str, d: dict, prosthesis: str | None, pat
                                   f"'{t.stem}' and would share the output folder {sid}/{t.stem}/")
         stems[t.stem] = t
     return ManifestSubject(id=sid, definition=d, source=where, prosthesis=pros, trials=tuple(trials),
-                           inputs=inputs)
+                           inputs=inputs, legs=legs)
 
 
-def _trial_entry(where: str, entry: Any, grf: Any, loads: Any, n: int) -> tuple[str, dict[str, str]]:
-    """One trial of a manifest: ``(pattern, {"grf": ..., "loads": ...})`` from a path or a TOML table
-    ``{ file, grf, loads }``; the subject's (or CSV row's) ``grf`` / ``loads`` are the defaults."""
+def _osim_subject(base: Path, where: str, d: Mapping[str, Any], prosthesis: str | None) -> dict[str, Any]:
+    """The definition of a subject read from a scaled OpenSim model: ``{"id", "osim": absolute path, "osim_sha256"}``
+    (the digest makes a changed model a changed ``--resume`` key), the model read once here to check it."""
+    other = sorted(set(d) - _OSIM_FIELDS)
+    if other:
+        raise ValidationError(f"{where}: field(s) {', '.join(other)} cannot be given with osim: a subject from an "
+                              "OpenSim model takes its body, side and socket from the model (drop them, or drop osim "
+                              "and describe the subject with the fields)")
+    if prosthesis is not None:
+        raise ValidationError(f"{where}: field 'prosthesis': a subject from an OpenSim model is able-bodied (side = "
+                              "\"none\"); a prosthesis needs an amputee subject described with the fields")
+    v = d["osim"]
+    if not isinstance(v, str) or not v:
+        raise ValidationError(f"{where}: field 'osim' must be the path of a .osim file, got {v!r}")
+    f = Path(v) if Path(v).is_absolute() else base / v
+    if f.suffix.lower() != ".osim":
+        raise ValidationError(f"{where}: field 'osim' = '{v}' must name an OpenSim model (.osim)")
+    if not f.is_file():
+        raise MissingFileError(f"{where}: field 'osim': the file '{v}' does not exist (looked for '{f}')")
+    from mocap_id.io.definitions import load_subject
+
+    try:
+        load_subject(f)
+    except MocapIdError as exc:
+        raise type(exc)(f"{where}: field 'osim': {exc}") from None
+    return {"id": d["id"], "osim": str(f.resolve()), "osim_sha256": file_sha256(f)}
+
+
+def _trial_entry(where: str, entry: Any, grf: Any, loads: Any, n: int,
+                 legs: Any = None) -> tuple[str, dict[str, str]]:
+    """One trial of a manifest: ``(pattern, {"grf": ..., "loads": ..., "legs": ...})`` from a path or a TOML table
+    ``{ file, grf, loads, legs }``; the subject's (or CSV row's) ``grf`` / ``loads`` / ``legs`` are the defaults."""
     if isinstance(entry, Mapping):
-        unknown = sorted(set(entry) - {"file", "grf", "loads"})
+        unknown = sorted(set(entry) - {"file", "grf", "loads", "legs"})
         if unknown or not isinstance(entry.get("file"), str) or not entry.get("file"):
-            raise ValidationError(f"{where}: a trial table needs file = \"...\" and may have grf and loads; got "
-                                  f"{dict(entry)!r}")
+            raise ValidationError(f"{where}: a trial table needs file = \"...\" and may have grf, loads and legs; "
+                                  f"got {dict(entry)!r}")
         pat, own = entry["file"], {k: entry[k] for k in ("grf", "loads") if k in entry}
+        legs = entry.get("legs", legs)
     elif isinstance(entry, str) and entry:
         pat, own = entry, {}
     else:
         raise ValidationError(f"{where}: field 'trials' must hold paths, globs or {{ file, grf, loads }} tables, "
                               f"got {entry!r}")
     extra: dict[str, str] = {}
+    if legs is not None:
+        if legs not in _LEGS:
+            raise ValidationError(f"{where}: field 'legs' of trial '{pat}' must be one of {', '.join(_LEGS)}; got "
+                                  f"{legs!r}")
+        extra["legs"] = legs
     for k, default in (("grf", grf), ("loads", loads)):
         v = own.get(k, default)
         if v is None:
