@@ -272,12 +272,15 @@ def test_batch_manifest_takes_grf_and_loads_per_trial(raj, ik_walk, tmp_path):
 
 def test_batch_manifest_takes_a_scaled_osim_subject(raj, opensim_ref, tmp_path):
     """A manifest subject ``osim = "subject_scaled.osim"`` is the model's body, like ``--subject model.osim``: the
-    batch's torques equal the CLI's on the same IK trial (both tables print ``%.10g``: 1e-9 relative)."""
+    batch's torques equal the CLI's on the same IK trial (both tables print ``%.10g``: 1e-9 relative); a marker
+    trial of the same subject takes its static trial from the manifest (``static``), as ``--static``."""
     ref = opensim_ref("walk")
     grf, loads = raj / "ExpData" / "grf_walk.mot", raj / "ID" / "grf_walk.xml"
+    trc, static = raj / "ExpData" / "motion_capture_walk.trc", raj / "ExpData" / "static_walk_1.trc"
     man = tmp_path / "m.toml"
     man.write_text(f'[[subjects]]\nid = "W"\nosim = "{ref["model"]}"\nloads = "{loads}"\n'
-                   f'trials = [{{ file = "{ref["ik"]}", grf = "{grf}" }}]\n', encoding="utf-8")
+                   f'trials = [{{ file = "{ref["ik"]}", grf = "{grf}" }},\n'
+                   f'          {{ file = "{trc}", grf = "{grf}", static = "{static}" }}]\n', encoding="utf-8")
     r = run("batch", str(man), "--out", str(tmp_path / "b"), "--format", "csv", "--workers", "1",
             "--cohort-report", "", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -288,6 +291,11 @@ def test_batch_manifest_takes_a_scaled_osim_subject(raj, opensim_ref, tmp_path):
     # the model's digest is in the resume key: a re-scaled model is a new trial
     rec = json.loads((tmp_path / "b" / "batch_summary.json").read_text(encoding="utf-8"))["trials"][0]
     assert len(rec["key"]["subject"]["osim_sha256"]) == 64
+    # the marker trial: the cluster map chosen from the labels, its joint centres located on the manifest's static
+    mk = json.loads((tmp_path / "b" / "W" / trc.stem / "summary.json").read_text(encoding="utf-8"))
+    assert mk["marker_map"]["name"] == "opensim_walk"
+    assert "static_walk_1.trc" in mk["marker_map"]["calibration"]["knee_r"]["how"]
+    assert mk["subject"]["opensim"]["lumped"]["hat"][:2] == ["pelvis", "torso"]
     r = run("analyze", str(ref["ik"]), "--grf", str(grf), "--loads", str(loads), "--subject", str(ref["model"]),
             "--out", str(tmp_path / "cli"), "--format", "csv", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -320,10 +328,20 @@ def test_manifest_osim_rules(raj, tmp_path):
              "a subject from an OpenSim model is able-bodied"),
             (f"subject_id,osim,trials\nA,{tmp_path / 'none.osim'},{trc}\n", MissingFileError,
              "field 'osim': the file"),
-            (f"subject_id,osim,trials\nA,{trc},{trc}\n", ValidationError, "must name an OpenSim model")):
+            (f"subject_id,osim,trials\nA,{trc},{trc}\n", ValidationError, "must name an OpenSim model"),
+            (f"subject_id,osim,trials,static\nA,{model},{trc},{tmp_path / 'st.trc'}\n", MissingFileError,
+             "field 'static' of trial")):
         man.write_text(body, encoding="utf-8")
         with pytest.raises(err, match=re.escape(says)):
             load_manifest(man)
+    # a static trial is for marker trials: with an IK file it is an error, not ignored
+    from mocap_id.app.pipeline import analyze_file
+
+    ik = tmp_path / "ik.mot"
+    ik.write_text("Coordinates\nversion=1\nnRows=1\nnColumns=2\ninDegrees=yes\nendheader\ntime\thip_flexion_r\n"
+                  "0\t1\n", encoding="utf-8")
+    with pytest.raises(ValidationError, match="a static trial .* applies to marker trials only"):
+        analyze_file(ik, static=raj / "ExpData" / "static_walk_1.trc")
 
 
 def test_manifest_grf_rules(raj, tmp_path):

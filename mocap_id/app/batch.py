@@ -172,7 +172,8 @@ def run_trial(job: Mapping[str, Any]) -> dict[str, Any]:
     Top-level (importable by a ``spawn`` worker or a Dask worker). ``job`` holds ``trial`` (path), ``subject``
     (mapping: a subject file's fields, or ``id`` and ``osim``, a scaled OpenSim model), ``subject_source``,
     ``prosthesis``, ``settings`` (:class:`AnalysisSettings`), ``folder``, ``formats`` and optionally ``grf``,
-    ``loads`` and ``legs`` (``"r"``/``"l"``: a one-leg trial, its equivalent subsystem only). Returns ``{"status": "ok", "summary_sha256", "files", "warnings", "seconds"}`` or
+    ``loads``, ``static`` and ``legs`` (``"r"``/``"l"``: a one-leg trial, its equivalent subsystem only).
+    Returns ``{"status": "ok", "summary_sha256", "files", "warnings", "seconds"}`` or
     ``{"status": "failed", "error_type", "error_message", "warnings", "seconds"}``.
     """
     import warnings
@@ -195,7 +196,7 @@ def run_trial(job: Mapping[str, Any]) -> dict[str, Any]:
             else:
                 subject = subject_from_mapping(d, source=job["subject_source"])
             result = analyze_file(job["trial"], subject, job["prosthesis"], job["settings"], grf=job.get("grf"),
-                                  loads=job.get("loads"), legs=job.get("legs"))
+                                  loads=job.get("loads"), legs=job.get("legs"), static=job.get("static"))
             folder = write_results_and_reports(result, job["folder"], job["formats"])
             out = {"status": "ok", "summary_sha256": file_sha256(folder / "summary.json"),
                    "files": result_files(folder)}

@@ -816,6 +816,9 @@ def analyze_file(path: str | Path, subject: Subject | str | Path | None = None,
         if leg != "both":
             raise ValidationError(f"trial '{path}': legs = \"{leg}\" applies to marker trials; an IK coordinates file "
                                   "is analyzed with both legs (its pelvis gives the trunk)")
+        if static is not None:
+            raise ValidationError(f"trial '{path}' is an IK coordinates file: a static trial ({static}) applies to "
+                                  "marker trials only; its segment lengths come from the subject")
         return analyze_ik(path, grf, subject, prosthesis, settings, coordinate_map="auto", loads=loads)
     trial = read_trial(path, spec=spec, channel_map=settings.channel_map)
     if grf is not None:

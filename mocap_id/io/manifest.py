@@ -40,14 +40,16 @@ Manifest, TOML (paths and globs relative to the manifest's folder)::
 Any other field of a subject file (``[segment_lengths]``, ``[tables]``) is accepted too; every subject is
 validated by :func:`mocap_id.model.subject.subject_from_mapping`, or read from its ``osim`` model by
 :func:`mocap_id.io.definitions.load_subject` (then only ``id``, ``trials``, ``grf``, ``loads`` and ``legs`` may
-sit beside it: the body, side and socket are the model's). ``legs`` (``both``, ``r``, ``l``; a subject's, or a
+sit beside it: the body, side and socket are the model's). ``static`` (a subject's, for all its trials, or a
+trial table's own; a CSV column for the row's trials) is the static trial of a marker trial, as ``--static``.
+``legs`` (``both``, ``r``, ``l``; a subject's, or a
 trial table's own) names the legs a marker trial has; default ``both``.
 
 Manifest, CSV (header row, one row per subject or per trial; rows sharing a ``subject_id`` are merged, their
 subject columns must agree or be left empty)::
 
     subject_id,height_m,mass_kg,sex,side,residual_fraction,prosthesis,virtual_socket_side,
-    virtual_socket_segment,virtual_socket_fraction,trials,grf,loads,osim,legs
+    virtual_socket_segment,virtual_socket_fraction,trials,grf,loads,osim,legs,static
 
 ``trials`` holds one path or glob, or several separated by ``;``; ``grf`` (an OpenSim ground-reaction
 ``.mot``/``.sto``) and ``loads`` (its ExternalLoads ``.xml``) belong to the row's trial, so a row with ``grf``
@@ -78,7 +80,7 @@ from mocap_id.io.toml import read_toml
 
 CSV_COLUMNS = ("subject_id", "height_m", "mass_kg", "sex", "side", "residual_fraction", "prosthesis",
                "virtual_socket_side", "virtual_socket_segment", "virtual_socket_fraction", "trials", "grf", "loads",
-               "osim", "legs")
+               "osim", "legs", "static")
 _CSV_ALIASES = {"id": "subject_id", "trial": "trials"}
 _CSV_REQUIRED = ("subject_id", "height_m", "mass_kg", "sex", "side", "trials")
 _CSV_NUMBERS = ("height_m", "mass_kg", "residual_fraction", "virtual_socket_fraction")
@@ -105,8 +107,8 @@ class ManifestSubject:
     trials : tuple of Path
         Absolute trial paths, in manifest order (globs expanded and sorted), without duplicates.
     inputs : Mapping[Path, Mapping[str, Path]]
-        Trial -> its other input files: ``grf`` (OpenSim ground reactions) and ``loads`` (ExternalLoads XML),
-        absolute; trials without any are absent.
+        Trial -> its other input files: ``grf`` (OpenSim ground reactions), ``loads`` (ExternalLoads XML) and
+        ``static`` (the static trial of a marker trial), absolute; trials without any are absent.
     legs : Mapping[Path, str]
         Trial -> ``"r"`` or ``"l"`` for a one-leg trial; trials with both legs are absent.
     """
@@ -189,7 +191,7 @@ def _entries_from_toml(p: Path) -> list:
             raise MissingFieldError(f"{where}: required field 'id' is missing")
         sid = _check_id(where, s["id"])
         where = f"manifest '{p}' subject '{sid}' (entry {k})"
-        d = {key: v for key, v in s.items() if key not in ("trials", "prosthesis", "grf", "loads", "legs")}
+        d = {key: v for key, v in s.items() if key not in ("trials", "prosthesis", "grf", "loads", "legs", "static")}
         if "trials" not in s:
             raise MissingFieldError(f"{where}: required field 'trials' is missing (paths or globs)")
         trials = s["trials"]
@@ -198,7 +200,8 @@ def _entries_from_toml(p: Path) -> list:
         if not isinstance(trials, list) or not trials:
             raise ValidationError(f"{where}: field 'trials' must be a non-empty list of paths or globs, "
                                   f"got {s['trials']!r}")
-        trials = [_trial_entry(where, t, s.get("grf"), s.get("loads"), len(trials), s.get("legs")) for t in trials]
+        trials = [_trial_entry(where, t, s.get("grf"), s.get("loads"), len(trials), s.get("legs"), s.get("static"))
+                  for t in trials]
         pros = s.get("prosthesis")
         if pros is not None and not (isinstance(pros, str) and pros):
             raise ValidationError(f"{where}: field 'prosthesis' must be a shipped name or a file, got {pros!r}")
@@ -248,13 +251,13 @@ def _entries_from_csv(p: Path) -> list:
                     raise ValidationError(f"{where}: field '{h}' must be a number, got {c!r}") from None
             else:
                 fields[h] = c
-        for k in ("grf", "loads", "legs"):
+        for k in ("grf", "loads", "legs", "static"):
             fields.pop(k, None)
         patterns = [t.strip() for t in cells["trials"].split(";") if t.strip()]
         if not patterns:
             raise MissingFieldError(f"{where}: required field 'trials' is empty")
         patterns = [_trial_entry(where, t, cells.get("grf") or None, cells.get("loads") or None, len(patterns),
-                                 cells.get("legs") or None) for t in patterns]
+                                 cells.get("legs") or None, cells.get("static") or None) for t in patterns]
         if sid not in merged:
             merged[sid] = [where, fields, patterns]
             continue
@@ -385,16 +388,16 @@ def _osim_subject(base: Path, where: str, d: Mapping[str, Any], prosthesis: str 
     return {"id": d["id"], "osim": str(f.resolve()), "osim_sha256": file_sha256(f)}
 
 
-def _trial_entry(where: str, entry: Any, grf: Any, loads: Any, n: int,
-                 legs: Any = None) -> tuple[str, dict[str, str]]:
-    """One trial of a manifest: ``(pattern, {"grf": ..., "loads": ..., "legs": ...})`` from a path or a TOML table
-    ``{ file, grf, loads, legs }``; the subject's (or CSV row's) ``grf`` / ``loads`` / ``legs`` are the defaults."""
+def _trial_entry(where: str, entry: Any, grf: Any, loads: Any, n: int, legs: Any = None,
+                 static: Any = None) -> tuple[str, dict[str, str]]:
+    """One trial of a manifest: ``(pattern, {"grf": ..., "loads": ..., "static": ..., "legs": ...})`` from a path or
+    a TOML table ``{ file, grf, loads, static, legs }``; the subject's (or CSV row's) are the defaults."""
     if isinstance(entry, Mapping):
-        unknown = sorted(set(entry) - {"file", "grf", "loads", "legs"})
+        unknown = sorted(set(entry) - {"file", "grf", "loads", "legs", "static"})
         if unknown or not isinstance(entry.get("file"), str) or not entry.get("file"):
-            raise ValidationError(f"{where}: a trial table needs file = \"...\" and may have grf, loads and legs; "
-                                  f"got {dict(entry)!r}")
-        pat, own = entry["file"], {k: entry[k] for k in ("grf", "loads") if k in entry}
+            raise ValidationError(f"{where}: a trial table needs file = \"...\" and may have grf, loads, static and "
+                                  f"legs; got {dict(entry)!r}")
+        pat, own = entry["file"], {k: entry[k] for k in ("grf", "loads", "static") if k in entry}
         legs = entry.get("legs", legs)
     elif isinstance(entry, str) and entry:
         pat, own = entry, {}
@@ -407,7 +410,7 @@ def _trial_entry(where: str, entry: Any, grf: Any, loads: Any, n: int,
             raise ValidationError(f"{where}: field 'legs' of trial '{pat}' must be one of {', '.join(_LEGS)}; got "
                                   f"{legs!r}")
         extra["legs"] = legs
-    for k, default in (("grf", grf), ("loads", loads)):
+    for k, default in (("grf", grf), ("loads", loads), ("static", static)):
         v = own.get(k, default)
         if v is None:
             continue
