@@ -1,18 +1,21 @@
 """OpenSim workflows through the front door (issue 16): ``mocap-id analyze`` with ``--grf``/``--loads`` on the
 Rajagopal et al. (2016) example data (OpenSim's example models), by IK coordinates and by markers, and in a batch.
 
-The IK coordinates are produced here by OpenSim's own ScaleTool and InverseKinematicsTool (the test extra's
-``opensim`` wheel) with the data's setup files, as the data's upstream pipeline does."""
+The IK coordinates are produced by OpenSim's own ScaleTool and InverseKinematicsTool (the test extra's ``opensim``
+wheel) with the data's setup files, as the data's upstream pipeline does, once per session (the ``opensim_ref``
+fixture, tests/conftest.py)."""
 
 from __future__ import annotations
 
 import json
+import re
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from tests._opensim_ref import ID_TIME_RANGE, STATIC, SUBJECT, run_pipeline
+from tests._opensim_ref import ID_TIME_RANGE, STATIC, SUBJECT
 from tests.test_cli_analyze import run
 
 
@@ -22,13 +25,9 @@ def _subject(path: Path, height: float, mass: float) -> Path:
     return path
 
 
-def _ik(raj: Path, tmp: Path, which: str) -> Path:
-    return run_pipeline(raj, tmp / "pipe", which, inverse_dynamics=False)["ik"]
-
-
 @pytest.fixture(scope="module")
-def ik_walk(raj, tmp_path_factory):
-    return _ik(raj, tmp_path_factory.mktemp("osim"), "walk")
+def ik_walk(opensim_ref):
+    return opensim_ref("walk")["ik"]
 
 
 def _summary(out: Path) -> dict:
@@ -83,8 +82,8 @@ def test_ik_route_walk_whole_trial_runs(raj, ik_walk, tmp_path):
 
 
 @pytest.mark.slow
-def test_ik_route_run_end_to_end(raj, tmp_path):
-    ik = _ik(raj, tmp_path, "run")
+def test_ik_route_run_end_to_end(raj, opensim_ref, tmp_path):
+    ik = opensim_ref("run")["ik"]
     subj = _subject(tmp_path / "S.toml", 1.800, 72.840)  # Scale/scale_setup_run.xml
     out = tmp_path / "out"
     r = run("analyze", str(ik), "--grf", str(raj / "ExpData" / "grf_run.mot"), "--loads",
@@ -269,6 +268,80 @@ def test_batch_manifest_takes_grf_and_loads_per_trial(raj, ik_walk, tmp_path):
     s = json.loads((tmp_path / "b" / "W" / ik_walk.stem / "summary.json").read_text(encoding="utf-8"))
     assert s["support"]["l"]["plate"] > 0 and s["support"]["r"]["plate"] > 0
     assert s["file"]["grf_file"]["feet_from"].endswith("grf_walk.xml")
+
+
+def test_batch_manifest_takes_a_scaled_osim_subject(raj, opensim_ref, tmp_path):
+    """A manifest subject ``osim = "subject_scaled.osim"`` is the model's body, like ``--subject model.osim``: the
+    batch's torques equal the CLI's on the same IK trial (both tables print ``%.10g``: 1e-9 relative); a marker
+    trial of the same subject takes its static trial from the manifest (``static``), as ``--static``."""
+    ref = opensim_ref("walk")
+    grf, loads = raj / "ExpData" / "grf_walk.mot", raj / "ID" / "grf_walk.xml"
+    trc, static = raj / "ExpData" / "motion_capture_walk.trc", raj / "ExpData" / "static_walk_1.trc"
+    man = tmp_path / "m.toml"
+    man.write_text(f'[[subjects]]\nid = "W"\nosim = "{ref["model"]}"\nloads = "{loads}"\n'
+                   f'trials = [{{ file = "{ref["ik"]}", grf = "{grf}" }},\n'
+                   f'          {{ file = "{trc}", grf = "{grf}", static = "{static}" }}]\n', encoding="utf-8")
+    r = run("batch", str(man), "--out", str(tmp_path / "b"), "--format", "csv", "--workers", "1",
+            "--cohort-report", "", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    b = tmp_path / "b" / "W" / ref["ik"].stem
+    s = json.loads((b / "summary.json").read_text(encoding="utf-8"))
+    assert s["subject"]["opensim"]["lumped"]["foot"][:3] == ["talus_r", "calcn_r", "toes_r"]
+    assert "talus_r + calcn_r + toes_r" in s["model_metadata"]["segment_parameters_source"]["foot"]
+    # the model's digest is in the resume key: a re-scaled model is a new trial
+    rec = json.loads((tmp_path / "b" / "batch_summary.json").read_text(encoding="utf-8"))["trials"][0]
+    assert len(rec["key"]["subject"]["osim_sha256"]) == 64
+    # the marker trial: the cluster map chosen from the labels, its joint centres located on the manifest's static
+    mk = json.loads((tmp_path / "b" / "W" / trc.stem / "summary.json").read_text(encoding="utf-8"))
+    assert mk["marker_map"]["name"] == "opensim_walk"
+    assert "static_walk_1.trc" in mk["marker_map"]["calibration"]["knee_r"]["how"]
+    assert mk["subject"]["opensim"]["lumped"]["hat"][:2] == ["pelvis", "torso"]
+    r = run("analyze", str(ref["ik"]), "--grf", str(grf), "--loads", str(loads), "--subject", str(ref["model"]),
+            "--out", str(tmp_path / "cli"), "--format", "csv", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    import csv
+
+    def table(folder: Path) -> np.ndarray:
+        with (folder / "tables" / "torques.csv").open(encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+        return np.array([[float(x[k] or "nan") for k in ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l",
+                                                          "ankle_l")] for x in rows])
+
+    np.testing.assert_allclose(table(b), table(tmp_path / "cli" / ref["ik"].stem), rtol=1e-9, atol=1e-9)
+
+
+def test_manifest_osim_rules(raj, tmp_path):
+    from mocap_id.errors import MissingFileError, ValidationError
+    from mocap_id.io.manifest import load_manifest
+
+    model = raj / "Model" / "Rajagopal2016.osim"
+    trc = raj / "ExpData" / "motion_capture_walk.trc"
+    man = tmp_path / "m.csv"
+    # a CSV column; with it the subject columns may be absent
+    man.write_text(f"subject_id,osim,trials\nA,{model},{trc}\n", encoding="utf-8")
+    (s,) = load_manifest(man).subjects
+    assert s.definition["osim"] == str(model.resolve())
+    for body, err, says in (
+            (f"subject_id,osim,mass_kg,trials\nA,{model},80,{trc}\n", ValidationError,
+             "field(s) mass_kg cannot be given with osim"),
+            (f"subject_id,osim,prosthesis,trials\nA,{model},ampro3,{trc}\n", ValidationError,
+             "a subject from an OpenSim model is able-bodied"),
+            (f"subject_id,osim,trials\nA,{tmp_path / 'none.osim'},{trc}\n", MissingFileError,
+             "field 'osim': the file"),
+            (f"subject_id,osim,trials\nA,{trc},{trc}\n", ValidationError, "must name an OpenSim model"),
+            (f"subject_id,osim,trials,static\nA,{model},{trc},{tmp_path / 'st.trc'}\n", MissingFileError,
+             "field 'static' of trial")):
+        man.write_text(body, encoding="utf-8")
+        with pytest.raises(err, match=re.escape(says)):
+            load_manifest(man)
+    # a static trial is for marker trials: with an IK file it is an error, not ignored
+    from mocap_id.app.pipeline import analyze_file
+
+    ik = tmp_path / "ik.mot"
+    ik.write_text("Coordinates\nversion=1\nnRows=1\nnColumns=2\ninDegrees=yes\nendheader\ntime\thip_flexion_r\n"
+                  "0\t1\n", encoding="utf-8")
+    with pytest.raises(ValidationError, match="a static trial .* applies to marker trials only"):
+        analyze_file(ik, static=raj / "ExpData" / "static_walk_1.trc")
 
 
 def test_manifest_grf_rules(raj, tmp_path):
