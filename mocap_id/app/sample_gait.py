@@ -74,18 +74,27 @@ def stride_from_result(result) -> StrideSamples:
                          names=tuple(result.names), events=ev, source=str(result.trial))
 
 
+#: Analysis settings the stride is cut with (beyond the defaults). The gait fitted to it is the simulations'
+#: reference (runs 1-5, their tests and the docs/VALIDATION.md figures), so it must not move when an analysis
+#: default does: the strikes that bound the stride are the plates' 20 N crossings, the threshold the gait was
+#: fitted with (the analysis default is now a per-plate threshold fitted to the noise, a few N, which moves the
+#: strikes by 5-26 ms and the fitted gait with them: run 1 then diverges in its second pw step).
+STRIDE_SETTINGS = {"plate_threshold_N": 20.0}
+
+
 def sample_stride(path: str | Path | None = None, subject: str | Path | None = None) -> StrideSamples:
     """The stride of the bundled ``Gait.c3d`` (or another trial) through :func:`mocap_id.app.pipeline.analyze_file`."""
     import warnings
 
     from mocap_id import sample
     from mocap_id.app.pipeline import analyze_file
+    from mocap_id.io.settings import AnalysisSettings
 
     path = sample.path("Gait.c3d") if path is None else path
     subject = sample.path("gait_subject.toml") if subject is None else subject
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the reader's label/baseline warnings are about the plates, not q
-        res = analyze_file(path, subject)
+        res = analyze_file(path, subject, settings=AnalysisSettings(**STRIDE_SETTINGS))
     return stride_from_result(res)
 
 
