@@ -1,24 +1,33 @@
 """Mutation testing of the core modules with cosmic-ray: does the test suite fail when the code is wrong?
 
-Not a test and not run by CI (it takes tens of minutes). Each mutant is one small change cosmic-ray's operators
-make to one place of a module (``+`` into ``-``, ``<`` into ``<=``, a constant changed, a keyword swapped…). The
-script
+Not a test and not run by CI (a full run takes most of an hour). Each mutant is one small change cosmic-ray's
+operators make to one place of a module (``+`` into ``-``, ``<`` into ``<=``, a number changed, ``not`` added, a
+loop made empty…). The script
 
 1. copies the repository's tracked files into a temporary folder (the working tree is never touched), with a
    link to ``../shared`` beside it when that exists, so the data-dependent tests run too;
-2. lists every mutant of the modules below with ``cosmic-ray init`` / ``dump``;
-3. draws a seeded random sample of them (``--sample``, ``--seed``; the whole list is several thousand, far more
-   than an hour allows on 2 cores), leaving out the known-equivalent mutants of ``mutation_equivalent.toml``;
-4. applies each with ``cosmic-ray apply`` in the copy, runs the fast tests of that module's floor (``-x``, with a
-   timeout of 3 × the unmutated run + 30 s — a mutant that hangs counts as killed), and restores the file;
-5. prints each survivor (module:line operator) and, as its last stdout line,
-   ``mutation_score=<s> mutants=<n> survived=<k>`` (``%.4g``), with n the mutants run and s = (n − k) / n.
+2. lists every mutant of the modules of ``TARGETS`` with ``cosmic-ray init`` / ``dump`` (about 26 000);
+3. draws a seeded sample **stratified per module**: module m, holding N_m of the N mutants, gets
+   ``max(--min-per-module, round(--sample × N_m / N))`` of them (never more than N_m), drawn with
+   ``random.Random(f"{seed}:{module}")`` so that each module's draw depends only on the seed and that module;
+4. applies each with ``cosmic-ray apply`` in the copy and runs **that module's** fast tests (``TARGETS``: the test
+   files that exercise it, never ``--run-slow``; ``-x``, timeout 3 × the unmutated run + 30 s — a mutant that
+   hangs counts as killed), then restores the file and drops its byte code;
+5. prints each survivor (module:line operator and the mutated source line) and, as its last stdout line,
+   ``mutation_score=<s> mutants=<n> survived=<k>`` (``%.4g``): n the sampled mutants that are not listed as
+   equivalent, k those of them no test killed, s = (n − k) / n.
 
-A survivor is either a missing test (write one that kills it) or an equivalent mutant (a change that cannot
-alter any result, e.g. ``x * 1`` → ``x ** 1``): list it in ``mutation_equivalent.toml`` with a one-line reason.
+Known-equivalent mutants (a change that cannot alter any result, e.g. a tolerance's last digit) are listed in
+``mutation_equivalent.toml`` with a one-line reason, keyed by module, operator, column and the mutated source
+line's text (so the list survives edits elsewhere in the module). They stay in the draw (the sample does not
+shift when one is added) but are not run and not counted.
+
+Batches: ``--log FILE`` appends each result as a JSON line and a later run with the same ``--log`` skips the
+mutants already there (``--rerun-survivors`` runs its survivors again, e.g. after a test was added), so a sample can
+be run in pieces (``--limit K`` new mutants per call); the last line is over every sampled mutant the log holds.
 
 Run: ``python -m pip install -e ".[mutation]"`` once, then
-``python benchmarks/mutation.py [--sample 150] [--seed 0] [--module mocap_id/dynamics/inverse.py ...]``.
+``nice -n 10 python benchmarks/mutation.py [--sample 200] [--seed 0] [--module mocap_id/dynamics/inverse.py ...]``.
 """
 
 from __future__ import annotations
@@ -37,29 +46,58 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-#: Modules under mutation, by floor, and the fast tests that guard them.
-TARGETS = {
-    "dynamics": (["mocap_id/dynamics/*.py"],
-                 ["tests/test_dynamics.py", "tests/test_planar.py", "tests/test_ground_estimate.py",
-                  "tests/test_pinned_outputs.py"]),
-    "kinematics": (["mocap_id/kinematics/*.py"],
-                   ["tests/test_derivatives.py", "tests/test_events.py", "tests/test_plates.py",
-                    "tests/test_markers.py", "tests/test_coordinates.py", "tests/test_frame.py", "tests/test_ik.py"]),
-    "io": (["mocap_id/io/c3d/reader.py", "mocap_id/io/c3d/prepass.py", "mocap_id/io/c3d/units.py",
-            "mocap_id/io/opensim/trc.py", "mocap_id/io/opensim/storage.py", "mocap_id/io/opensim/_common.py",
-            "mocap_id/io/delimited.py", "mocap_id/io/trial.py", "mocap_id/io/maps.py", "mocap_id/io/definitions.py"],
-           ["tests/test_c3d.py", "tests/test_opensim_io.py", "tests/test_delimited.py", "tests/test_model.py"]),
-    "model": (["mocap_id/model/*.py"], ["tests/test_model.py", "tests/test_pinned_outputs.py", "tests/test_dynamics.py"]),
-    "anthropometry": (["mocap_id/anthropometry/*.py"], ["tests/test_anthropometry.py", "tests/test_model.py"]),
-    "simulate": (["mocap_id/simulate/impact.py", "mocap_id/simulate/guard.py"], ["tests/test_simulate.py"]),
-}
+_DYN = ["tests/test_dynamics.py", "tests/test_planar.py", "tests/test_pinned_outputs.py"]
+_C3D = ["tests/test_c3d.py", "tests/test_plate_zero_baseline.py", "tests/test_mutation_kills_io.py", "-k",
+        "not fuzzed_files_past and not every_shared_file and not timeout and not hang and not worker "
+        "and not segfault"]
+#: Each mutated module (glob) and the pytest arguments of the fast tests that exercise it: the files that import it
+#: or whose known answers go through it, with the slowest tests that only repeat others' checks left out
+#: (``-k``), so that a mutant costs seconds. First match wins.
+TARGETS: list[tuple[str, list[str]]] = [
+    ("mocap_id/dynamics/ground_estimate.py",
+     ["tests/test_ground_estimate.py", "-k", "not gait_c3d and not removed_plate and not double_support"]),
+    ("mocap_id/dynamics/constrained.py", [*_DYN, "tests/test_simulate.py", "tests/test_control_fast.py"]),
+    ("mocap_id/dynamics/subsystem_constrained.py", [*_DYN, "tests/test_control_fast.py",
+                                                    "tests/test_mutation_kills_dynamics.py"]),
+    ("mocap_id/dynamics/*.py", [*_DYN, "tests/test_mutation_kills_dynamics.py"]),
+    ("mocap_id/kinematics/coordinates.py", ["tests/test_coordinates.py", "tests/test_pinned_outputs.py"]),
+    ("mocap_id/kinematics/defaults.py", ["tests/test_fitted_defaults.py", "tests/test_derivatives.py"]),
+    ("mocap_id/kinematics/derivatives.py", ["tests/test_derivatives.py", "tests/test_derivative_consistency.py",
+                                            "tests/test_nominal_rates.py"]),
+    ("mocap_id/kinematics/events.py", ["tests/test_events.py", "tests/test_treadmill_symmetry.py"]),
+    ("mocap_id/kinematics/frame.py", ["tests/test_frame.py", "tests/test_coordinates.py"]),
+    ("mocap_id/kinematics/gait_cycles.py", ["tests/test_events.py", "tests/test_treadmill_symmetry.py"]),
+    ("mocap_id/kinematics/ik.py", ["tests/test_ik.py"]),
+    ("mocap_id/kinematics/markers.py", ["tests/test_markers.py", "tests/test_coordinates.py"]),
+    ("mocap_id/kinematics/plates.py", ["tests/test_plates.py", "tests/test_events.py",
+                                       "tests/test_pinned_outputs.py"]),
+    ("mocap_id/kinematics/residual_analysis.py", ["tests/test_fitted_defaults.py"]),
+    ("mocap_id/kinematics/time_stamps.py", ["tests/test_nominal_rates.py"]),
+    ("mocap_id/io/c3d/reader.py", _C3D),
+    ("mocap_id/io/c3d/prepass.py", _C3D),
+    ("mocap_id/io/c3d/units.py", _C3D),
+    ("mocap_id/io/opensim/trc.py", ["tests/test_opensim_io.py", "tests/test_mutation_kills_io.py"]),
+    ("mocap_id/io/opensim/storage.py", ["tests/test_opensim_io.py", "tests/test_mutation_kills_io.py"]),
+    ("mocap_id/io/opensim/_common.py", ["tests/test_opensim_io.py", "tests/test_mutation_kills_io.py"]),
+    ("mocap_id/io/delimited.py", ["tests/test_delimited.py", "tests/test_mutation_kills_io.py"]),
+    ("mocap_id/io/trial.py", ["tests/test_c3d.py", "tests/test_opensim_io.py", "-k", "not fuzzed and not every_shared"
+                              " and not timeout and not hang and not worker and not segfault"]),
+    ("mocap_id/io/maps.py", ["tests/test_markers.py", "tests/test_coordinates.py"]),
+    ("mocap_id/io/definitions.py", ["tests/test_model.py", "tests/test_anthropometry.py"]),
+    ("mocap_id/model/*.py", ["tests/test_model.py", "tests/test_pinned_outputs.py", "tests/test_dynamics.py",
+                             "tests/test_mutation_kills_model.py"]),
+    ("mocap_id/anthropometry/*.py", ["tests/test_anthropometry.py", "tests/test_model.py",
+                                     "tests/test_mutation_kills_model.py"]),
+    ("mocap_id/simulate/impact.py", ["tests/test_simulate.py"]),
+    ("mocap_id/simulate/guard.py", ["tests/test_simulate.py"]),
+]
 EQUIVALENT_FILE = Path(__file__).with_name("mutation_equivalent.toml")
 
 
-def _floor_of(module: str) -> str:
-    for floor, (patterns, _) in TARGETS.items():
-        if any(Path(module).match(p) for p in patterns):
-            return floor
+def _tests_of(module: str) -> list[str]:
+    for pattern, tests in TARGETS:
+        if Path(module).match(pattern):
+            return tests
     raise KeyError(module)
 
 
@@ -77,8 +115,7 @@ def _copy_repo(dest: Path) -> Path:
 
 
 def _modules(root: Path, only: list[str]) -> list[str]:
-    mods = sorted({str(p.relative_to(root)) for patterns, _ in TARGETS.values() for pat in patterns
-                   for p in root.glob(pat) if p.name != "__init__.py"})
+    mods = sorted({str(p.relative_to(root)) for pat, _ in TARGETS for p in root.glob(pat) if p.name != "__init__.py"})
     return [m for m in mods if not only or m in only]
 
 
@@ -91,39 +128,75 @@ def _mutants(root: Path, modules: list[str]) -> list[dict]:
     subprocess.run(["cosmic-ray", "init", str(cfg), str(session)], cwd=root, check=True, capture_output=True)
     dump = subprocess.run(["cosmic-ray", "dump", str(session)], cwd=root, check=True, capture_output=True,
                           text=True).stdout
+    lines = {m: (root / m).read_text(encoding="utf-8").splitlines() for m in modules}
     out = []
     for line in dump.splitlines():
         item, _ = json.loads(line)
         for m in item["mutations"]:
+            row, col = int(m["start_pos"][0]), int(m["start_pos"][1])
             out.append({"module": m["module_path"], "operator": m["operator_name"],
-                        "occurrence": int(m["occurrence"]), "line": int(m["start_pos"][0]),
-                        "definition": m.get("definition_name")})
+                        "occurrence": int(m["occurrence"]), "line": row, "col": col,
+                        "text": lines[m["module_path"]][row - 1].strip(), "definition": m.get("definition_name")})
     return out
 
 
-def _equivalent() -> set[tuple[str, str, int]]:
+def _draw(every: list[dict], sample: int, seed: int, min_per_module: int) -> list[dict]:
+    """The stratified sample of the module docstring, in module order."""
+    by_module: dict[str, list[dict]] = {}
+    for m in every:
+        by_module.setdefault(m["module"], []).append(m)
+    out = []
+    for module, ms in sorted(by_module.items()):
+        k = min(len(ms), max(min_per_module, round(sample * len(ms) / len(every))))
+        out += random.Random(f"{seed}:{module}").sample(ms, k)
+    return out
+
+
+def _key(m: dict) -> tuple:
+    return (m["module"], m["operator"], m["col"], m["text"])
+
+
+def _equivalent() -> dict[tuple, str]:
     if not EQUIVALENT_FILE.is_file():
-        return set()
+        return {}
     doc = tomllib.loads(EQUIVALENT_FILE.read_text(encoding="utf-8"))
-    return {(e["module"], e["operator"], int(e["line"])) for e in doc.get("equivalent", [])}
+    return {(e["module"], e["operator"], int(e["col"]), e["text"]): e["reason"] for e in doc.get("equivalent", [])}
 
 
-def _pytest(root: Path, tests: list[str], timeout: float) -> tuple[str, float]:
-    env = {**os.environ, "PYTHONPATH": str(root)}
+def _pytest(root: Path, tests: list[str], timeout: float, pycache: Path) -> tuple[str, float]:
+    env = {**os.environ, "PYTHONPATH": str(root), "PYTHONPYCACHEPREFIX": str(pycache)}
     t0 = time.perf_counter()
     try:
         r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
                            cwd=root, env=env, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return "timeout", time.perf_counter() - t0
+    # 5: nothing collected (a -k that deselects everything) is a configuration error, not a kill.
+    if r.returncode == 5:
+        raise RuntimeError(f"no tests collected by {tests}")
     return ("passed" if r.returncode == 0 else "failed"), time.perf_counter() - t0
+
+
+def _read_log(path: Path | None) -> dict[tuple, dict]:
+    if path is None or not path.is_file():
+        return {}
+    out = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.strip():
+            rec = json.loads(line)
+            out[_key(rec)] = rec
+    return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sample", type=int, default=150, help="mutants to run (seeded random sample)")
+    ap.add_argument("--sample", type=int, default=200, help="mutants to draw in all (stratified per module)")
+    ap.add_argument("--min-per-module", type=int, default=2, help="at least this many from each module")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--module", action="append", default=[], help="only this module (repeatable)")
+    ap.add_argument("--log", type=Path, help="JSON-lines file of results: appended to, and mutants in it are skipped")
+    ap.add_argument("--rerun-survivors", action="store_true", help="run again the survivors the log holds")
+    ap.add_argument("--limit", type=int, help="run at most this many new mutants in this call (batches)")
     args = ap.parse_args()
     if shutil.which("cosmic-ray") is None:
         print("cosmic-ray is not installed: python -m pip install -e '.[mutation]'")
@@ -131,39 +204,64 @@ def main() -> int:
         return 0
     with tempfile.TemporaryDirectory(prefix="mocap-id-mutation-") as tmp:
         root = _copy_repo(Path(tmp))
+        pycache = Path(tmp) / "pycache"
         modules = _modules(root, args.module)
         every = _mutants(root, modules)
+        sample = _draw(every, args.sample, args.seed, args.min_per_module)
         equivalent = _equivalent()
-        pool = [m for m in every if (m["module"], m["operator"], m["line"]) not in equivalent]
-        rng = random.Random(args.seed)
-        sample = rng.sample(pool, min(args.sample, len(pool)))
-        print(f"{len(every)} mutants in {len(modules)} modules, {len(every) - len(pool)} known equivalent; "
-              f"running {len(sample)} drawn with seed {args.seed}", file=sys.stderr)
-        baseline = {}
-        for floor in sorted({_floor_of(m["module"]) for m in sample}):
-            status, seconds = _pytest(root, TARGETS[floor][1], timeout=1800)
+        counted = [m for m in sample if _key(m) not in equivalent]
+        log = _read_log(args.log)
+        done = {k: r for k, r in log.items() if not (args.rerun_survivors and r["status"] == "passed")}
+        todo = [m for m in counted if _key(m) not in done][:args.limit]
+        print(f"{len(every)} mutants in {len(modules)} modules; drew {len(sample)} with seed {args.seed} "
+              f"({len(sample) - len(counted)} known equivalent, not counted); {len(counted) - len(todo)} already in "
+              f"the log; running {len(todo)}", file=sys.stderr)
+        baseline: dict[tuple, float] = {}
+        for tests in {tuple(_tests_of(m["module"])) for m in todo}:
+            status, seconds = _pytest(root, list(tests), timeout=1800, pycache=pycache)
             if status != "passed":
-                print(f"the unmutated tests of {floor} do not pass ({status}): fix them first", file=sys.stderr)
+                print(f"the unmutated tests {list(tests)} do not pass ({status}): fix them first", file=sys.stderr)
                 print("mutation_score=nan mutants=0 survived=0")
                 return 0
-            baseline[floor] = seconds
-        survived = []
-        for k, m in enumerate(sample, 1):
-            path = root / m["module"]
-            original = path.read_bytes()
-            try:
-                subprocess.run(["cosmic-ray", "apply", m["module"], m["operator"], str(m["occurrence"])],
-                               cwd=root, check=True, capture_output=True)
-                floor = _floor_of(m["module"])
-                status, _ = _pytest(root, TARGETS[floor][1], timeout=3 * baseline[floor] + 30)
-            finally:
-                path.write_bytes(original)
-            if status == "passed":
-                survived.append(m)
-                print(f"SURVIVED {m['module']}:{m['line']} {m['operator']} (occurrence {m['occurrence']}, in "
-                      f"{m['definition']})")
-            print(f"[{k}/{len(sample)}] {m['module']}:{m['line']} {m['operator']}: {status}", file=sys.stderr)
-        n = len(sample)
+            baseline[tests] = seconds
+        if todo:
+            bound = sum(baseline[tuple(_tests_of(m["module"]))] for m in todo)
+            print(f"unmutated test runs {min(baseline.values()):.0f}-{max(baseline.values()):.0f} s; at most "
+                  f"{bound / 60:.0f} min for these mutants (killed ones stop at the first failure)", file=sys.stderr)
+        t_start = time.perf_counter()
+        logf = args.log.open("a", encoding="utf-8") if args.log else None
+        try:
+            for k, m in enumerate(todo, 1):
+                path = root / m["module"]
+                original = path.read_bytes()
+                tests = _tests_of(m["module"])
+                try:
+                    subprocess.run(["cosmic-ray", "apply", m["module"], m["operator"], str(m["occurrence"])],
+                                   cwd=root, check=True, capture_output=True)
+                    status, seconds = _pytest(root, tests, 3 * baseline[tuple(tests)] + 30, pycache)
+                finally:
+                    path.write_bytes(original)
+                    for pyc in pycache.rglob(f"{path.stem}.*.pyc"):
+                        pyc.unlink()
+                rec = {**m, "status": status, "seconds": round(seconds, 2)}
+                log[_key(m)] = rec
+                if logf:
+                    logf.write(json.dumps(rec) + "\n")
+                    logf.flush()
+                print(f"[{k}/{len(todo)}] {m['module']}:{m['line']} {m['operator']}: {status} ({seconds:.1f} s)",
+                      file=sys.stderr)
+        finally:
+            if logf:
+                logf.close()
+        if todo:
+            print(f"{len(todo)} mutants in {(time.perf_counter() - t_start) / 60:.1f} min", file=sys.stderr)
+        results = [log[_key(m)] for m in counted if _key(m) in log]
+        survived = [r for r in results if r["status"] == "passed"]
+        for r in survived:
+            print(f"SURVIVED {r['module']}:{r['line']}:{r['col']} {r['operator']} (in {r['definition']}): {r['text']}")
+        n = len(results)
+        if n < len(counted):
+            print(f"partial: {n} of the {len(counted)} counted mutants have a result", file=sys.stderr)
         score = (n - len(survived)) / n if n else float("nan")
         print(f"mutation_score={score:.4g} mutants={n} survived={len(survived)}")
     return 0
