@@ -291,3 +291,38 @@ def test_peak_torques_in_summary_are_the_torque_tables_extremes_per_kg_of_the_su
         sup = T["domains"][f"support_{j[-1]}"].to_numpy().astype(str)
         assert p["max_from_estimated"] == (sup[kmax] == "estimated")
         assert p["min_from_estimated"] == (sup[kmin] == "estimated")
+
+
+def test_summary_counts_lengths_and_load_cell_maxima_are_recounted_from_the_truth_and_tables(walk):
+    """``analyzed_frames`` (the simulated record), ``segment_lengths_m`` (the simulated model's own lengths,
+    measured back from its markers: 1e-6 m, the Harrington hip centre's median over the trial), ``subsystem_joints``,
+    ``support`` and ``frame_status`` counts (recounted from the simulated stance and the tables: every frame once),
+    ``load_cell_torque_diff_*`` (max, median and where, of |ū(measured F_f) − u_s| over the valid frames)."""
+    st, res, T, summ = walk
+    n = st.time.size
+    fr = summ["analyzed_frames"]
+    assert (fr["first"], fr["count"], fr["of"]) == (0, n, n)
+    assert (fr["t0_s"], fr["t1_s"]) == (pytest.approx(st.time[0], abs=1e-12), pytest.approx(st.time[-1], abs=1e-12))
+    truth = st.models.full.spec.metadata["lengths_m"]
+    for seg, L in summ["segment_lengths_m"].items():
+        if seg in truth:
+            assert L == pytest.approx(truth[seg], abs=1e-6), seg
+    assert {"thigh", "shank"} <= set(summ["segment_lengths_m"]) & set(truth)
+    assert summ["subsystem_joints"] == ["knee_r", "ankle_r"]
+    D, FS = T["domains"], T["frame_status"]
+    for s in ("l", "r"):
+        sup = D[f"support_{s}"].to_numpy().astype(str)
+        assert summ["support"][s]["swing"] == int((~st.stance[s]).sum())
+        for kind, count in summ["support"][s].items():
+            assert count == int((sup == kind).sum()), (s, kind)
+        counts = summ["frame_status"][s]
+        bad = FS[f"status_{s}"].to_numpy().astype(str) == "invalid"
+        assert sum(counts.values()) == n and counts["invalid"] == int(bad.sum())
+        for kind in ("plate", "estimated", "swing"):
+            assert counts[kind] == int(((sup == kind) & ~bad).sum()), (s, kind)
+    for j in ("knee_r", "ankle_r"):
+        d = np.abs(T["subsystem_torques_load_cell"][j].to_numpy() - T["torques"][j].to_numpy())
+        ok = np.isfinite(d)
+        assert summ["load_cell_torque_diff_max_abs_Nm"][j] == pytest.approx(d[ok].max(), abs=1e-12)
+        assert summ["load_cell_torque_diff_median_abs_Nm"][j] == pytest.approx(np.median(d[ok]), abs=1e-12)
+        assert summ["load_cell_torque_diff_max_at_s"][j] == T["torques"].index[np.flatnonzero(ok)[np.argmax(d[ok])]]
