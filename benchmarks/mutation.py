@@ -197,6 +197,8 @@ def main() -> int:
     ap.add_argument("--log", type=Path, help="JSON-lines file of results: appended to, and mutants in it are skipped")
     ap.add_argument("--rerun-survivors", action="store_true", help="run again the survivors the log holds")
     ap.add_argument("--limit", type=int, help="run at most this many new mutants in this call (batches)")
+    ap.add_argument("--reverse", action="store_true",
+                    help="run the sample from its end: a second call sharing the --log meets the first halfway")
     args = ap.parse_args()
     if shutil.which("cosmic-ray") is None:
         print("cosmic-ray is not installed: python -m pip install -e '.[mutation]'")
@@ -212,29 +214,30 @@ def main() -> int:
         counted = [m for m in sample if _key(m) not in equivalent]
         log = _read_log(args.log)
         done = {k: r for k, r in log.items() if not (args.rerun_survivors and r["status"] == "passed")}
-        todo = [m for m in counted if _key(m) not in done][:args.limit]
+        todo = [m for m in counted if _key(m) not in done]
+        todo = (todo[::-1] if args.reverse else todo)[:args.limit]
         print(f"{len(every)} mutants in {len(modules)} modules; drew {len(sample)} with seed {args.seed} "
               f"({len(sample) - len(counted)} known equivalent, not counted); {len(counted) - len(todo)} already in "
               f"the log; running {len(todo)}", file=sys.stderr)
-        baseline: dict[tuple, float] = {}
-        for tests in {tuple(_tests_of(m["module"])) for m in todo}:
-            status, seconds = _pytest(root, list(tests), timeout=1800, pycache=pycache)
-            if status != "passed":
-                print(f"the unmutated tests {list(tests)} do not pass ({status}): fix them first", file=sys.stderr)
-                print("mutation_score=nan mutants=0 survived=0")
-                return 0
-            baseline[tests] = seconds
-        if todo:
-            bound = sum(baseline[tuple(_tests_of(m["module"]))] for m in todo)
-            print(f"unmutated test runs {min(baseline.values()):.0f}-{max(baseline.values()):.0f} s; at most "
-                  f"{bound / 60:.0f} min for these mutants (killed ones stop at the first failure)", file=sys.stderr)
+        baseline: dict[tuple, float] = {}  # seconds of each test set's unmutated run, measured when first needed
         t_start = time.perf_counter()
         logf = args.log.open("a", encoding="utf-8") if args.log else None
         try:
             for k, m in enumerate(todo, 1):
+                if args.log and not args.rerun_survivors and _key(m) in _read_log(args.log):
+                    log[_key(m)] = _read_log(args.log)[_key(m)]  # done meanwhile by another call on this log
+                    continue
                 path = root / m["module"]
                 original = path.read_bytes()
                 tests = _tests_of(m["module"])
+                if tuple(tests) not in baseline:
+                    status, seconds = _pytest(root, tests, timeout=1800, pycache=pycache)
+                    if status != "passed":
+                        print(f"the unmutated tests {tests} do not pass ({status}): fix them first", file=sys.stderr)
+                        print("mutation_score=nan mutants=0 survived=0")
+                        return 0
+                    baseline[tuple(tests)] = seconds
+                    print(f"unmutated {' '.join(tests)}: {seconds:.1f} s", file=sys.stderr)
                 try:
                     subprocess.run(["cosmic-ray", "apply", m["module"], m["operator"], str(m["occurrence"])],
                                    cwd=root, check=True, capture_output=True)

@@ -234,6 +234,7 @@ def test_spatiotemporal_table_is_the_gait_design(walk):
         if vals is None or side not in ("l", "r"):
             continue
         assert row["n"] == vals.size and row["mean"] == pytest.approx(vals.mean(), abs=1e-9)
+        assert row["sd"] == pytest.approx(vals.std(ddof=1), abs=1e-9)
     # symmetry (Robinson et al. 1987): SI = 2 (X_intact − X_prosthesis) / (X_intact + X_prosthesis) × 100 %,
     # ratio = X_prosthesis / X_intact, from the per-stride means; the prosthesis is the right side here
     Y = T["symmetry"].set_index("parameter")
@@ -309,6 +310,9 @@ def test_summary_counts_lengths_and_load_cell_maxima_are_recounted_from_the_trut
             assert L == pytest.approx(truth[seg], abs=1e-6), seg
     assert {"thigh", "shank"} <= set(summ["segment_lengths_m"]) & set(truth)
     assert summ["subsystem_joints"] == ["knee_r", "ankle_r"]
+    t0, t1 = st.time[0], st.time[-1]
+    n_events = sum(int(t0 <= f.strike_s <= t1) + int(t0 <= f.off_s <= t1) for f in st.footfalls)
+    assert summ["events"] == {"sources": ["file"], "count": n_events}
     D, FS = T["domains"], T["frame_status"]
     for s in ("l", "r"):
         sup = D[f"support_{s}"].to_numpy().astype(str)
