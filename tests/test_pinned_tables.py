@@ -330,3 +330,35 @@ def test_summary_counts_lengths_and_load_cell_maxima_are_recounted_from_the_trut
         assert summ["load_cell_torque_diff_max_abs_Nm"][j] == pytest.approx(d[ok].max(), abs=1e-12)
         assert summ["load_cell_torque_diff_median_abs_Nm"][j] == pytest.approx(np.median(d[ok]), abs=1e-12)
         assert summ["load_cell_torque_diff_max_at_s"][j] == T["torques"].index[np.flatnonzero(ok)[np.argmax(d[ok])]]
+
+
+def test_frame_status_follows_the_published_residual_bound_on_pinocchios_residual(walk):
+    """``frame_status``: a side is invalid only where its foot's load was computed off the plates, and there
+    exactly when that frame's base residual (Pinocchio's, as above) exceeds 5 % of body weight of force or 1 % of
+    body weight × COM height (0.55 × 1.73 m) of moment (Hicks et al. 2015, doi:10.1115/1.4029304), or the solved
+    COP lies beyond the foot's heel/toe landmarks by more than 2 cm; its torques are NaN exactly there and
+    ``why_s`` says which bound with the numbers. ``status`` is valid where both sides are."""
+    st, res, T, summ = walk
+    tau = _rnea_with_applied_loads(st, res, T)
+    W = st.models.full.spec.total_mass * st.models.full.spec.gravity
+    over = (np.hypot(tau[:, 0], tau[:, 1]) > 0.05 * W) | (np.abs(tau[:, 2]) > 0.01 * W * 0.55 * 1.73)
+    FS, D = T["frame_status"], T["domains"]
+    seen_invalid = 0
+    for s in ("l", "r"):
+        est = D[f"support_{s}"].to_numpy().astype(str) == "estimated"
+        bad = FS[f"status_{s}"].to_numpy().astype(str) == "invalid"
+        heel = st.landmarks.get(f"heel_{s}", st.landmarks.get(f"pheel_{s}"))
+        toe = st.landmarks.get(f"toe_{s}", st.landmarks.get(f"ptoe_{s}"))
+        cop = T["ground_reactions"][f"{s}_contact_cop_x_m"].to_numpy()
+        with np.errstate(invalid="ignore"):
+            outside = est & ((cop < np.minimum(heel[:, 0], toe[:, 0]) - 0.02)
+                             | (cop > np.maximum(heel[:, 0], toe[:, 0]) + 0.02))
+        assert np.array_equal(bad, est & (over | outside)), s
+        why = FS[f"why_{s}"].to_numpy().astype(str)
+        assert all(w == "" for w in why[~bad]) and all(("residual" in w) or ("outside" in w) for w in why[bad])
+        for j in (f"hip_{s}", f"knee_{s}", f"ankle_{s}"):
+            assert np.array_equal(T["torques"][j].isna().to_numpy(), bad), j
+        seen_invalid += bad.sum()
+    assert seen_invalid > 0  # the walk's double-support estimates exceed the bound in some frames
+    both = (FS["status_l"] == "valid") & (FS["status_r"] == "valid")
+    assert np.array_equal((FS["status"] == "valid").to_numpy(), both.to_numpy())
