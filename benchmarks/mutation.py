@@ -199,7 +199,15 @@ def main() -> int:
     ap.add_argument("--limit", type=int, help="run at most this many new mutants in this call (batches)")
     ap.add_argument("--reverse", action="store_true",
                     help="run the sample from its end: a second call sharing the --log meets the first halfway")
+    ap.add_argument("--from-log", action="store_true",
+                    help="run nothing: print the survivors and the score line of the mutants the --log holds")
     args = ap.parse_args()
+    if args.from_log:
+        if args.log is None:
+            ap.error("--from-log needs --log FILE")
+        equivalent = _equivalent()
+        results = [r for r in _read_log(args.log).values() if _key(r) not in equivalent]
+        return _report(results)
     if shutil.which("cosmic-ray") is None:
         print("cosmic-ray is not installed: python -m pip install -e '.[mutation]'")
         print("mutation_score=nan mutants=0 survived=0")
@@ -259,14 +267,26 @@ def main() -> int:
         if todo:
             print(f"{len(todo)} mutants in {(time.perf_counter() - t_start) / 60:.1f} min", file=sys.stderr)
         results = [log[_key(m)] for m in counted if _key(m) in log]
-        survived = [r for r in results if r["status"] == "passed"]
-        for r in survived:
-            print(f"SURVIVED {r['module']}:{r['line']}:{r['col']} {r['operator']} (in {r['definition']}): {r['text']}")
-        n = len(results)
-        if n < len(counted):
-            print(f"partial: {n} of the {len(counted)} counted mutants have a result", file=sys.stderr)
-        score = (n - len(survived)) / n if n else float("nan")
-        print(f"mutation_score={score:.4g} mutants={n} survived={len(survived)}")
+        if len(results) < len(counted):
+            print(f"partial: {len(results)} of the {len(counted)} counted mutants have a result", file=sys.stderr)
+        return _report(results)
+
+
+def _report(results: list[dict]) -> int:
+    """Print the survivors, the per-module counts (stderr) and the score line (last stdout line)."""
+    survived = [r for r in results if r["status"] == "passed"]
+    per: dict[str, list[int]] = {}
+    for r in results:
+        c = per.setdefault(r["module"], [0, 0])
+        c[0] += 1
+        c[1] += r["status"] == "passed"
+    for module, (n_m, k_m) in sorted(per.items()):
+        print(f"{module}: {n_m} run, {k_m} survived", file=sys.stderr)
+    for r in survived:
+        print(f"SURVIVED {r['module']}:{r['line']}:{r['col']} {r['operator']} (in {r['definition']}): {r['text']}")
+    n = len(results)
+    score = (n - len(survived)) / n if n else float("nan")
+    print(f"mutation_score={score:.4g} mutants={n} survived={len(survived)}")
     return 0
 
 

@@ -1,1 +1,34 @@
-"""Fast tests that kill mutants benchmarks/mutation.py found alive in the model modules (independent values)."""
+"""Fast tests that kill mutants benchmarks/mutation.py found alive in the model modules: each asserts an
+independent value (the geometry a definition implies), not the code's own output."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mocap_id.model.build import build_models
+from mocap_id.model.subject import VirtualSocket, able_bodied_subject
+
+
+@pytest.mark.parametrize("segment, fraction", [("hip", 0.5), ("thigh", 0.5), ("thigh", 0.3), ("shank", 0.4)])
+def test_a_virtual_socket_sits_where_its_segment_and_fraction_say(segment, fraction):
+    """docs/FORMATS.md §Subject ``[virtual_socket]``: the socket frame lies ``fraction`` along its segment from
+    the proximal joint (at the hip centre for ``hip``). At zero angles the leg hangs along −y, so the socket's
+    origin is that far straight below the hip: 0 (hip), f·L_thigh (thigh), L_thigh + f·L_shank (shank), with the
+    lengths the model reports. A hip socket built for a thigh one would sit 0.2 m too high. Bound 1e-12 m:
+    sums of the stored lengths."""
+    m = build_models(able_bodied_subject(1.75, 72.0, sex="male", socket=VirtualSocket("right", segment, fraction)))
+    rm = m.full
+    L = rm.spec.metadata["lengths_m"]
+    data = rm.data()
+    pin.framesForwardKinematics(rm.model, data, pin.neutral(rm.model))
+    hip = data.oMi[rm.joint_id["hip_r"]].translation
+    sock = data.oMf[rm.frame_id["socket"]].translation
+    below = {"hip": 0.0, "thigh": fraction * L["thigh"], "shank": L["thigh"] + fraction * L["shank"]}[segment]
+    assert sock[0] - hip[0] == pytest.approx(0.0, abs=1e-12)
+    assert hip[1] - sock[1] == pytest.approx(below, abs=1e-12)
+    # and the subsystem starts there: its joints are those distal to the socket
+    distal = {"hip": ["hip_r", "knee_r", "ankle_r"], "thigh": ["knee_r", "ankle_r"], "shank": ["ankle_r"]}[segment]
+    assert [m.sub.names[i] for i in m.sub.actuated] == distal
+    assert np.isfinite(sock).all()
