@@ -32,3 +32,15 @@ def test_a_virtual_socket_sits_where_its_segment_and_fraction_say(segment, fract
     distal = {"hip": ["hip_r", "knee_r", "ankle_r"], "thigh": ["knee_r", "ankle_r"], "shank": ["ankle_r"]}[segment]
     assert [m.sub.names[i] for i in m.sub.actuated] == distal
     assert np.isfinite(sock).all()
+
+
+def test_an_able_bodied_subject_loses_no_mass_and_its_segments_add_up_to_it():
+    """Mass bookkeeping (docs/FORMATS.md §summary.json ``model_metadata``): an able-bodied subject has lost no
+    limb, so the fraction lost is 0 and the intact-body estimate is the measured mass; the model's bodies add up to
+    it. Bound 1e-9 kg: sums of ~15 products of table fractions."""
+    subject = able_bodied_subject(1.75, 72.0, sex="male", socket=VirtualSocket("right", "thigh", 0.5))
+    rm = build_models(subject).full
+    md = rm.spec.metadata
+    assert md["fraction_lost"] == 0.0
+    assert md["mass_intact_estimate_kg"] == pytest.approx(72.0, abs=1e-9)
+    assert sum(j.body.mass for j in rm.spec.joints) == pytest.approx(72.0, abs=1e-9)
