@@ -44,3 +44,24 @@ def test_an_able_bodied_subject_loses_no_mass_and_its_segments_add_up_to_it():
     assert md["fraction_lost"] == 0.0
     assert md["mass_intact_estimate_kg"] == pytest.approx(72.0, abs=1e-9)
     assert sum(j.body.mass for j in rm.spec.joints) == pytest.approx(72.0, abs=1e-9)
+
+
+def test_a_table_built_in_code_with_a_com_beyond_the_segment_is_refused():
+    """A ``SegmentTable`` handed over as an object (not parsed from a CSV, so not range-checked on load) with a
+    thigh COM at 1.5 × its length — outside the segment — is refused when the segment set is built, naming the
+    segment and the quantity (a COM must lie between the segment's ends: fraction in [0, 1])."""
+    from dataclasses import replace
+
+    from mocap_id.anthropometry import sagittal_segment_set
+    from mocap_id.anthropometry.tables import parse_table
+    from mocap_id.errors import ValidationError
+
+    text = "\n".join(["# citation: a test table",
+                      "segment,sex,mass_fraction,com_fraction,rg_fraction,length_fraction,proximal,distal,flag",
+                      "hat,female,0.60,0.55,0.45,0.30,hip,shoulder,", "thigh,female,0.12,0.40,0.30,0.25,hip,knee,",
+                      "shank,female,0.06,0.42,0.29,0.25,knee,ankle,", "foot,female,0.02,0.45,0.40,0.15,heel,toe,"])
+    table = parse_table(text + "\n", source="in code", name="in_code")
+    assert sagittal_segment_set("female", user_table=table).thigh.com_fraction == 0.40  # the good table builds
+    bad = replace(table, rows=tuple(replace(r, com_fraction=1.5) if r.segment == "thigh" else r for r in table.rows))
+    with pytest.raises(ValidationError, match="thigh com_fraction"):
+        sagittal_segment_set("female", user_table=bad)
