@@ -65,3 +65,37 @@ def test_a_table_built_in_code_with_a_com_beyond_the_segment_is_refused():
     bad = replace(table, rows=tuple(replace(r, com_fraction=1.5) if r.segment == "thigh" else r for r in table.rows))
     with pytest.raises(ValidationError, match="thigh com_fraction"):
         sagittal_segment_set("female", user_table=bad)
+
+
+@pytest.mark.parametrize("r", [0.5, 0.35])
+def test_the_residual_thigh_is_a_uniform_rod_of_the_residual_fraction(r):
+    """docs/FORMATS.md §Defaults: the residual thigh is ``residual_fraction`` r of the thigh, of uniform density:
+    length r·L_thigh, mass r·m_thigh, COM at its middle, I_zz = m L² / 12 about the COM (a uniform rod). Bound
+    1e-12: products of the stored values."""
+    from mocap_id.io.definitions import load_prosthesis
+    from mocap_id.model.subject import Subject
+
+    spec = build_models(Subject(residual_fraction=r), load_prosthesis("ampro3")).full.spec
+    seg = {s.name: s for s in spec.segments}
+    thigh, res = seg["thigh_l"], seg["residual_thigh_r"]  # the intact thigh is the whole segment
+    assert res.length_m == pytest.approx(r * thigh.length_m, abs=1e-12)
+    assert res.mass_kg == pytest.approx(r * thigh.mass_kg, abs=1e-12)
+    assert res.com_m == pytest.approx((0.0, -0.5 * res.length_m), abs=1e-12)
+    assert res.izz_kgm2 == pytest.approx(res.mass_kg * res.length_m ** 2 / 12.0, rel=1e-12)
+    assert res.izz_kgm2 > 1e-3  # kg·m²: ~4 kg over ~0.2 m, not a point mass
+
+
+def test_a_good_table_loads_without_a_warning():
+    """Every column of a well-formed table is a known one: loading it warns about nothing (an 'unknown column'
+    warning on the required columns would mean they are being ignored)."""
+    import warnings
+
+    from mocap_id.anthropometry.tables import parse_table
+
+    text = "\n".join(["# citation: a test table",
+                      "segment,sex,mass_fraction,com_fraction,rg_fraction,length_fraction,proximal,distal,flag",
+                      "thigh,female,0.12,0.40,0.30,0.25,hip,knee,"]) + "\n"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        table = parse_table(text, source="in code", name="in_code")
+    assert table.find("thigh", "female").mass_fraction == 0.12
