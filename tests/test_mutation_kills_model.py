@@ -3,6 +3,8 @@ independent value (the geometry a definition implies), not the code's own output
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -99,3 +101,15 @@ def test_a_good_table_loads_without_a_warning():
         warnings.simplefilter("error")
         table = parse_table(text, source="in code", name="in_code")
     assert table.find("thigh", "female").mass_fraction == 0.12
+
+
+def test_a_prosthesis_without_limits_allows_every_angle_torque_and_speed():
+    """docs/FORMATS.md §Prosthesis: ``[limits]`` is optional; without it nothing is limited, so each range is
+    (−∞, +∞) — a lower bound of +∞ would put every knee angle out of range — and each torque and speed
+    bound is +∞."""
+    from mocap_id.model.prosthesis import Limits
+
+    lim = Limits()
+    for lo, hi in (lim.knee_range_rad, lim.ankle_range_rad):
+        assert lo == -math.inf and hi == math.inf
+    assert lim.knee_torque_Nm == lim.ankle_torque_Nm == lim.velocity_rad_s == math.inf
