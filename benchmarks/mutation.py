@@ -55,7 +55,8 @@ _C3D = ["tests/test_c3d.py", "tests/test_plate_zero_baseline.py", "tests/test_mu
 #: (``-k``), so that a mutant costs seconds. First match wins.
 TARGETS: list[tuple[str, list[str]]] = [
     ("mocap_id/dynamics/ground_estimate.py",
-     ["tests/test_ground_estimate.py", "-k", "not gait_c3d and not removed_plate and not double_support"]),
+     ["tests/test_ground_estimate.py", "tests/test_mutation_kills_dynamics.py", "-k",
+      "not gait_c3d and not removed_plate and not double_support or shares"]),
     ("mocap_id/dynamics/constrained.py", [*_DYN, "tests/test_simulate.py", "tests/test_control_fast.py"]),
     ("mocap_id/dynamics/subsystem_constrained.py", [*_DYN, "tests/test_control_fast.py",
                                                     "tests/test_mutation_kills_dynamics.py"]),

@@ -3,14 +3,10 @@ independent value (a documented rule or a hand-computed answer), not the code's 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-import pytest
 
 from mocap_id.dynamics.inverse import full_system_id
 from mocap_id.io.definitions import load_models
-from mocap_id.model.rigid import PlanarInertia
 from mocap_id.synthetic.trials import synthetic_trial
 
 
@@ -32,14 +28,3 @@ def test_double_support_estimate_splits_the_vertical_load_by_the_given_shares():
     assert both.sum() > 20
     assert np.all(frac[0.8] >= frac[0.2] - 1e-9) and np.median(frac[0.8] - frac[0.2]) > 0.1
     assert np.min(np.abs(frac[0.8] - 0.8)) < 0.01 and np.min(np.abs(frac[0.2] - 0.2)) < 0.01
-
-
-@pytest.mark.parametrize("angle", [0.0, math.pi / 2, 0.3])
-def test_planar_inertia_moved_is_a_rotation_then_a_translation(angle):
-    """A body's COM c in its own frame, that frame placed at offset o and rotated by θ in the parent: the COM
-    is o + R(θ) c (by hand: cos/sin), mass and I_zz about the COM unchanged. Bound 1e-15 m: one rotation."""
-    body = PlanarInertia(2.0, (0.1, -0.2), 0.03)
-    moved = body.moved((1.0, 2.0), angle)
-    c, s = math.cos(angle), math.sin(angle)
-    assert moved.com == pytest.approx((1.0 + 0.1 * c + 0.2 * s, 2.0 + 0.1 * s - 0.2 * c), abs=1e-15)
-    assert (moved.mass, moved.izz) == (2.0, 0.03)

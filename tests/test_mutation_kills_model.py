@@ -10,6 +10,7 @@ import pinocchio as pin
 import pytest
 
 from mocap_id.model.build import build_models
+from mocap_id.model.rigid import PlanarInertia
 from mocap_id.model.subject import VirtualSocket, able_bodied_subject
 
 
@@ -113,3 +114,14 @@ def test_a_prosthesis_without_limits_allows_every_angle_torque_and_speed():
     for lo, hi in (lim.knee_range_rad, lim.ankle_range_rad):
         assert lo == -math.inf and hi == math.inf
     assert lim.knee_torque_Nm == lim.ankle_torque_Nm == lim.velocity_rad_s == math.inf
+
+
+@pytest.mark.parametrize("angle", [0.0, math.pi / 2, 0.3])
+def test_planar_inertia_moved_is_a_rotation_then_a_translation(angle):
+    """A body's COM c in its own frame, that frame placed at offset o and rotated by θ in the parent: the COM
+    is o + R(θ) c (by hand: cos/sin), mass and I_zz about the COM unchanged. Bound 1e-15 m: one rotation."""
+    body = PlanarInertia(2.0, (0.1, -0.2), 0.03)
+    moved = body.moved((1.0, 2.0), angle)
+    c, s = math.cos(angle), math.sin(angle)
+    assert moved.com == pytest.approx((1.0 + 0.1 * c + 0.2 * s, 2.0 + 0.1 * s - 0.2 * c), abs=1e-15)
+    assert (moved.mass, moved.izz) == (2.0, 0.03)
