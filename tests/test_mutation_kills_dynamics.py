@@ -4,6 +4,7 @@ independent value (a documented rule or a hand-computed answer), not the code's 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mocap_id.dynamics.inverse import full_system_id
 from mocap_id.io.definitions import load_models
@@ -28,3 +29,27 @@ def test_double_support_estimate_splits_the_vertical_load_by_the_given_shares():
     assert both.sum() > 20
     assert np.all(frac[0.8] >= frac[0.2] - 1e-9) and np.median(frac[0.8] - frac[0.2]) > 0.1
     assert np.min(np.abs(frac[0.8] - 0.8)) < 0.01 and np.min(np.abs(frac[0.2] - 0.2)) < 0.01
+
+
+def test_a_wrenchs_moment_about_a_point_is_the_free_moment_plus_r_cross_f():
+    """M_O = M + (P − O) × F, by hand: F = (3, 4) N at P = (1, 2) m with a 0.5 N·m free moment, about
+    O = (−1, 1) m: 0.5 + (2·4 − 1·3) = 5.5 N·m. Bound 1e-12: exact in binary up to rounding."""
+    from mocap_id.dynamics.inverse import PlanarWrench
+
+    w = PlanarWrench(np.array([[3.0, 4.0]]), np.array([[1.0, 2.0]]), np.array([0.5]))
+    assert w.moment_about(np.array([[-1.0, 1.0]]))[0] == pytest.approx(5.5, abs=1e-12)
+
+
+@pytest.mark.parametrize("extra", [-1, 1])
+def test_subsystem_id_refuses_socket_kinematics_of_another_length(extra):
+    """Socket kinematics of n ± 1 frames against joint states of n frames is refused, naming both counts (a
+    longer socket record is as wrong as a shorter one)."""
+    from mocap_id.dynamics.inverse import socket_kinematics, subsystem_id
+    from mocap_id.errors import ValidationError
+
+    m = load_models()
+    n = 5
+    z = np.zeros((n + extra, 12))
+    sock = socket_kinematics(m.full, z, z, z)
+    with pytest.raises(ValidationError, match=f"socket kinematics have {n + extra} frames, joint states {n}"):
+        subsystem_id(m.sub, sock, np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2)), F_f_world=np.zeros((n, 3)))
