@@ -200,6 +200,9 @@ def main() -> int:
     ap.add_argument("--limit", type=int, help="run at most this many new mutants in this call (batches)")
     ap.add_argument("--reverse", action="store_true",
                     help="run the sample from its end: a second call sharing the --log meets the first halfway")
+    ap.add_argument("--timeout", type=float,
+                    help="s per mutant; skips timing each test set's unmutated run first (they must pass: a failing "
+                         "set would count every mutant as killed)")
     ap.add_argument("--from-log", action="store_true",
                     help="run nothing: print the survivors and the score line of the mutants the --log holds")
     args = ap.parse_args()
@@ -239,6 +242,8 @@ def main() -> int:
                 path = root / m["module"]
                 original = path.read_bytes()
                 tests = _tests_of(m["module"])
+                if args.timeout:
+                    baseline[tuple(tests)] = (args.timeout - 30) / 3
                 if tuple(tests) not in baseline:
                     status, seconds = _pytest(root, tests, timeout=1800, pycache=pycache)
                     if status != "passed":
