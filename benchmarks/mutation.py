@@ -142,9 +142,10 @@ def _mutants(root: Path, modules: list[str]) -> list[dict]:
 
 
 def _draw(every: list[dict], sample: int, seed: int, min_per_module: int) -> list[dict]:
-    """The stratified sample of the module docstring, in module order."""
+    """The stratified sample of the module docstring, in module order. cosmic-ray lists its work items in no
+    fixed order, so each module's mutants are sorted (line, column, operator, occurrence) before the draw."""
     by_module: dict[str, list[dict]] = {}
-    for m in every:
+    for m in sorted(every, key=lambda m: (m["module"], m["line"], m["col"], m["operator"], m["occurrence"])):
         by_module.setdefault(m["module"], []).append(m)
     out = []
     for module, ms in sorted(by_module.items()):
@@ -210,8 +211,14 @@ def main() -> int:
         if args.log is None:
             ap.error("--from-log needs --log FILE")
         equivalent = _equivalent()
-        results = [r for r in _read_log(args.log).values() if _key(r) not in equivalent]
-        return _report(results)
+        log = _read_log(args.log)
+        if args.rerun_survivors:  # apply the logged survivors again by their occurrence: no listing needed
+            todo = [r for r in log.values() if r["status"] == "passed" and _key(r) not in equivalent]
+            with tempfile.TemporaryDirectory(prefix="mocap-id-mutation-") as tmp:
+                root = _copy_repo(Path(tmp))
+                if _run(root, Path(tmp) / "pycache", todo, log, args):
+                    return 0
+        return _report([r for r in log.values() if _key(r) not in equivalent])
     if shutil.which("cosmic-ray") is None:
         print("cosmic-ray is not installed: python -m pip install -e '.[mutation]'")
         print("mutation_score=nan mutants=0 survived=0")
@@ -231,51 +238,59 @@ def main() -> int:
         print(f"{len(every)} mutants in {len(modules)} modules; drew {len(sample)} with seed {args.seed} "
               f"({len(sample) - len(counted)} known equivalent, not counted); {len(counted) - len(todo)} already in "
               f"the log; running {len(todo)}", file=sys.stderr)
-        baseline: dict[tuple, float] = {}  # seconds of each test set's unmutated run, measured when first needed
-        t_start = time.perf_counter()
-        logf = args.log.open("a", encoding="utf-8") if args.log else None
-        try:
-            for k, m in enumerate(todo, 1):
-                if args.log and not args.rerun_survivors and _key(m) in _read_log(args.log):
-                    log[_key(m)] = _read_log(args.log)[_key(m)]  # done meanwhile by another call on this log
-                    continue
-                path = root / m["module"]
-                original = path.read_bytes()
-                tests = _tests_of(m["module"])
-                if args.timeout:
-                    baseline[tuple(tests)] = (args.timeout - 30) / 3
-                if tuple(tests) not in baseline:
-                    status, seconds = _pytest(root, tests, timeout=1800, pycache=pycache)
-                    if status != "passed":
-                        print(f"the unmutated tests {tests} do not pass ({status}): fix them first", file=sys.stderr)
-                        print("mutation_score=nan mutants=0 survived=0")
-                        return 0
-                    baseline[tuple(tests)] = seconds
-                    print(f"unmutated {' '.join(tests)}: {seconds:.1f} s", file=sys.stderr)
-                try:
-                    subprocess.run(["cosmic-ray", "apply", m["module"], m["operator"], str(m["occurrence"])],
-                                   cwd=root, check=True, capture_output=True)
-                    status, seconds = _pytest(root, tests, 3 * baseline[tuple(tests)] + 30, pycache)
-                finally:
-                    path.write_bytes(original)
-                    for pyc in pycache.rglob(f"{path.stem}.*.pyc"):
-                        pyc.unlink()
-                rec = {**m, "status": status, "seconds": round(seconds, 2)}
-                log[_key(m)] = rec
-                if logf:
-                    logf.write(json.dumps(rec) + "\n")
-                    logf.flush()
-                print(f"[{k}/{len(todo)}] {m['module']}:{m['line']} {m['operator']}: {status} ({seconds:.1f} s)",
-                      file=sys.stderr)
-        finally:
-            if logf:
-                logf.close()
-        if todo:
-            print(f"{len(todo)} mutants in {(time.perf_counter() - t_start) / 60:.1f} min", file=sys.stderr)
+        if _run(root, pycache, todo, log, args):
+            return 0
         results = [log[_key(m)] for m in counted if _key(m) in log]
         if len(results) < len(counted):
             print(f"partial: {len(results)} of the {len(counted)} counted mutants have a result", file=sys.stderr)
         return _report(results)
+
+
+def _run(root: Path, pycache: Path, todo: list[dict], log: dict, args: argparse.Namespace) -> bool:
+    """Apply and test each mutant of ``todo`` in the copy at ``root``, recording into ``log`` (and the --log
+    file). True if an unmutated test set failed (nothing can be scored)."""
+    baseline: dict[tuple, float] = {}  # seconds of each test set's unmutated run, measured when first needed
+    t_start = time.perf_counter()
+    logf = args.log.open("a", encoding="utf-8") if args.log else None
+    try:
+        for k, m in enumerate(todo, 1):
+            if args.log and not args.rerun_survivors and _key(m) in _read_log(args.log):
+                log[_key(m)] = _read_log(args.log)[_key(m)]  # done meanwhile by another call on this log
+                continue
+            path = root / m["module"]
+            original = path.read_bytes()
+            tests = _tests_of(m["module"])
+            if args.timeout:
+                baseline[tuple(tests)] = (args.timeout - 30) / 3
+            if tuple(tests) not in baseline:
+                status, seconds = _pytest(root, tests, timeout=1800, pycache=pycache)
+                if status != "passed":
+                    print(f"the unmutated tests {tests} do not pass ({status}): fix them first", file=sys.stderr)
+                    print("mutation_score=nan mutants=0 survived=0")
+                    return True
+                baseline[tuple(tests)] = seconds
+                print(f"unmutated {' '.join(tests)}: {seconds:.1f} s", file=sys.stderr)
+            try:
+                subprocess.run(["cosmic-ray", "apply", m["module"], m["operator"], str(m["occurrence"])],
+                               cwd=root, check=True, capture_output=True)
+                status, seconds = _pytest(root, tests, 3 * baseline[tuple(tests)] + 30, pycache)
+            finally:
+                path.write_bytes(original)
+                for pyc in pycache.rglob(f"{path.stem}.*.pyc"):
+                    pyc.unlink()
+            rec = {**m, "status": status, "seconds": round(seconds, 2)}
+            log[_key(m)] = rec
+            if logf:
+                logf.write(json.dumps(rec) + "\n")
+                logf.flush()
+            print(f"[{k}/{len(todo)}] {m['module']}:{m['line']} {m['operator']}: {status} ({seconds:.1f} s)",
+                  file=sys.stderr)
+    finally:
+        if logf:
+            logf.close()
+    if todo:
+        print(f"{len(todo)} mutants in {(time.perf_counter() - t_start) / 60:.1f} min", file=sys.stderr)
+    return False
 
 
 def _report(results: list[dict]) -> int:

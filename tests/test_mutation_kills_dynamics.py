@@ -53,3 +53,52 @@ def test_subsystem_id_refuses_socket_kinematics_of_another_length(extra):
     sock = socket_kinematics(m.full, z, z, z)
     with pytest.raises(ValidationError, match=f"socket kinematics have {n + extra} frames, joint states {n}"):
         subsystem_id(m.sub, sock, np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2)), F_f_world=np.zeros((n, 3)))
+
+
+def test_contact_constraint_solve_in_double_support_explains_the_base_and_gives_the_true_total_load():
+    """The paper's two-sided contact solve with both feet on the ground (weighted minimum norm by the shares): the
+    floating base's rows are explained exactly (zero residual), and the two feet together carry the simulated
+    total ground reaction — Newton on the whole body, whatever the split. Bounds: 1e-9 of body weight (rounding);
+    1e-6 N on the total (the same motion that generated the truth)."""
+    st = synthetic_trial(load_models())
+    both = st.stance["l"] & st.stance["r"]
+    contact = {s: both for s in ("l", "r")}
+    share = {"l": np.where(both, 0.7, 1.0), "r": np.where(both, 0.3, 1.0)}
+    cc = full_system_id(st.models.full, st.q, st.v, st.a, contact=contact, share=share)
+    W = st.models.full.spec.total_mass * st.models.full.spec.gravity
+    assert both.sum() > 20
+    assert np.abs(cc.residual[both]).max() <= 1e-9 * W
+    total = cc.contact["l"].force[both] + cc.contact["r"].force[both]
+    truth = st.contact["l"].force[both] + st.contact["r"].force[both]
+    assert np.abs(total - truth).max() <= 1e-6
+    assert np.all(cc.contact["l"].force[both, 1] > 0) and np.all(cc.contact["r"].force[both, 1] > 0)
+
+
+def test_the_estimates_reported_cop_and_force_reproduce_its_torques_in_pinocchio():
+    """The estimate reports each unmeasured foot's load as a force at a centre of pressure with no free moment
+    (the point of the heel–toe segment about which the heel and toe forces have no moment). Applied in that form
+    to Pinocchio's RNEA (an independent engine), it must give the estimate's own joint torques: a COP off that
+    point would move every torque of the leg by |ΔCOP| × Fy. Bound 1e-8 N·m: two engines, rounding."""
+    import pinocchio as pin
+
+    st = synthetic_trial(load_models())
+    rm = st.models.full
+    contact = {s: st.stance[s] for s in ("l", "r")}
+    es = full_system_id(rm, st.q, st.v, st.a, contact=contact, off_plates="estimate")
+    data = rm.data()
+    act = [rm.names.index(j) for j in es.actuated]
+    for k in range(0, st.time.size, 7):
+        pin.forwardKinematics(rm.model, data, st.q[k])
+        fext = pin.StdVec_Force()
+        for _ in range(rm.model.njoints):
+            fext.append(pin.Force.Zero())
+        for s in ("l", "r"):
+            w = es.contact[s]
+            if not contact[s][k]:
+                continue
+            F, P, M = w.force[k], np.nan_to_num(w.point[k]), w.moment[k]
+            j = rm.joint_id[f"ankle_{s}"]
+            fext[j] = data.oMi[j].actInv(pin.Force(np.array([F[0], F[1], 0.0]),
+                                                   np.array([0.0, 0.0, P[0] * F[1] - P[1] * F[0] + M])))
+        tau = pin.rnea(rm.model, data, st.q[k], st.v[k], st.a[k], fext)
+        assert np.abs(tau[act] - es.u[k]).max() <= 1e-8, k
