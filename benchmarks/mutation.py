@@ -199,6 +199,9 @@ def main() -> int:
     ap.add_argument("--log", type=Path, help="JSON-lines file of results: appended to, and mutants in it are skipped")
     ap.add_argument("--rerun-survivors", action="store_true", help="run again the survivors the log holds")
     ap.add_argument("--limit", type=int, help="run at most this many new mutants in this call (batches)")
+    ap.add_argument("--only", action="append", default=[],
+                    help="run only the drawn mutants of modules starting with this path (repeatable; the draw is "
+                         "that of the whole list, unlike --module)")
     ap.add_argument("--reverse", action="store_true",
                     help="run the sample from its end: a second call sharing the --log meets the first halfway")
     ap.add_argument("--timeout", type=float,
@@ -234,6 +237,8 @@ def main() -> int:
         log = _read_log(args.log)
         done = {k: r for k, r in log.items() if not (args.rerun_survivors and r["status"] == "passed")}
         todo = [m for m in counted if _key(m) not in done]
+        if args.only:
+            todo = [m for m in todo if m["module"].startswith(tuple(args.only))]
         todo = (todo[::-1] if args.reverse else todo)[:args.limit]
         print(f"{len(every)} mutants in {len(modules)} modules; drew {len(sample)} with seed {args.seed} "
               f"({len(sample) - len(counted)} known equivalent, not counted); {len(counted) - len(todo)} already in "
