@@ -237,12 +237,13 @@ def main() -> int:
         log = _read_log(args.log)
         done = {k: r for k, r in log.items() if not (args.rerun_survivors and r["status"] == "passed")}
         todo = [m for m in counted if _key(m) not in done]
+        print(f"{len(every)} mutants in {len(modules)} modules; drew {len(sample)} with seed {args.seed} "
+              f"({len(sample) - len(counted)} known equivalent, not counted); {len(counted) - len(todo)} already in "
+              f"the log", file=sys.stderr)
         if args.only:
             todo = [m for m in todo if m["module"].startswith(tuple(args.only))]
         todo = (todo[::-1] if args.reverse else todo)[:args.limit]
-        print(f"{len(every)} mutants in {len(modules)} modules; drew {len(sample)} with seed {args.seed} "
-              f"({len(sample) - len(counted)} known equivalent, not counted); {len(counted) - len(todo)} already in "
-              f"the log; running {len(todo)}", file=sys.stderr)
+        print(f"running {len(todo)}", file=sys.stderr)
         if _run(root, pycache, todo, log, args):
             return 0
         results = [log[_key(m)] for m in counted if _key(m) in log]
