@@ -164,11 +164,11 @@ def test_subsystem_torques_and_equivalence_are_the_papers_identity(walk):
 
 def test_ground_reaction_cop_carries_no_sagittal_moment_on_the_floor(walk):
     """``s_cop_x_m``, ``s_cop_y_m``: the plate load's point of application on the floor, i.e. where its moment
-    vanishes (M + (P − C) × F = 0 with C on the floor), NaN below ``threshold_N``. (The forces themselves are
+    vanishes (M + (P − C) × F = 0 with C on the floor), NaN below ``cop_threshold_N``. (The forces themselves are
     pinned through the RNEA test above: any error in them shows in the base rows, ``residuals``.)"""
     st, res, T, summ = walk
     g = T["ground_reactions"]
-    thr = summ["ground_reactions"]["threshold_N"]
+    thr = summ["ground_reactions"]["cop_threshold_N"]  # the COP's level (the plates' own thresholds detect contact)
     for s in ("l", "r"):
         w = res.grf[s]
         Fy = g[f"{s}_Fy_N"].to_numpy()
