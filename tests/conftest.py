@@ -61,6 +61,21 @@ def fitted_gait(models):
     return fit_sample_gait(models.full).gait
 
 
+@pytest.fixture(scope="session")
+def optimized_gait(models):
+    """The shipped optimized gait (``gait_optimized.toml``), else the gait fitted to the sample data."""
+    from mocap_id import sample
+
+    p = sample.path("gait_optimized.toml")
+    if p.is_file():
+        from mocap_id.io.gait_file import read_gait
+
+        return read_gait(p)
+    from mocap_id.app.sample_gait import fit_sample_gait
+
+    return fit_sample_gait(models.full).gait
+
+
 def pytest_addoption(parser):
     parser.addoption("--run-slow", action="store_true", default=False,
                      help="also run the tests marked slow (100-step simulations, the 40-trial batch); CI does")

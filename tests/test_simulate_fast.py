@@ -25,17 +25,8 @@ REL_XDOT = 1e-11
 
 
 @pytest.fixture(scope="module")
-def gait(models):
-    from mocap_id import sample
-
-    p = sample.path("gait_optimized.toml")
-    if p.is_file():
-        from mocap_id.io.gait_file import read_gait
-
-        return read_gait(p)
-    from mocap_id.app.sample_gait import fit_sample_gait
-
-    return fit_sample_gait(models.full).gait
+def gait(optimized_gait):
+    return optimized_gait
 
 
 @pytest.mark.parametrize("name", ["pt", "pw"])

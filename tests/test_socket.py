@@ -22,17 +22,8 @@ from mocap_id.simulate.socket import CompliantFlow, SocketCompliance, compliance
 
 
 @pytest.fixture(scope="module")
-def gait(models):
-    from mocap_id import sample
-
-    p = sample.path("gait_optimized.toml")
-    if p.is_file():
-        from mocap_id.io.gait_file import read_gait
-
-        return read_gait(p)
-    from mocap_id.app.sample_gait import fit_sample_gait
-
-    return fit_sample_gait(models.full).gait
+def gait(optimized_gait):
+    return optimized_gait
 
 
 def test_parameters_are_checked_and_damping_follows_the_damping_ratio(models):

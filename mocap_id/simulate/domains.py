@@ -407,10 +407,10 @@ def flow(models: SystemModels, d: Domain, anchor: Anchor | None, x: np.ndarray, 
 
 
 def consistent_state(models: SystemModels, d: Domain, anchor: Anchor | None, q: np.ndarray, v: np.ndarray, *,
-                     tol: float = 1e-13, max_iter: int = 20) -> np.ndarray:
-    """A constraint-consistent state near ``(q, v)``: the base coordinates (and θ_f = 0) solved so that
-    h(q) = 0 by Newton's method, then the base velocities (and θ̇_f = 0) so that J q̇ = 0; the actuated joint
-    coordinates and velocities are kept as given.
+                     tol: float = 1e-13, max_iter: int = 20, theta_f: np.ndarray | float = 0.0) -> np.ndarray:
+    """A constraint-consistent state near ``(q, v)``: the base coordinates (and θ_f = ``theta_f``, 0 for the
+    rigid socket) solved so that the stance foot's h_g(q) = 0 by Newton's method, then the base velocities (and
+    θ̇_f = 0) so that J_g q̇ = 0; the actuated joint coordinates and velocities are kept as given.
 
     Returns
     -------
@@ -420,7 +420,7 @@ def consistent_state(models: SystemModels, d: Domain, anchor: Anchor | None, q: 
     q = np.array(q, dtype=float)
     v = np.array(v, dtype=float)
     sock = rm.group("f")
-    q[sock] = 0.0
+    q[sock] = theta_f
     v[sock] = 0.0
     if d.has_contact:
         base = rm.indices(("base_x", "base_y", "base_rz"))

@@ -83,7 +83,35 @@ class SensorSample:
     loop_gain: float
 
 
-class SampledSensorController:
+class _ZeroOrderHold:
+    """What both sampled controllers share: the rate, the human/prosthesis input split and the held ū_s."""
+
+    def _setup(self, models: SystemModels, gait: Gait, rate_hz: float) -> None:
+        if not rate_hz > 0.0:
+            raise ValueError(f"rate_hz must be > 0 Hz, got {rate_hz}")
+        self.models, self.gait = models, gait
+        self.rate_hz = float(rate_hz)
+        self.period = 1.0 / self.rate_hz
+        full = models.full
+        self._pos_r, self._pos_s = _input_split(full)
+        self._om = {d: output_map(full, d) for d in ("pt", "pw")}
+        self._t: list[float] = []
+        self._u: list[np.ndarray] = []
+
+    def _compose(self, u_r: np.ndarray, u_s: np.ndarray) -> np.ndarray:
+        u = np.empty(self._pos_r.size + self._pos_s.size)
+        u[self._pos_r], u[self._pos_s] = u_r, u_s
+        return u
+
+    def held(self, t: float) -> np.ndarray:
+        """ū_s held at time t (N·m): the value of the last sample instant ≤ t."""
+        i = bisect.bisect_right(self._t, float(t) + 1e-9 * self.period) - 1
+        if i < 0:
+            raise ValueError(f"no sample taken at or before t = {t:.6g} s")
+        return self._u[i]
+
+
+class SampledSensorController(_ZeroOrderHold):
     """u = (u_r(x), ū_s held): the continuous human law and the digital prosthesis law at ``rate_hz``.
 
     Use with ``simulate(..., sample_period=controller.period)``. Between samples ``__call__`` returns the held
@@ -103,19 +131,10 @@ class SampledSensorController:
     """
 
     def __init__(self, models: SystemModels, gait: Gait, rate_hz: float, *, initial: str = "theorem"):
-        if not rate_hz > 0.0:
-            raise ValueError(f"rate_hz must be > 0 Hz, got {rate_hz}")
         if initial not in ("theorem", "zero"):
             raise ValueError(f"initial must be 'theorem' or 'zero', got {initial!r}")
-        self.models, self.gait = models, gait
-        self.rate_hz = float(rate_hz)
-        self.period = 1.0 / self.rate_hz
+        self._setup(models, gait, rate_hz)
         self.initial = initial
-        full = models.full
-        self._pos_r, self._pos_s = _input_split(full)
-        self._om = {d: output_map(full, d) for d in ("pt", "pw")}
-        self._t: list[float] = []
-        self._u: list[np.ndarray] = []
         self.samples: list[SensorSample] = []
 
     def _u_r(self, q, v, name: str, context: FlowContext | None) -> np.ndarray:
@@ -123,18 +142,6 @@ class SampledSensorController:
         # at the drift of a run; the law then differs from the one on un-stabilised terms by ~1e-7 N·m)
         terms = context.terms if context is not None else None
         return full_system_law(self.models.full, q, v, name, self.gait, terms=terms).u_r
-
-    def _compose(self, u_r: np.ndarray, u_s: np.ndarray) -> np.ndarray:
-        u = np.empty(self._pos_r.size + self._pos_s.size)
-        u[self._pos_r], u[self._pos_s] = u_r, u_s
-        return u
-
-    def held(self, t: float) -> np.ndarray:
-        """ū_s held at time t (N·m): the value of the last sample instant ≤ t."""
-        i = bisect.bisect_right(self._t, float(t) + 1e-9 * self.period) - 1
-        if i < 0:
-            raise ValueError(f"no sample taken at or before t = {t:.6g} s")
-        return self._u[i]
 
     def sample(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain, context: FlowContext) -> None:
         """Read the sensors at t under the held torque, compute ū_s(𝒳, 𝒯) and hold it."""
@@ -323,7 +330,7 @@ class CompliantSample:
     theorem_diff: float
 
 
-class CompliantSampledController:
+class CompliantSampledController(_ZeroOrderHold):
     """The separable controller on the compliant-socket plant (:mod:`~mocap_id.simulate.socket`): the human's
     continuous full-system law u_r(x) and ū_s(𝒳, 𝒯) sampled at ``rate_hz`` with a zero-order hold.
 
@@ -348,18 +355,10 @@ class CompliantSampledController:
     """
 
     def __init__(self, models: SystemModels, gait: Gait, socket, rate_hz: float):
-        if not rate_hz > 0.0:
-            raise ValueError(f"rate_hz must be > 0 Hz, got {rate_hz}")
-        self.models, self.gait, self.socket = models, gait, socket
-        self.rate_hz = float(rate_hz)
-        self.period = 1.0 / self.rate_hz
-        full = models.full
-        self._pos_r, self._pos_s = _input_split(full)
-        self._om = {d: output_map(full, d) for d in ("pt", "pw")}
-        self._rz = full.index["socket_rz"]
+        self._setup(models, gait, rate_hz)
+        self.socket = socket
+        self._rz = models.full.index["socket_rz"]
         self._ws: dict = {}
-        self._t: list[float] = []
-        self._u: list[np.ndarray] = []
         self.samples: list[CompliantSample] = []
 
     def _workspace(self, name: str):
@@ -369,18 +368,6 @@ class CompliantSampledController:
         if ws is None:
             ws = self._ws[name] = ControlWorkspace(self.models, name, self.gait)
         return ws
-
-    def _compose(self, u_r: np.ndarray, u_s: np.ndarray) -> np.ndarray:
-        u = np.empty(self._pos_r.size + self._pos_s.size)
-        u[self._pos_r], u[self._pos_s] = u_r, u_s
-        return u
-
-    def held(self, t: float) -> np.ndarray:
-        """ū_s held at time t (N·m)."""
-        i = bisect.bisect_right(self._t, float(t) + 1e-9 * self.period) - 1
-        if i < 0:
-            raise ValueError(f"no sample taken at or before t = {t:.6g} s")
-        return self._u[i]
 
     def sample(self, t: float, q: np.ndarray, v: np.ndarray, d: Domain, context: FlowContext) -> None:
         """Read 𝒳 (socket pose and velocity, prosthesis joints, load cell) and, in pw, 𝒯 at t; compute ū_s and

@@ -44,11 +44,11 @@ from mocap_id.simulate.domains import (
     BAUMGARTE_DEFAULT,
     LWA,
     Anchor,
-    Controller,
     Domain,
+    DomainFlow,
     FlowContext,
     anchor_at,
-    constraint_residual,
+    consistent_state,
     domain_jacobian,
 )
 from mocap_id.simulate.impact import ImpactResult, level_anchor
@@ -213,19 +213,10 @@ class CompliantFlow:
                            Jv=np.concatenate([Jv, zeros3]), qdd_free=sol[:n, 1],
                            F_free=np.concatenate([sol[n:, 1], Qf]), kkt_free=None)
 
-    def xdot(self, ctx: FlowContext, u: np.ndarray) -> np.ndarray:
-        """ẋ = (q̇, θ̈) for input ``u`` (6,)."""
-        return np.concatenate([ctx.v, ctx.qdd_0 + ctx.qdd_u @ u])
-
-    def input(self, ctx: FlowContext, controller: Controller) -> np.ndarray:
-        """u (6,) from ``controller`` at the state of ``ctx``."""
-        return np.asarray(controller(ctx.t, ctx.q, ctx.v, self.domain, context=ctx), dtype=float)
-
-    def rhs(self, t: float, x: np.ndarray, controller: Controller) -> np.ndarray:
-        """Closed-loop ẋ (24,)."""
-        n = self._n
-        ctx = self.context(t, x[:n], x[n:])
-        return self.xdot(ctx, self.input(ctx, controller))
+    # the closed loop on top of the context is the rigid flow's (same FlowContext fields, same affine input)
+    xdot = DomainFlow.xdot
+    input = DomainFlow.input
+    rhs = DomainFlow.rhs
 
 
 def compliant_impact(models: SystemModels, post: Domain, q: np.ndarray, v_minus: np.ndarray) -> ImpactResult:
@@ -257,20 +248,4 @@ def preloaded_state(models: SystemModels, d: Domain, anchor: Anchor, q: np.ndarr
     -------
     ndarray, shape (24,)
     """
-    rm = models.full
-    q, v = np.array(q, float), np.array(v, float)
-    sock = rm.group("f")
-    q[sock], v[sock] = theta_f, 0.0
-    base = rm.indices(("base_x", "base_y", "base_rz"))
-    for _ in range(max_iter):
-        h = constraint_residual(models, d, anchor, q)[:3]
-        if np.max(np.abs(h)) < tol:
-            break
-        J, _ = domain_jacobian(models, d, q, v)
-        q[base] -= np.linalg.solve(J[:3][:, base], h)
-    else:
-        raise ValueError(f"could not place the stance foot at the anchor (residual {np.max(np.abs(h)):.2e})")
-    J, _ = domain_jacobian(models, d, q, v)
-    rest = np.setdiff1d(np.arange(rm.nv), base)
-    v[base] = np.linalg.solve(J[:3][:, base], -J[:3][:, rest] @ v[rest])
-    return np.concatenate([q, v])
+    return consistent_state(models, d, anchor, q, v, tol=tol, max_iter=max_iter, theta_f=np.asarray(theta_f, float))
