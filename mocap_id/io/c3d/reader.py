@@ -431,6 +431,12 @@ def _build_trial(path: Path, layout: _Layout, raw: Mapping[str, Any], channel_ma
             pfac = 1e-3
             notes.append(f"'{name}': plate position unit {pos_unit!r} unknown; read as mm")
         ffac = {"N": 1.0, "kN": 1e3, "lbf": 4.4482216152605}.get(pr["unit_force"].strip(), None)
+        # ezc3d says "N" whatever the force channels' ANALOG:UNITS are and does not convert (the first three
+        # channels are forces in every plate type): a plate written in kN or lbf is scaled by their unit
+        fch = [int(c) for c in channel_idx[:3, i]] if channel_rows >= 3 and i < channel_idx.shape[1] else []
+        fun = {aunits_written[c - 1].strip() for c in fch if 0 < c <= n_analogs}
+        if ffac == 1.0 and len(fun) == 1 and _analog_unit(next(iter(fun)))[::2] == ("N", "si"):
+            ffac = _analog_unit(next(iter(fun)))[1]
         if ffac is None:
             ffac = 1.0
             notes.append(f"'{name}': FORCE_PLATFORM:UNITS {pr['unit_force']!r} unknown; read as N")
