@@ -47,7 +47,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 _DYN = ["tests/test_dynamics.py", "tests/test_planar.py", "tests/test_pinned_outputs.py"]
-_C3D = ["tests/test_c3d.py", "tests/test_plate_zero_baseline.py", "tests/test_mutation_kills_io.py", "-k",
+_KIO = ["tests/test_mutation_kills_io.py", "tests/test_mutation_kills_io_readers.py"]
+_C3D = ["tests/test_c3d.py", "tests/test_plate_zero_baseline.py", *_KIO, "-k",
         "not fuzzed_files_past and not every_shared_file and not timeout and not hang and not worker "
         "and not segfault"]
 #: Each mutated module (glob) and the pytest arguments of the fast tests that exercise it: the files that import it
@@ -77,14 +78,15 @@ TARGETS: list[tuple[str, list[str]]] = [
     ("mocap_id/io/c3d/reader.py", _C3D),
     ("mocap_id/io/c3d/prepass.py", _C3D),
     ("mocap_id/io/c3d/units.py", _C3D),
-    ("mocap_id/io/opensim/trc.py", ["tests/test_opensim_io.py", "tests/test_mutation_kills_io.py"]),
-    ("mocap_id/io/opensim/storage.py", ["tests/test_opensim_io.py", "tests/test_mutation_kills_io.py"]),
-    ("mocap_id/io/opensim/_common.py", ["tests/test_opensim_io.py", "tests/test_mutation_kills_io.py"]),
-    ("mocap_id/io/delimited.py", ["tests/test_delimited.py", "tests/test_mutation_kills_io.py"]),
-    ("mocap_id/io/trial.py", ["tests/test_c3d.py", "tests/test_opensim_io.py", "-k", "not fuzzed and not every_shared"
+    ("mocap_id/io/opensim/trc.py", ["tests/test_opensim_io.py", *_KIO]),
+    ("mocap_id/io/opensim/storage.py", ["tests/test_opensim_io.py", *_KIO]),
+    ("mocap_id/io/opensim/_common.py", ["tests/test_opensim_io.py", *_KIO]),
+    ("mocap_id/io/delimited.py", ["tests/test_delimited.py", *_KIO]),
+    ("mocap_id/io/trial.py", ["tests/test_c3d.py", "tests/test_opensim_io.py", _KIO[1], "-k",
+                              "not fuzzed and not every_shared"
                               " and not timeout and not hang and not worker and not segfault"]),
     ("mocap_id/io/maps.py", ["tests/test_markers.py", "tests/test_coordinates.py"]),
-    ("mocap_id/io/definitions.py", ["tests/test_model.py", "tests/test_anthropometry.py"]),
+    ("mocap_id/io/definitions.py", ["tests/test_model.py", "tests/test_anthropometry.py", _KIO[1]]),
     ("mocap_id/model/*.py", ["tests/test_model.py", "tests/test_pinned_outputs.py", "tests/test_dynamics.py",
                              "tests/test_mutation_kills_model.py"]),
     ("mocap_id/anthropometry/*.py", ["tests/test_anthropometry.py", "tests/test_model.py",
@@ -165,6 +167,23 @@ def _equivalent() -> dict[tuple, str]:
     return {(e["module"], e["operator"], int(e["col"]), e["text"]): e["reason"] for e in doc.get("equivalent", [])}
 
 
+def _relocate(root: Path, todo: list[dict]) -> list[dict]:
+    """The logged mutants' current occurrence and line. cosmic-ray numbers a module's mutants of one operator
+    in source order, so an edit elsewhere in the module (a fix that adds a check) shifts the logged numbers;
+    the key (module, operator, column, line text) finds each again. One whose line is gone is not rerun."""
+    now: dict[tuple, dict] = {}
+    for m in _mutants(root, sorted({m["module"] for m in todo})):
+        now.setdefault(_key(m), m)
+    out = []
+    for m in todo:
+        if _key(m) in now:
+            out.append({**m, "occurrence": now[_key(m)]["occurrence"], "line": now[_key(m)]["line"]})
+        else:
+            print(f"{m['module']}:{m['line']} {m['operator']}: its line {m['text']!r} is no longer in the module: "
+                  "not rerun (still counted as it was)", file=sys.stderr)
+    return out
+
+
 def _pytest(root: Path, tests: list[str], timeout: float, pycache: Path) -> tuple[str, float]:
     env = {**os.environ, "PYTHONPATH": str(root), "PYTHONPYCACHEPREFIX": str(pycache)}
     t0 = time.perf_counter()
@@ -219,7 +238,7 @@ def main() -> int:
             todo = [r for r in log.values() if r["status"] == "passed" and _key(r) not in equivalent]
             with tempfile.TemporaryDirectory(prefix="mocap-id-mutation-") as tmp:
                 root = _copy_repo(Path(tmp))
-                if _run(root, Path(tmp) / "pycache", todo, log, args):
+                if _run(root, Path(tmp) / "pycache", _relocate(root, todo), log, args):
                     return 0
         return _report([r for r in log.values() if _key(r) not in equivalent])
     if shutil.which("cosmic-ray") is None:
