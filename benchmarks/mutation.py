@@ -170,14 +170,18 @@ def _equivalent() -> dict[tuple, str]:
 def _relocate(root: Path, todo: list[dict]) -> list[dict]:
     """The logged mutants' current occurrence and line. cosmic-ray numbers a module's mutants of one operator
     in source order, so an edit elsewhere in the module (a fix that adds a check) shifts the logged numbers;
-    the key (module, operator, column, line text) finds each again. One whose line is gone is not rerun."""
-    now: dict[tuple, dict] = {}
-    for m in _mutants(root, sorted({m["module"] for m in todo})):
-        now.setdefault(_key(m), m)
+    the key (module, operator, column, line text) finds each again. Where one key holds several (NumberReplacer's
+    +1 and -1 of one number, consecutive occurrences from an even one), the logged occurrence's place among them
+    is kept. One whose line is gone is not rerun."""
+    now: dict[tuple, list[dict]] = {}
+    for m in sorted(_mutants(root, sorted({m["module"] for m in todo})), key=lambda m: m["occurrence"]):
+        now.setdefault(_key(m), []).append(m)
     out = []
     for m in todo:
         if _key(m) in now:
-            out.append({**m, "occurrence": now[_key(m)]["occurrence"], "line": now[_key(m)]["line"]})
+            group = now[_key(m)]
+            new = group[m["occurrence"] % len(group)]
+            out.append({**m, "occurrence": new["occurrence"], "line": new["line"]})
         else:
             print(f"{m['module']}:{m['line']} {m['operator']}: its line {m['text']!r} is no longer in the module: "
                   "not rerun (still counted as it was)", file=sys.stderr)
