@@ -97,7 +97,8 @@ def test_frame_numbers_read_are_the_header_first_frame_and_count(tmp_path):
     trial, _ = _read(path)
     md = trial.metadata
     assert (md["first_frame_read"], md["last_frame_read"], md["frames_read"]) == (5, 24, 20)
-    assert trial.time[0] == pytest.approx(4 / 100.0, abs=1e-12)  # frame 5 of a capture starting at t = 0
+    # frame 5 of a capture starting at t = 0; one division of a float32 rate of 100 (exact): 1e-12 s is rounding
+    assert trial.time[0] == pytest.approx(4 / 100.0, abs=1e-12)
 
 
 def test_zero_frames_median_covers_exactly_the_declared_frames(tmp_path):
@@ -111,6 +112,7 @@ def test_zero_frames_median_covers_exactly_the_declared_frames(tmp_path):
     md = trial.metadata["plates"][0]
     assert not isinstance(md.get("zero_baseline"), dict)
     # sorted: 10 × 30 N, 9 × 5 N, 0 → median (30 + 5) / 2 = 17.5 N; frame 2 alone would be 30 N
+    # integers and halves are exact in float32 and float64: 1e-9 N only absorbs the plate-frame projection
     assert abs(md["baseline_vertical_N"]) == pytest.approx(17.5, abs=1e-9)
 
 
@@ -118,7 +120,8 @@ def test_an_analog_rate_equal_to_frame_rate_times_samples_to_float32_is_not_repo
     """NTSC 59.94 Hz × 20: ANALOG:RATE 1198.8 and POINT:RATE 59.94 agree to float32 rounding (6e-8 relative)."""
     trial, warns = _read(_c3d(tmp_path / "r.c3d", rate=59.94, per=20, analog_rate=1198.8))
     assert not [w for w in warns if "disagrees" in w]
-    assert trial.metadata["analog_rate_Hz"] == pytest.approx(1198.8, rel=1e-6)  # float32 of 1198.8
+    # the file's float32 1198.8 (rounding 6e-8 relative) kept as written: 1e-6 relative is that with margin
+    assert trial.metadata["analog_rate_Hz"] == pytest.approx(1198.8, rel=1e-6)
 
 
 def test_plate_sign_warning_only_under_the_auto_convention(tmp_path):
@@ -222,6 +225,7 @@ def test_mot_knee_slightly_extended_is_not_called_hyperextended(tmp_path):
         warnings.simplefilter("always")
         trial = read_mot(path)
     assert not [w for w in got if "hyperextended" in str(w.message)]
+    # one multiplication by pi/180 and a sign: 1e-15 relative is its rounding
     np.testing.assert_allclose(trial.coordinates["knee_r"], -math.radians(2.0), rtol=1e-15)
     path.write_text(_STO.format(n=3) + "".join(f"{x:.2f}\t6\t0\n" for x in (0.0, 0.01, 0.02)))
     with pytest.warns(UserWarning, match="hyperextended"):
@@ -256,7 +260,7 @@ def test_delimiter_auto_read_from_a_toml_spec(tmp_path):
     data = tmp_path / "d.txt"
     data.write_text("t,A.X,A.Y\n" + "".join(f"{0.01 * k:.2f},1,2\n" for k in range(5)))
     trial = read_delimited(data, spec)
-    np.testing.assert_allclose(trial.markers["A"][:, :2], [[1.0, 2.0]] * 5, rtol=0, atol=0)
+    np.testing.assert_allclose(trial.markers["A"][:, :2], [[1.0, 2.0]] * 5, rtol=0, atol=0)  # parsed integers: exact
 
 
 def test_uniform_refit_refuses_a_stamp_a_third_of_a_step_off(tmp_path):
