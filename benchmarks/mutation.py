@@ -48,6 +48,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 _DYN = ["tests/test_dynamics.py", "tests/test_planar.py", "tests/test_pinned_outputs.py"]
 _KIO = ["tests/test_mutation_kills_io.py", "tests/test_mutation_kills_io_readers.py"]
+_KIN = "tests/test_mutation_kills_kinematics.py"
 _C3D = ["tests/test_c3d.py", "tests/test_plate_zero_baseline.py", *_KIO, "-k",
         "not fuzzed_files_past and not every_shared_file and not timeout and not hang and not worker "
         "and not segfault"]
@@ -62,19 +63,19 @@ TARGETS: list[tuple[str, list[str]]] = [
     ("mocap_id/dynamics/subsystem_constrained.py", [*_DYN, "tests/test_control_fast.py",
                                                     "tests/test_mutation_kills_dynamics.py", "-k", "not shares"]),
     ("mocap_id/dynamics/*.py", [*_DYN, "tests/test_mutation_kills_dynamics.py", "-k", "not shares"]),
-    ("mocap_id/kinematics/coordinates.py", ["tests/test_coordinates.py", "tests/test_pinned_outputs.py"]),
-    ("mocap_id/kinematics/defaults.py", ["tests/test_fitted_defaults.py", "tests/test_derivatives.py"]),
-    ("mocap_id/kinematics/derivatives.py", ["tests/test_derivatives.py", "tests/test_derivative_consistency.py",
-                                            "tests/test_nominal_rates.py"]),
-    ("mocap_id/kinematics/events.py", ["tests/test_events.py", "tests/test_treadmill_symmetry.py"]),
-    ("mocap_id/kinematics/frame.py", ["tests/test_frame.py", "tests/test_coordinates.py"]),
-    ("mocap_id/kinematics/gait_cycles.py", ["tests/test_events.py", "tests/test_treadmill_symmetry.py"]),
-    ("mocap_id/kinematics/ik.py", ["tests/test_ik.py"]),
-    ("mocap_id/kinematics/markers.py", ["tests/test_markers.py", "tests/test_coordinates.py"]),
-    ("mocap_id/kinematics/plates.py", ["tests/test_plates.py", "tests/test_events.py",
+    ("mocap_id/kinematics/coordinates.py", [_KIN, "tests/test_coordinates.py", "tests/test_pinned_outputs.py"]),
+    ("mocap_id/kinematics/defaults.py", [_KIN, "tests/test_fitted_defaults.py", "tests/test_derivatives.py"]),
+    ("mocap_id/kinematics/derivatives.py", [_KIN, "tests/test_derivatives.py",
+                                            "tests/test_derivative_consistency.py", "tests/test_nominal_rates.py"]),
+    ("mocap_id/kinematics/events.py", [_KIN, "tests/test_events.py", "tests/test_treadmill_symmetry.py"]),
+    ("mocap_id/kinematics/frame.py", [_KIN, "tests/test_frame.py", "tests/test_coordinates.py"]),
+    ("mocap_id/kinematics/gait_cycles.py", [_KIN, "tests/test_events.py", "tests/test_treadmill_symmetry.py"]),
+    ("mocap_id/kinematics/ik.py", [_KIN, "tests/test_ik.py"]),
+    ("mocap_id/kinematics/markers.py", [_KIN, "tests/test_markers.py", "tests/test_coordinates.py"]),
+    ("mocap_id/kinematics/plates.py", [_KIN, "tests/test_plates.py", "tests/test_events.py",
                                        "tests/test_pinned_outputs.py"]),
-    ("mocap_id/kinematics/residual_analysis.py", ["tests/test_fitted_defaults.py"]),
-    ("mocap_id/kinematics/time_stamps.py", ["tests/test_nominal_rates.py"]),
+    ("mocap_id/kinematics/residual_analysis.py", [_KIN, "tests/test_fitted_defaults.py"]),
+    ("mocap_id/kinematics/time_stamps.py", [_KIN, "tests/test_nominal_rates.py"]),
     ("mocap_id/io/c3d/reader.py", _C3D),
     ("mocap_id/io/c3d/prepass.py", _C3D),
     ("mocap_id/io/c3d/units.py", _C3D),
