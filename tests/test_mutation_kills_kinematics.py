@@ -150,3 +150,14 @@ def test_noise_threshold_settings_are_keyword_only():
     t = np.arange(100) / 1000.0
     with pytest.raises(TypeError):
         noise_threshold(t, np.zeros(100), 5.0)
+
+
+def test_a_trial_that_does_not_move_never_reverses():
+    """Markers standing still: there is no progression to reverse, even with a walking-speed floor of 0 m/s
+    (at which every frame of a standing trial would otherwise count as walking in both directions)."""
+    z = np.zeros(200)
+    m = {f"M{i}": np.column_stack([z + 0.1 * i, z, z + h]) for i, h in enumerate([0.05, 0.9, 1.5])}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FrameWarning)
+        f = detect_sagittal_frame(m, vertical="z", forward="x", rate=RATE, min_walking_speed=0.0)
+    assert not f.progression_reverses and f.reversal_frames == ()
