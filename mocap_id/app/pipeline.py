@@ -228,6 +228,25 @@ class _Prepared:
     map_details: Mapping[str, Any]
 
 
+def _plate_loads(source: Trial, frame: SagittalFrame, feet: Mapping[str, FootLandmarks], time: np.ndarray,
+                 deriv_settings: Mapping[str, Any], settings: AnalysisSettings, legs: tuple[str, ...]):
+    """The plates of ``source`` assigned to the feet (:func:`~mocap_id.app.opensim_input.assign_loads`) and each
+    foot's plate load at the marker frames ``time`` (s), filtered like the kinematics unless the settings say not.
+
+    Returns
+    -------
+    tuple
+        (FootLoads or None without plates, dict side → PlanarWrench; empty without plates).
+    """
+    plates = _sagittal_plates(source, frame)
+    if not plates:
+        return None, {}
+    foot_loads = assign_loads(plates, feet, time, settings, source.metadata)
+    grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), deriv_settings,
+                           _cop_threshold(settings), settings.filter_ground_reactions) for s in legs}
+    return foot_loads, grf
+
+
 def _subject_lengths(subj: Subject) -> dict[str, float]:
     """The lengths the subject file gives, m: [segment_lengths] and the absolute segments' length_m."""
     return {**dict(subj.segment_lengths), **{k: sv.length_m for k, sv in subj.segments.items()}}
@@ -342,13 +361,7 @@ def _prepare(trial: Trial, subject, prosthesis, settings, static: Trial | None,
         return landmarks[f"p{kind}_{s}" if amp and s == side else f"{kind}_{s}"][:, :2]
 
     feet = {s: FootLandmarks(heel=foot_landmark("heel", s), toe=foot_landmark("toe", s), ankle=None) for s in legs}
-    plates = _sagittal_plates(trial, frame)
-    grf: dict[str, PlanarWrench] = {}
-    foot_loads = None
-    if plates:
-        foot_loads = assign_loads(plates, feet, time, settings, trial.metadata)
-        grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
-                               _cop_threshold(settings), settings.filter_ground_reactions) for s in legs}
+    foot_loads, grf = _plate_loads(trial, frame, feet, time, derivatives.settings, settings, legs)
     sets = []
     if "file" in settings.event_precedence and trial.events:
         sets.append(map_file_events(trial.events))
@@ -420,10 +433,7 @@ def _prepare_ik(coords_trial: Trial, grf_trial: Trial | None, subject, prosthesi
     feet = {s: FootLandmarks(heel=landmarks[f"heel_{s}"], toe=landmarks[f"toe_{s}"], ankle=None) for s in legs}
     foot_loads, grf = None, {}
     if grf_trial is not None and grf_trial.force_plates:
-        plates = _sagittal_plates(grf_trial, frame)
-        foot_loads = assign_loads(plates, feet, time, settings, grf_trial.metadata)
-        grf = {s: _filter_load(time, _without(foot_loads.loads[s], foot_loads.shared), derivatives.settings,
-                               _cop_threshold(settings), settings.filter_ground_reactions) for s in legs}
+        foot_loads, grf = _plate_loads(grf_trial, frame, feet, time, derivatives.settings, settings, legs)
     sets = []
     if "plate" in settings.event_precedence and foot_loads is not None:
         sets.append(events_from_plates(foot_loads))
