@@ -73,7 +73,19 @@ def test_no_python_reprs_or_raw_nan_in_the_report(rendered):
     for name, t in (("html", text), ("pdf", pdf_text)):
         for word in REPRS:
             assert not re.search(rf"(?<![\w.]){re.escape(word)}(?![\w])", t), (name, word)
-    assert "marker_map: by subject" in text and "event_precedence: file > plate > kinematics" in text
+    # an unset marker_map says what is used instead (the map chosen from the labels, named in its own row)
+    assert "marker_map: the shipped map whose labels the trial has" in text
+    assert "event_precedence: file > plate > kinematics" in text
+
+
+def test_the_report_names_the_marker_map_and_why(rendered):
+    """The provenance block says which marker map placed the landmarks and why it was chosen, as summary.json
+    records it, and how the joint angles were obtained."""
+    res, text, pdf_text, _ = rendered
+    mm = res.metadata["marker_map"]
+    row = f"Marker map {mm['name']} ({mm['choice']['why']})"
+    assert " ".join(row.split()) in text
+    assert f"Joint angles {mm['kinematics']['method']}" in text
 
 
 def test_prosthesis_reads_as_a_name_and_a_mass(rendered):

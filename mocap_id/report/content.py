@@ -39,7 +39,7 @@ def _fmt(x: Any, digits: int = 3) -> str:
 
 
 #: What an unset setting means, said in the report instead of Python's ``None``.
-SETTING_DEFAULTS = {"marker_map": "by subject (plugin_gait, or plugin_gait_prosthesis for an amputee)",
+SETTING_DEFAULTS = {"marker_map": "the shipped map whose labels the trial has (see 'Marker map')",
                     "vertical": "detected", "forward": "detected", "channel_map": "the standard channel names"}
 
 
@@ -143,7 +143,9 @@ def title_block(result: Any, summary: Mapping[str, Any]) -> list[tuple[str, str]
     if f:
         units = f.get("point_units")
         rows.append(("File", (f"{f.get('format', '?')}, points {f.get('point_rate_Hz', '?')} Hz in "
-                              f"{units if units else '?'} ({f.get('point_units_status', '')}), analogs "
+                              f"{units if units else '?'}"
+                              + (f" ({f['point_units_status']})" if f.get("point_units_status") else "")
+                              + ", analogs "
                               f"{f.get('analog_rate_Hz', '–')} Hz")))
         if f.get("manufacturer"):
             m = f["manufacturer"]
@@ -181,6 +183,13 @@ def title_block(result: Any, summary: Mapping[str, Any]) -> list[tuple[str, str]
     cc = summary.get("contact_constraints")
     if cc:
         rows.append(("Contact-constraint frames", ", ".join(f"{side_label(result, s)}: {n}" for s, n in cc.items())))
+    mm = summary.get("marker_map") or {}
+    if mm.get("name"):  # which map placed the landmarks, and why it was the one (chosen from the labels or given)
+        why = (mm.get("choice") or {}).get("why")
+        rows.append(("Marker map", f"{mm['name']}" + (f" ({why})" if why else "")))
+        kin = mm.get("kinematics") or {}
+        if kin.get("method"):
+            rows.append(("Joint angles", f"{kin['method']}" + (f" ({kin['why']})" if kin.get("why") else "")))
     if summary.get("segment_lengths_source"):
         rows.append(("Segment lengths from", str(summary["segment_lengths_source"])))
     st = summary.get("settings")
